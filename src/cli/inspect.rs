@@ -1,0 +1,7 @@
+//! (subcommand under construction)
+#[derive(clap::Args)]
+pub struct Args {}
+
+pub fn run(_a: Args) -> anyhow::Result<()> {
+    anyhow::bail!("not yet implemented")
+}

@@ -1,0 +1,4 @@
+//! Subcommand bodies: argument structs (clap) and the glue from the library to the terminal.
+pub mod inspect;
+pub mod logging;
+pub mod replay;

@@ -1,0 +1,172 @@
+//! Output vocabulary: what the estimator core produces.
+//!
+//! An `Estimate` is the navigation state at `t_us` (autopilot boot µs) with the covariance of
+//! its error state, per-aiding-source status and health flags. Frames and units as in
+//! `sample.rs`: NED navigation frame, FRD body, quaternion body → NED, SI units, altitude above
+//! mean sea level.
+
+use nalgebra::{SMatrix, UnitQuaternion, Vector3};
+
+/// Covariance of the navigation error [δp_N, δp_E, δp_D (m), δv_N, δv_E, δv_D (m/s),
+/// δθ_N, δθ_E, δθ_D (rad, attitude error about NED axes)].
+pub type NavCovariance = SMatrix<f64, 9, 9>;
+
+/// Local tangent-plane origin: the first good GPS fix.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GeoOrigin {
+    pub lat_rad: f64,
+    pub lon_rad: f64,
+    /// m above mean sea level.
+    pub alt_msl_m: f64,
+}
+
+/// Aiding sources, one status slot each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum AidKind {
+    GpsPos,
+    GpsVel,
+    Baro,
+    Mag,
+    Attitude,
+    Vision,
+    Flow,
+    Range,
+    Odometry,
+    WheelSpeed,
+}
+
+impl AidKind {
+    pub const ALL: [AidKind; 10] = [
+        AidKind::GpsPos,
+        AidKind::GpsVel,
+        AidKind::Baro,
+        AidKind::Mag,
+        AidKind::Attitude,
+        AidKind::Vision,
+        AidKind::Flow,
+        AidKind::Range,
+        AidKind::Odometry,
+        AidKind::WheelSpeed,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            AidKind::GpsPos => "gps_pos",
+            AidKind::GpsVel => "gps_vel",
+            AidKind::Baro => "baro",
+            AidKind::Mag => "mag",
+            AidKind::Attitude => "attitude",
+            AidKind::Vision => "vision",
+            AidKind::Flow => "flow",
+            AidKind::Range => "range",
+            AidKind::Odometry => "odometry",
+            AidKind::WheelSpeed => "wheel_speed",
+        }
+    }
+
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// The status record of the last update from one source (after PX4's EstimatorAidSource):
+/// observation, innovation, its variance, the chi-square test ratio, fused or rejected.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AidStatus {
+    /// Time of validity of the last measurement, autopilot µs (0 = never).
+    pub t_us: u64,
+    /// Up to three components; unused ones are NaN.
+    pub observation: [f64; 3],
+    pub innovation: [f64; 3],
+    /// Diagonal of the innovation covariance S.
+    pub innovation_var: [f64; 3],
+    /// Normalised innovation squared divided by the gate threshold: > 1 means rejected.
+    pub test_ratio: f64,
+    /// Normalised innovation squared, νᵀ S⁻¹ ν (chi-square with `dof` degrees of freedom).
+    pub nis: f64,
+    pub dof: u8,
+    pub fused: bool,
+    pub fused_count: u64,
+    pub rejected_count: u64,
+}
+
+impl Default for AidStatus {
+    fn default() -> Self {
+        Self {
+            t_us: 0,
+            observation: [f64::NAN; 3],
+            innovation: [f64::NAN; 3],
+            innovation_var: [f64::NAN; 3],
+            test_ratio: f64::NAN,
+            nis: f64::NAN,
+            dof: 0,
+            fused: false,
+            fused_count: 0,
+            rejected_count: 0,
+        }
+    }
+}
+
+/// Estimator health, mapped onto ESTIMATOR_STATUS flags at the edge.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Health {
+    /// Levelled and heading set: the state means something.
+    pub aligned: bool,
+    /// A GPS origin exists and absolute position is being aided.
+    pub has_origin: bool,
+    /// GPS position has been rejected continuously for longer than the glitch timeout.
+    pub gps_glitch: bool,
+    /// Position is running on inertial only (no accepted absolute aiding recently).
+    pub dead_reckoning: bool,
+    /// Last attitude/heading aiding accepted.
+    pub heading_ok: bool,
+    /// Vertical position aided (baro or GPS).
+    pub vertical_ok: bool,
+}
+
+/// The navigation state at one instant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimate {
+    /// Time of validity, µs since autopilot boot.
+    pub t_us: u64,
+    pub lat_rad: f64,
+    pub lon_rad: f64,
+    /// m above mean sea level.
+    pub alt_msl_m: f64,
+    /// Position in the local NED frame about `origin`, m.
+    pub pos_ned_m: Vector3<f64>,
+    pub origin: Option<GeoOrigin>,
+    /// NED velocity, m/s.
+    pub vel_ned_mps: Vector3<f64>,
+    /// Body FRD → NED.
+    pub q_nb: UnitQuaternion<f64>,
+    /// Bias-corrected body rates, rad/s.
+    pub rates_rps: Vector3<f64>,
+    pub gyro_bias_rps: Vector3<f64>,
+    pub accel_bias_mps2: Vector3<f64>,
+    pub cov: NavCovariance,
+    pub gyro_bias_sd_rps: Vector3<f64>,
+    pub accel_bias_sd_mps2: Vector3<f64>,
+    pub health: Health,
+    pub aid: [AidStatus; 10],
+}
+
+impl Estimate {
+    pub fn aid_status(&self, kind: AidKind) -> &AidStatus {
+        &self.aid[kind.index()]
+    }
+
+    /// Euler angles 3-2-1 (roll, pitch, yaw), rad; yaw in (−π, π].
+    pub fn euler_rad(&self) -> (f64, f64, f64) {
+        self.q_nb.euler_angles()
+    }
+
+    /// 1-σ of position (m), velocity (m/s) and attitude (rad) about NED axes.
+    pub fn sd(&self) -> [f64; 9] {
+        let mut out = [0.0; 9];
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.cov[(i, i)].max(0.0).sqrt();
+        }
+        out
+    }
+}

@@ -1,0 +1,23 @@
+//! # mavins — a strapdown INS with a Kalman aiding filter beside a MAVLink autopilot
+//!
+//! The layout, edge to core to edge:
+//! - [`link`]: the outside world's MAVLink — tlog read/write, decoding into [`sample::Sample`]s
+//!   (SI units, one autopilot timeline), encoding [`estimate::Estimate`]s, connections, stream requests.
+//! - [`sample`] / [`estimate`]: the vocabulary in and out of the core.
+//! - [`ins`] (frames, rotations, WGS-84, mechanization), [`kalman`] (the notes' linear KF and the one
+//!   gated Joseph update), [`filter`] (the aided-INS error-state filter, one file per aiding source):
+//!   the pure estimator core — no I/O, no wall clock, deterministic.
+//! - [`replay`] (tlog → core → CSV/tlog), [`daemon`] (live UDP), [`report`] (truth scoring, NEES, plots),
+//!   [`calib`] (static fit, Allan deviation), [`config`] (the TOML settings).
+
+pub mod calib;
+pub mod config;
+pub mod daemon;
+pub mod estimate;
+pub mod filter;
+pub mod ins;
+pub mod kalman;
+pub mod link;
+pub mod replay;
+pub mod report;
+pub mod sample;

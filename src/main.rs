@@ -1,0 +1,28 @@
+//! The `mavins` command line: each subcommand's arguments and body live in `cli/<name>.rs`.
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "mavins", version, about = "Strapdown INS + Kalman aiding filter beside a MAVLink autopilot")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Summarise a .tlog: duration, message counts and rates, ids, autopilot, skipped bytes.
+    Inspect(cli::inspect::Args),
+    /// Run a .tlog through the estimator as fast as the CPU allows; CSV, output tlog, report.
+    Replay(cli::replay::Args),
+}
+
+fn main() -> anyhow::Result<()> {
+    cli::logging::init();
+    match Cli::parse().command {
+        Command::Inspect(a) => cli::inspect::run(a),
+        Command::Replay(a) => cli::replay::run(a),
+    }
+}
