@@ -1,0 +1,165 @@
+//! The one gated measurement update, shared by the notes' linear Kalman filter and the
+//! aided-INS error-state filter.
+//!
+//! For a measurement y = C x + z, z ~ N(0, R) (the notes' y_k = C x_k + z_k, Sz = R):
+//!   ν = y − C x̂                    innovation
+//!   S = C P Cᵀ + R                  innovation covariance
+//!   d² = νᵀ S⁻¹ ν                   normalised innovation squared (χ² with m dof)
+//!   K = P Cᵀ S⁻¹                    gain
+//!   x̂ ← x̂ + K ν
+//!   P ← (I − K C) P (I − K C)ᵀ + K R Kᵀ   Joseph form (Bucy & Joseph 1968; Simon,
+//!                                          *Optimal State Estimation* 2006, eq. 5.19)
+//! A measurement whose d² exceeds the gate threshold (a χ² quantile) is rejected and leaves
+//! x̂ and P untouched.
+
+use nalgebra::{SMatrix, SVector};
+
+/// Result of one gated update: everything a status record needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateResult<const M: usize> {
+    pub innovation: SVector<f64, M>,
+    pub innovation_cov: SMatrix<f64, M, M>,
+    /// νᵀ S⁻¹ ν.
+    pub nis: f64,
+    /// nis / gate threshold (> 1: rejected by the gate).
+    pub test_ratio: f64,
+    pub outcome: Outcome,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    Fused,
+    /// Failed the chi-square gate.
+    Gated,
+    /// S not positive definite, or a non-finite value in the inputs.
+    Invalid,
+}
+
+impl<const M: usize> UpdateResult<M> {
+    pub fn fused(&self) -> bool {
+        self.outcome == Outcome::Fused
+    }
+}
+
+/// Gated Joseph-form update of state `x` and covariance `p` with innovation `innov` = y − C x̂,
+/// measurement matrix `c` and measurement covariance `r`. `gate` is the χ² threshold on the NIS
+/// (use `f64::INFINITY` for no gate). When `force` is true, the update is applied even if the
+/// gate fails (used for deliberate resets), but the test ratio is still reported.
+pub fn gated_update<const N: usize, const M: usize>(
+    x: &mut SVector<f64, N>,
+    p: &mut SMatrix<f64, N, N>,
+    innov: &SVector<f64, M>,
+    c: &SMatrix<f64, M, N>,
+    r: &SMatrix<f64, M, M>,
+    gate: f64,
+) -> UpdateResult<M> {
+    let pct = *p * c.transpose(); // N×M
+    let s = c * pct + r;
+    let invalid = UpdateResult {
+        innovation: *innov,
+        innovation_cov: s,
+        nis: f64::NAN,
+        test_ratio: f64::NAN,
+        outcome: Outcome::Invalid,
+    };
+    if !innov.iter().all(|v| v.is_finite()) || !s.iter().all(|v| v.is_finite()) {
+        return invalid;
+    }
+    let Some(chol) = s.cholesky() else {
+        return invalid;
+    };
+    let s_inv_nu = chol.solve(innov);
+    let nis = innov.dot(&s_inv_nu);
+    let test_ratio = nis / gate;
+    if test_ratio > 1.0 {
+        return UpdateResult {
+            innovation: *innov,
+            innovation_cov: s,
+            nis,
+            test_ratio,
+            outcome: Outcome::Gated,
+        };
+    }
+    // K = P Cᵀ S⁻¹, computed as (S⁻¹ (P Cᵀ)ᵀ)ᵀ since S is symmetric.
+    let k: SMatrix<f64, N, M> = chol.solve(&pct.transpose()).transpose();
+    *x += k * innov;
+    let a = SMatrix::<f64, N, N>::identity() - k * c;
+    let mut pn = a * *p * a.transpose() + k * r * k.transpose();
+    symmetrize(&mut pn);
+    *p = pn;
+    UpdateResult {
+        innovation: *innov,
+        innovation_cov: s,
+        nis,
+        test_ratio,
+        outcome: Outcome::Fused,
+    }
+}
+
+/// P ← (P + Pᵀ)/2: removes the asymmetry that rounding leaves.
+pub fn symmetrize<const N: usize>(p: &mut SMatrix<f64, N, N>) {
+    for i in 0..N {
+        for j in (i + 1)..N {
+            let m = 0.5 * (p[(i, j)] + p[(j, i)]);
+            p[(i, j)] = m;
+            p[(j, i)] = m;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix2, Vector1, Vector2};
+
+    #[test]
+    fn scalar_update_matches_closed_form() {
+        // Scalar: K = P/(P+R), P⁺ = P R/(P+R).
+        let mut x = SVector::<f64, 1>::new(1.0);
+        let mut p = SMatrix::<f64, 1, 1>::new(4.0);
+        let c = SMatrix::<f64, 1, 1>::new(1.0);
+        let r = SMatrix::<f64, 1, 1>::new(1.0);
+        let res = gated_update(&mut x, &mut p, &Vector1::new(2.0), &c, &r, f64::INFINITY);
+        assert!(res.fused());
+        assert!((x[0] - (1.0 + 0.8 * 2.0)).abs() < 1e-12);
+        assert!((p[(0, 0)] - 0.8).abs() < 1e-12);
+        assert!((res.nis - 4.0 / 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn gate_rejects_and_leaves_state() {
+        let mut x = Vector2::new(0.0, 0.0);
+        let mut p = Matrix2::identity();
+        let c = SMatrix::<f64, 1, 2>::new(1.0, 0.0);
+        let r = SMatrix::<f64, 1, 1>::new(1.0);
+        let res = gated_update(&mut x, &mut p, &Vector1::new(10.0), &c, &r, 9.0);
+        assert_eq!(res.outcome, Outcome::Gated);
+        assert!((res.test_ratio - 50.0 / 9.0).abs() < 1e-12);
+        assert_eq!(x, Vector2::zeros());
+        assert_eq!(p, Matrix2::identity());
+    }
+
+    #[test]
+    fn nan_innovation_is_invalid() {
+        let mut x = Vector2::new(0.0, 0.0);
+        let mut p = Matrix2::identity();
+        let c = SMatrix::<f64, 1, 2>::new(1.0, 0.0);
+        let r = SMatrix::<f64, 1, 1>::new(1.0);
+        let res = gated_update(&mut x, &mut p, &Vector1::new(f64::NAN), &c, &r, 9.0);
+        assert_eq!(res.outcome, Outcome::Invalid);
+        assert_eq!(p, Matrix2::identity());
+    }
+
+    #[test]
+    fn joseph_keeps_covariance_psd_with_tiny_r() {
+        let mut x = Vector2::zeros();
+        let mut p = Matrix2::new(1e6, 0.0, 0.0, 1e6);
+        let c = SMatrix::<f64, 1, 2>::new(1.0, 1.0);
+        let r = SMatrix::<f64, 1, 1>::new(1e-9);
+        for _ in 0..100 {
+            gated_update(&mut x, &mut p, &Vector1::new(0.0), &c, &r, f64::INFINITY);
+        }
+        let eig = p.symmetric_eigenvalues();
+        assert!(eig.iter().all(|e| *e >= -1e-9), "{eig:?}");
+    }
+}
