@@ -1,0 +1,65 @@
+//! Barometric height aiding.
+//!
+//! Pressure altitude from the ICAO standard atmosphere (troposphere; ICAO Doc 7488):
+//!   h_baro = (T₀/L) (1 − (p/p₀)^(R L / g₀)) = 44 330.77 m · (1 − (p / 101 325 Pa)^0.190 263)
+//! Model: h_baro = h + b_baro + n, n ~ N(0, σ²), h = −p_D, so
+//!   ν = h_baro − (ĥ + b̂),  H = [∂/∂δp_D = −1, ∂/∂δb_baro = +1].
+
+use crate::estimate::AidKind;
+use crate::filter::estimator::Estimator;
+use crate::filter::state::{Hmat, BARO, POS};
+use crate::sample::Baro;
+use nalgebra::{SMatrix, SVector};
+
+/// ISA pressure altitude, m, of a static pressure in Pa.
+pub fn pressure_altitude_m(pressure_pa: f64) -> f64 {
+    44_330.77 * (1.0 - (pressure_pa / 101_325.0).powf(0.190_263))
+}
+
+impl Estimator {
+    pub(crate) fn on_baro(&mut self, t_us: u64, b: &Baro) {
+        if !(b.pressure_pa.is_finite() && b.pressure_pa > 1_000.0 && b.pressure_pa < 120_000.0) {
+            tracing::warn!(t_us, p = b.pressure_pa, "baro sample out of range rejected");
+            self.counters.samples_ignored += 1;
+            return;
+        }
+        let h_baro = pressure_altitude_m(b.pressure_pa);
+        self.last_baro = Some((t_us, h_baro));
+        if !self.aligned || self.kind() != crate::filter::config::FilterKind::Eskf {
+            return;
+        }
+        self.flush_cov();
+        let Some(nav) = self.state_at(t_us) else {
+            return;
+        };
+        let predicted = nav.h_m + self.nominal.baro_bias_m;
+        let mut h = Hmat::<1>::zeros();
+        h[(0, POS + 2)] = -1.0;
+        h[(0, BARO)] = 1.0;
+        let r = SMatrix::<f64, 1, 1>::new(self.cfg.baro_sd_m.powi(2));
+        let gate = self.gates.baro;
+        self.fuse(
+            AidKind::Baro,
+            t_us,
+            &SVector::<f64, 1>::new(h_baro),
+            &SVector::<f64, 1>::new(h_baro - predicted),
+            &h,
+            &r,
+            gate,
+        );
+        self.health.vertical_ok = self.status(AidKind::Baro).fused;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn isa_reference_points() {
+        // ICAO standard atmosphere table: 0 m → 101 325 Pa, 1 000 m → 89 874.6 Pa, 5 000 m → 54 019.9 Pa.
+        assert!(pressure_altitude_m(101_325.0).abs() < 1e-9);
+        assert!((pressure_altitude_m(89_874.6) - 1000.0).abs() < 0.5);
+        assert!((pressure_altitude_m(54_019.9) - 5000.0).abs() < 2.0);
+    }
+}

@@ -1,0 +1,198 @@
+//! GPS position and velocity aiding, treating GPS as spoofable.
+//!
+//! A fix reported at `time_usec` is valid `gps_delay_ms` earlier; it is compared with the
+//! state history at that time of validity. Position (NED about the origin, m):
+//!   ν = z_ned − p̂_ned(t_v),  H = [I₃ on δp],  R = diag(σ_h², σ_h², σ_v²)
+//! Velocity: GPS_RAW_INT gives ground speed s and course χ only, so
+//!   z = (s cos χ, s sin χ) (NED north/east, m/s),  H = [I₂ on δv_N,E]  (3-D when NED is sent).
+//! A fix that fails its χ² gate is rejected and the inertial solution holds; the filter never
+//! jumps onto GPS by itself (unless `gps_reset_after_s` asks for EKF3-like behaviour), so a
+//! glitch or a spoofer cannot drag it. With `kind = reset` the notes' Fig. 6.20 scheme runs
+//! instead: the free inertial position is reset to each fix.
+
+use crate::estimate::{AidKind, GeoOrigin};
+use crate::filter::config::FilterKind;
+use crate::filter::estimator::Estimator;
+use crate::filter::events::Severity;
+use crate::filter::state::{ErrVec, Hmat, POS, VEL};
+use crate::ins::earth::ned_offset;
+use crate::sample::{Gps, GpsVelocity};
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+
+impl Estimator {
+    pub(crate) fn on_gps(&mut self, t_us: u64, g: &Gps) {
+        if g.fix_type < self.cfg.gps_min_fix
+            || !(g.lat_rad.is_finite() && g.lon_rad.is_finite() && g.alt_msl_m.is_finite())
+        {
+            return;
+        }
+        if t_us == self.last_gps_fix_us {
+            return; // a repeated fix
+        }
+        self.last_gps_fix_us = t_us;
+        self.last_gps = Some((t_us, *g));
+        if !self.aligned {
+            return;
+        }
+        let Some(origin) = self.origin else {
+            self.set_origin_from(t_us, g);
+            return;
+        };
+        let t_valid = t_us.saturating_sub((self.cfg.gps_delay_ms * 1e3) as u64);
+        self.flush_cov();
+        let Some(nav) = self.state_at(t_valid) else {
+            return;
+        };
+        let o = (origin.lat_rad, origin.lon_rad, origin.alt_msl_m);
+        let z = ned_offset(o, g.lat_rad, g.lon_rad, g.alt_msl_m);
+        let p_hat = ned_offset(o, nav.lat_rad, nav.lon_rad, nav.h_m);
+        let sd_h = g.h_acc_m.unwrap_or(0.0).max(self.cfg.gps_pos_sd_min_m);
+        let sd_v = g.v_acc_m.unwrap_or(0.0).max(self.cfg.gps_alt_sd_min_m);
+        match self.kind() {
+            FilterKind::Ins => {}
+            FilterKind::Reset => self.reset_position(t_us, &(z - p_hat), sd_h, sd_v),
+            FilterKind::Eskf => {
+                self.fuse_gps_velocity(t_us, g, &nav.v_ned);
+                self.fuse_gps_position(t_us, &z, &(z - p_hat), sd_h, sd_v);
+            }
+        }
+    }
+
+    fn set_origin_from(&mut self, t_us: u64, g: &Gps) {
+        if !self.gps_good_for_origin(g) {
+            return;
+        }
+        self.origin = Some(GeoOrigin {
+            lat_rad: g.lat_rad,
+            lon_rad: g.lon_rad,
+            alt_msl_m: g.alt_msl_m,
+        });
+        self.health.has_origin = true;
+        self.nominal.nav.lat_rad = g.lat_rad;
+        self.nominal.nav.lon_rad = g.lon_rad;
+        self.nominal.nav.h_m = g.alt_msl_m;
+        let sd_h = g.h_acc_m.unwrap_or(5.0).max(self.cfg.gps_pos_sd_min_m);
+        self.reset_block(POS, 2, sd_h * sd_h);
+        let sd_v = g.v_acc_m.unwrap_or(10.0).max(self.cfg.gps_alt_sd_min_m);
+        self.reset_block(POS + 2, 1, sd_v * sd_v);
+        self.history.clear();
+        self.event(
+            t_us,
+            Severity::Info,
+            format!(
+                "origin set at {:.7} {:.7} {:.1} m MSL",
+                g.lat_rad.to_degrees(),
+                g.lon_rad.to_degrees(),
+                g.alt_msl_m
+            ),
+        );
+    }
+
+    fn fuse_gps_velocity(&mut self, t_us: u64, g: &Gps, v_hat: &Vector3<f64>) {
+        let sd = g.vel_acc_mps.unwrap_or(0.0).max(self.cfg.gps_vel_sd_min_mps);
+        match g.velocity {
+            GpsVelocity::SpeedCourse {
+                speed_mps,
+                course_rad,
+            } => {
+                if !(speed_mps.is_finite() && course_rad.is_finite()) {
+                    return;
+                }
+                let z = Vector2::new(speed_mps * course_rad.cos(), speed_mps * course_rad.sin());
+                let mut h = Hmat::<2>::zeros();
+                h[(0, VEL)] = 1.0;
+                h[(1, VEL + 1)] = 1.0;
+                let innov = z - Vector2::new(v_hat.x, v_hat.y);
+                let r = Matrix2::identity() * sd * sd;
+                let gate = self.gates.gps_vel2;
+                self.fuse(AidKind::GpsVel, t_us, &z, &innov, &h, &r, gate);
+            }
+            GpsVelocity::Ned(v) => {
+                if !v.iter().all(|x| x.is_finite()) {
+                    return;
+                }
+                let mut h = Hmat::<3>::zeros();
+                h.fixed_view_mut::<3, 3>(0, VEL)
+                    .copy_from(&Matrix3::identity());
+                let r = Matrix3::from_diagonal(&Vector3::new(sd * sd, sd * sd, (1.5 * sd).powi(2)));
+                let gate = self.gates.gps_vel3;
+                self.fuse(AidKind::GpsVel, t_us, &v, &(v - v_hat), &h, &r, gate);
+            }
+            GpsVelocity::None => {}
+        }
+    }
+
+    fn fuse_gps_position(
+        &mut self,
+        t_us: u64,
+        z: &Vector3<f64>,
+        innov: &Vector3<f64>,
+        sd_h: f64,
+        sd_v: f64,
+    ) {
+        let mut h = Hmat::<3>::zeros();
+        h.fixed_view_mut::<3, 3>(0, POS)
+            .copy_from(&Matrix3::identity());
+        let r = Matrix3::from_diagonal(&Vector3::new(sd_h * sd_h, sd_h * sd_h, sd_v * sd_v));
+        let gate = self.gates.gps_pos;
+        let res = self.fuse(AidKind::GpsPos, t_us, z, innov, &h, &r, gate);
+        if res.fused() {
+            self.last_pos_fused_us = t_us;
+            if let Some(since) = self.gps_pos_rejected_since.take() {
+                if self.health.gps_glitch {
+                    self.event(
+                        t_us,
+                        Severity::Notice,
+                        format!(
+                            "GPS position accepted again after {:.1} s of rejection",
+                            (t_us.saturating_sub(since)) as f64 * 1e-6
+                        ),
+                    );
+                }
+            }
+            self.health.gps_glitch = false;
+            return;
+        }
+        let since = *self.gps_pos_rejected_since.get_or_insert(t_us);
+        let rejected_s = t_us.saturating_sub(since) as f64 * 1e-6;
+        if rejected_s > self.cfg.gps_glitch_timeout_s && !self.health.gps_glitch {
+            self.health.gps_glitch = true;
+            self.event(
+                t_us,
+                Severity::Warning,
+                format!(
+                    "GPS position rejected for {rejected_s:.1} s (innovation {:.1} m, test ratio {:.0}): glitch or spoofing suspected, holding inertial solution",
+                    innov.norm(),
+                    res.test_ratio
+                ),
+            );
+        }
+        let reset_after = self.cfg.gps_reset_after_s;
+        if reset_after > 0.0 && rejected_s > reset_after && self.status(AidKind::GpsVel).fused {
+            self.event(
+                t_us,
+                Severity::Warning,
+                format!("GPS position reset after {rejected_s:.1} s of rejection (gps_reset_after_s)"),
+            );
+            self.reset_position(t_us, innov, sd_h, sd_v);
+            self.gps_pos_rejected_since = None;
+            self.health.gps_glitch = false;
+        }
+    }
+
+    /// Move the position by `shift` (NED, m) and reset its covariance to the fix's (Fig. 6.20).
+    pub(crate) fn reset_position(&mut self, t_us: u64, shift: &Vector3<f64>, sd_h: f64, sd_v: f64) {
+        let mut dx = ErrVec::zeros();
+        dx.fixed_rows_mut::<3>(POS).copy_from(shift);
+        self.nominal.inject(&dx);
+        self.history.correct(&dx);
+        self.reset_block(POS, 2, sd_h * sd_h);
+        self.reset_block(POS + 2, 1, sd_v * sd_v);
+        self.last_pos_fused_us = t_us;
+        let st = &mut self.aid[AidKind::GpsPos.index()];
+        st.t_us = t_us;
+        st.innovation = [shift.x, shift.y, shift.z];
+        st.fused = true;
+        st.fused_count += 1;
+    }
+}

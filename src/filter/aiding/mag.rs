@@ -1,0 +1,65 @@
+//! Magnetometer heading aiding with a declination state.
+//!
+//! The body field rotated to NED with the estimated attitude, m_n = Ĉ_nb m_b, points at
+//! horizontal angle α = atan2(m_E, m_N), which for the true attitude equals the declination D.
+//! With C_nb,true = (I + [δθ×]) Ĉ_nb: m_n,true = m_n − [m_n×] δθ, so to first order
+//!   α(m_n) = D̂ + δD + J [m_n×] δθ,   J = ∂α/∂m_n = (−m_E, m_N, 0) / (m_N² + m_E²)
+//! ν = wrap(α − D̂), H = [J [m_n×] on δθ, +1 on δD]. The tilt terms carry the field's
+//! inclination into the heading, as they should.
+
+use crate::estimate::AidKind;
+use crate::filter::estimator::Estimator;
+use crate::filter::state::{Hmat, ATT, DECL};
+use crate::ins::rotation::{skew, wrap_pi};
+use nalgebra::{RowVector3, SMatrix, SVector, Vector3};
+
+/// Minimum interval between fused magnetometer samples, µs (RAW_IMU carries the field at
+/// the IMU rate; 10 Hz is plenty for heading and keeps correlated noise from over-counting).
+const MAG_INTERVAL_US: u64 = 100_000;
+
+impl Estimator {
+    pub(crate) fn on_mag(&mut self, t_us: u64, m_b: &Vector3<f64>) {
+        let norm = m_b.norm();
+        if !norm.is_finite() || !(0.05..5.0).contains(&norm) {
+            self.counters.samples_ignored += 1;
+            return;
+        }
+        self.last_mag = Some((t_us, *m_b));
+        if !self.aligned
+            || !self.cfg.use_mag
+            || self.kind() != crate::filter::config::FilterKind::Eskf
+            || t_us < self.last_mag_fused_us + MAG_INTERVAL_US
+        {
+            return;
+        }
+        self.last_mag_fused_us = t_us;
+        self.flush_cov();
+        let Some(nav) = self.state_at(t_us) else {
+            return;
+        };
+        let m_n = nav.q_nb * m_b;
+        let horiz2 = m_n.x * m_n.x + m_n.y * m_n.y;
+        if horiz2 < 1e-4 {
+            return;
+        }
+        let alpha = m_n.y.atan2(m_n.x);
+        let j = RowVector3::new(-m_n.y, m_n.x, 0.0) / horiz2;
+        let h_att = j * skew(&m_n);
+        let mut h = Hmat::<1>::zeros();
+        h.fixed_view_mut::<1, 3>(0, ATT).copy_from(&h_att);
+        h[(0, DECL)] = 1.0;
+        let r = SMatrix::<f64, 1, 1>::new(self.cfg.mag_heading_sd_deg.to_radians().powi(2));
+        let innov = wrap_pi(alpha - self.nominal.declination_rad);
+        let gate = self.gates.mag;
+        let res = self.fuse(
+            AidKind::Mag,
+            t_us,
+            &SVector::<f64, 1>::new(alpha),
+            &SVector::<f64, 1>::new(innov),
+            &h,
+            &r,
+            gate,
+        );
+        self.health.heading_ok = res.fused();
+    }
+}

@@ -1,0 +1,246 @@
+//! Initial alignment: level from the accelerometers while the vehicle is still, heading from
+//! the magnetometer (tilt-compensated, plus the World Magnetic Model's declination), gyro bias
+//! from the mean rate at rest.
+//!
+//! Levelling (Groves eq. 5.101, body FRD, f the mean specific force at rest ≈ −g):
+//!   φ = atan2(−f_y, −f_z),  θ = atan(f_x / √(f_y² + f_z²))
+//! Heading: the magnetometer rotated to the local level frame by (φ, θ) gives the magnetic
+//! heading ψ_m = atan2(−m_y', m_x'); true heading ψ = ψ_m + D (declination).
+
+use crate::sample::Imu;
+use nalgebra::Vector3;
+
+/// Collects IMU samples in fixed windows and reports the latest window's statistics.
+#[derive(Debug, Clone)]
+pub struct Leveller {
+    window_us: u64,
+    start_us: Option<u64>,
+    n: usize,
+    sum_f: Vector3<f64>,
+    sum_f2: Vector3<f64>,
+    sum_w: Vector3<f64>,
+    sum_w2: Vector3<f64>,
+    /// The last complete window.
+    pub last: Option<WindowStats>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindowStats {
+    pub end_us: u64,
+    pub n: usize,
+    pub mean_f: Vector3<f64>,
+    pub sd_f: Vector3<f64>,
+    pub mean_w: Vector3<f64>,
+    pub sd_w: Vector3<f64>,
+}
+
+impl WindowStats {
+    pub fn is_static(&self, accel_sd: f64, gyro_sd: f64) -> bool {
+        self.sd_f.max() < accel_sd && self.sd_w.max() < gyro_sd && self.n >= 10
+    }
+
+    /// Roll and pitch (rad) from the mean specific force.
+    pub fn level(&self) -> (f64, f64) {
+        let f = self.mean_f;
+        let roll = (-f.y).atan2(-f.z);
+        let pitch = f.x.atan2((f.y * f.y + f.z * f.z).sqrt());
+        (roll, pitch)
+    }
+}
+
+impl Leveller {
+    pub fn new(window_s: f64) -> Self {
+        Self {
+            window_us: (window_s * 1e6) as u64,
+            start_us: None,
+            n: 0,
+            sum_f: Vector3::zeros(),
+            sum_f2: Vector3::zeros(),
+            sum_w: Vector3::zeros(),
+            sum_w2: Vector3::zeros(),
+            last: None,
+        }
+    }
+
+    pub fn push(&mut self, t_us: u64, imu: &Imu) {
+        let start = *self.start_us.get_or_insert(t_us);
+        self.n += 1;
+        self.sum_f += imu.accel_mps2;
+        self.sum_f2 += imu.accel_mps2.component_mul(&imu.accel_mps2);
+        self.sum_w += imu.gyro_rps;
+        self.sum_w2 += imu.gyro_rps.component_mul(&imu.gyro_rps);
+        if t_us.saturating_sub(start) >= self.window_us {
+            let n = self.n as f64;
+            let mean_f = self.sum_f / n;
+            let mean_w = self.sum_w / n;
+            let var = |s2: &Vector3<f64>, m: &Vector3<f64>| {
+                (s2 / n - m.component_mul(m)).map(|v| v.max(0.0).sqrt())
+            };
+            self.last = Some(WindowStats {
+                end_us: t_us,
+                n: self.n,
+                mean_f,
+                sd_f: var(&self.sum_f2, &mean_f),
+                mean_w,
+                sd_w: var(&self.sum_w2, &mean_w),
+            });
+            *self = Self {
+                last: self.last,
+                ..Self::new(self.window_us as f64 * 1e-6)
+            };
+        }
+    }
+}
+
+/// Magnetic heading (rad) of body-frame field `m_b` at roll/pitch (rad): the field rotated to
+/// the level frame, ψ_m = atan2(−m_y', m_x') (Caruso, *Applications of Magnetoresistive
+/// Sensors in Navigation Systems*, SAE 970602).
+pub fn magnetic_heading(m_b: &Vector3<f64>, roll: f64, pitch: f64) -> f64 {
+    let (sr, cr) = roll.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    let xh = m_b.x * cp + m_b.y * sr * sp + m_b.z * cr * sp;
+    let yh = m_b.y * cr - m_b.z * sr;
+    (-yh).atan2(xh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ins::rotation::quat_from_euler;
+
+    #[test]
+    fn level_and_heading_recover_attitude() {
+        let (r, p, y) = (0.1, -0.2, 0.7);
+        let q = quat_from_euler(r, p, y);
+        // At rest the accelerometer reads −g rotated into the body.
+        let f_b = q.inverse() * Vector3::new(0.0, 0.0, -9.8);
+        let mut lv = Leveller::new(0.5);
+        for k in 0..200u64 {
+            lv.push(
+                k * 5000,
+                &Imu {
+                    gyro_rps: Vector3::zeros(),
+                    accel_mps2: f_b,
+                    temperature_c: None,
+                },
+            );
+        }
+        let st = lv.last.expect("window");
+        assert!(st.is_static(0.1, 0.01));
+        let (r2, p2) = st.level();
+        assert!((r2 - r).abs() < 1e-9 && (p2 - p).abs() < 1e-9);
+        // Field with 0.2 G north and 0.5 G down, no declination.
+        let m_b = q.inverse() * Vector3::new(0.2, 0.0, 0.5);
+        assert!((magnetic_heading(&m_b, r2, p2) - y).abs() < 1e-9);
+    }
+}
+
+use super::estimator::Estimator;
+use super::events::Severity;
+use crate::estimate::GeoOrigin;
+use crate::ins::rotation::quat_from_euler;
+
+impl Estimator {
+    /// A GPS fix good enough to set the origin.
+    pub(crate) fn gps_good_for_origin(&self, g: &crate::sample::Gps) -> bool {
+        g.fix_type >= self.cfg.gps_min_fix
+            && g.lat_rad.is_finite()
+            && g.lon_rad.is_finite()
+            && g.alt_msl_m.is_finite()
+            && g.h_acc_m.is_none_or(|h| h <= self.cfg.gps_origin_max_hacc_m)
+    }
+
+    /// Align when the vehicle is still (or after the timeout) and GPS/mag are present.
+    pub(crate) fn try_align(&mut self, t_us: u64) {
+        let Some(stats) = self.leveller.last else {
+            return;
+        };
+        let elapsed_s = t_us.saturating_sub(self.first_imu_us.unwrap_or(t_us)) as f64 * 1e-6;
+        let timed_out = elapsed_s > self.cfg.align_timeout_s;
+        let is_static = stats.is_static(self.cfg.static_accel_sd_mps2, self.cfg.static_gyro_sd_rps);
+        let gps = self
+            .last_gps
+            .filter(|(_, g)| self.gps_good_for_origin(g))
+            .map(|(_, g)| g);
+        let mag = self.last_mag.map(|(_, m)| m).filter(|_| self.cfg.use_mag);
+        let mag_ready = mag.is_some() || !self.cfg.use_mag;
+        if !((is_static || timed_out) && ((gps.is_some() && mag_ready) || timed_out)) {
+            return;
+        }
+        let (roll, pitch) = stats.level();
+        let (lat, lon, alt) = match gps {
+            Some(g) => (g.lat_rad, g.lon_rad, g.alt_msl_m),
+            None => (0.0, 0.0, 0.0),
+        };
+        // Declination from the World Magnetic Model at the fix (0 without a position).
+        let decl = gps
+            .and_then(|_| crate::ins::wmm::field(lat, lon, alt, self.cfg.wmm_year))
+            .map(|f| f.declination_rad)
+            .unwrap_or(0.0);
+        let (yaw, yaw_sd) = match mag {
+            Some(m) => (
+                magnetic_heading(&m, roll, pitch) + decl,
+                self.cfg.yaw_init_sd_deg.to_radians(),
+            ),
+            None => (0.0, std::f64::consts::PI / 2.0),
+        };
+        let q = quat_from_euler(roll, pitch, yaw);
+        self.nominal.nav = crate::ins::mechanization::NavState {
+            lat_rad: lat,
+            lon_rad: lon,
+            h_m: alt,
+            v_ned: Vector3::zeros(),
+            q_nb: q,
+        };
+        self.nominal.declination_rad = decl;
+        // At rest the gyro reads its bias plus the earth rate resolved in the body frame.
+        self.nominal.gyro_bias = if is_static {
+            let w_ie_b = if self.cfg.earth_rate {
+                q.inverse() * crate::ins::earth::earth_rate_ned(lat)
+            } else {
+                Vector3::zeros()
+            };
+            stats.mean_w - w_ie_b
+        } else {
+            Vector3::zeros()
+        };
+        let (pos_sd, alt_sd) = match gps {
+            Some(g) => (
+                g.h_acc_m.unwrap_or(5.0).max(self.cfg.gps_pos_sd_min_m),
+                g.v_acc_m.unwrap_or(10.0).max(self.cfg.gps_alt_sd_min_m),
+            ),
+            None => (1e3, 1e2),
+        };
+        self.init_covariance(pos_sd, alt_sd, yaw_sd);
+        if let Some((_, h_baro)) = self.last_baro {
+            self.nominal.baro_bias_m = h_baro - alt;
+        }
+        if gps.is_some() {
+            self.origin = Some(GeoOrigin {
+                lat_rad: lat,
+                lon_rad: lon,
+                alt_msl_m: alt,
+            });
+            self.health.has_origin = true;
+        }
+        self.aligned = true;
+        self.health.aligned = true;
+        self.history.clear();
+        self.event(
+            t_us,
+            Severity::Info,
+            format!(
+                "aligned{}: roll {:.1} pitch {:.1} yaw {:.1} deg (declination {:.1}), origin {}",
+                if timed_out && !is_static { " (moving, timeout)" } else { "" },
+                roll.to_degrees(),
+                pitch.to_degrees(),
+                crate::ins::rotation::wrap_pi(yaw).to_degrees(),
+                decl.to_degrees(),
+                match gps {
+                    Some(g) => format!("{:.7} {:.7} {:.1} m MSL", g.lat_rad.to_degrees(), g.lon_rad.to_degrees(), g.alt_msl_m),
+                    None => "none (no GPS)".to_string(),
+                }
+            ),
+        );
+    }
+}

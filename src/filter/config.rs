@@ -1,0 +1,149 @@
+//! Filter settings: noise densities, aiding noise floors, gates, delays. Every field has a
+//! default that works for ArduPilot and PX4 copters and planes without per-log tuning; the
+//! `[filter]` table of the TOML config overrides any of them.
+
+use serde::{Deserialize, Serialize};
+
+/// Which aiding scheme runs (the notes' Fig. 6.21 against Fig. 6.20, and no aiding at all).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum FilterKind {
+    /// Error-state Kalman filter aided by GPS, baro, magnetometer (Fig. 6.21).
+    #[default]
+    Eskf,
+    /// Free inertial solution whose position (and velocity) is reset to each GPS fix (Fig. 6.20).
+    Reset,
+    /// Unaided inertial navigation after alignment.
+    Ins,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilterConfig {
+    /// Aiding scheme: "eskf", "reset" or "ins".
+    pub kind: FilterKind,
+    /// Gyro white-noise density (angle random walk), rad/s/√Hz.
+    pub gyro_noise_rps: f64,
+    /// Accelerometer white-noise density (velocity random walk), m/s²/√Hz.
+    pub accel_noise_mps2: f64,
+    /// Gyro bias random walk (rate random walk), rad/s²/√Hz.
+    pub gyro_bias_rw_rps2: f64,
+    /// Accelerometer bias random walk, m/s³/√Hz.
+    pub accel_bias_rw_mps3: f64,
+    /// Gyro bias instability (informational, from `mavins calibrate`), rad/s.
+    pub gyro_bias_instability_rps: f64,
+    /// Accelerometer bias instability (informational), m/s².
+    pub accel_bias_instability_mps2: f64,
+    /// Initial 1-σ of the gyro bias, rad/s.
+    pub gyro_bias_init_sd_rps: f64,
+    /// Initial 1-σ of the accelerometer bias, m/s².
+    pub accel_bias_init_sd_mps2: f64,
+    /// Initial 1-σ of roll and pitch after levelling, deg.
+    pub tilt_init_sd_deg: f64,
+    /// Initial 1-σ of heading after magnetometer alignment, deg.
+    pub yaw_init_sd_deg: f64,
+    /// Use the WGS-84 gravity model (true) or the constant 9.80665 m/s² (false).
+    pub wgs84_gravity: bool,
+    /// Include earth rate and transport rate in the mechanization.
+    pub earth_rate: bool,
+
+    /// GPS horizontal position 1-σ floor, m (the receiver's h_acc is used when larger).
+    pub gps_pos_sd_min_m: f64,
+    /// GPS vertical position 1-σ floor, m (v_acc is used when larger).
+    pub gps_alt_sd_min_m: f64,
+    /// GPS velocity 1-σ floor, m/s (vel_acc is used when larger).
+    pub gps_vel_sd_min_mps: f64,
+    /// Age of a GPS fix at its reported time (`time_usec` − true time of validity), ms.
+    pub gps_delay_ms: f64,
+    /// Minimum fix type accepted (3 = 3D).
+    pub gps_min_fix: u8,
+    /// Horizontal accuracy needed to set the origin, m.
+    pub gps_origin_max_hacc_m: f64,
+    /// Chi-square gate probability for GPS position and velocity.
+    pub gps_gate_prob: f64,
+    /// GPS position rejected this long (s) raises the glitch flag and a STATUSTEXT.
+    pub gps_glitch_timeout_s: f64,
+    /// If > 0: after GPS position has been rejected this long (s) with velocity still agreeing,
+    /// reset position onto GPS (EKF3-like). 0 disables: a spoofer cannot drag the filter.
+    pub gps_reset_after_s: f64,
+
+    /// Baro height 1-σ, m.
+    pub baro_sd_m: f64,
+    /// Baro bias random walk, m/√s.
+    pub baro_bias_rw_mps: f64,
+    /// Chi-square gate probability for baro.
+    pub baro_gate_prob: f64,
+
+    /// Fuse magnetometer heading.
+    pub use_mag: bool,
+    /// Magnetometer heading 1-σ, deg.
+    pub mag_heading_sd_deg: f64,
+    /// Declination random walk, deg/√s (lets GPS-velocity heading refine the magnetic model).
+    pub declination_rw_deg: f64,
+    /// Initial 1-σ of the declination from the magnetic model, deg.
+    pub declination_init_sd_deg: f64,
+    /// Decimal year for the World Magnetic Model.
+    pub wmm_year: f64,
+    /// Chi-square gate probability for magnetometer heading.
+    pub mag_gate_prob: f64,
+
+    /// Fuse the autopilot's own ATTITUDE as a measurement (off: keeps the comparison independent).
+    pub use_attitude: bool,
+    /// 1-σ of the autopilot attitude when fused, deg.
+    pub attitude_sd_deg: f64,
+
+    /// IMU gaps longer than this (s) are not integrated across.
+    pub imu_max_gap_s: f64,
+    /// Length of the state history used to fuse delayed measurements, s.
+    pub history_s: f64,
+    /// Accelerometer/gyro thresholds for the stationary test used by alignment.
+    pub static_accel_sd_mps2: f64,
+    pub static_gyro_sd_rps: f64,
+    /// Align anyway after this long (s) without a stationary window.
+    pub align_timeout_s: f64,
+}
+
+impl Default for FilterConfig {
+    fn default() -> Self {
+        Self {
+            kind: FilterKind::Eskf,
+            gyro_noise_rps: 0.003,
+            accel_noise_mps2: 0.05,
+            gyro_bias_rw_rps2: 5e-5,
+            accel_bias_rw_mps3: 1e-3,
+            gyro_bias_instability_rps: 0.0,
+            accel_bias_instability_mps2: 0.0,
+            gyro_bias_init_sd_rps: 0.005,
+            accel_bias_init_sd_mps2: 0.2,
+            tilt_init_sd_deg: 2.0,
+            yaw_init_sd_deg: 5.0,
+            wgs84_gravity: true,
+            earth_rate: true,
+            gps_pos_sd_min_m: 0.5,
+            gps_alt_sd_min_m: 1.0,
+            gps_vel_sd_min_mps: 0.2,
+            gps_delay_ms: 80.0,
+            gps_min_fix: 3,
+            gps_origin_max_hacc_m: 5.0,
+            gps_gate_prob: 0.9999,
+            gps_glitch_timeout_s: 3.0,
+            gps_reset_after_s: 0.0,
+            baro_sd_m: 0.5,
+            baro_bias_rw_mps: 0.02,
+            baro_gate_prob: 0.9999,
+            use_mag: true,
+            mag_heading_sd_deg: 3.0,
+            declination_rw_deg: 0.005,
+            declination_init_sd_deg: 2.0,
+            wmm_year: 2026.5,
+            mag_gate_prob: 0.9999,
+            use_attitude: false,
+            attitude_sd_deg: 1.0,
+            imu_max_gap_s: 0.25,
+            history_s: 1.0,
+            static_accel_sd_mps2: 0.15,
+            static_gyro_sd_rps: 0.02,
+            align_timeout_s: 10.0,
+        }
+    }
+}

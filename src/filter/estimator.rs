@@ -1,0 +1,371 @@
+//! The aided-INS estimator: the pure core that turns `Sample`s into `Estimate`s.
+//!
+//! No I/O and no wall clock: the same samples give bit-identical output live and in replay.
+//! Per IMU sample it runs the strapdown mechanization on the nominal state and (at the
+//! covariance rate) the error-covariance prediction; aiding samples are fused at their own
+//! time of validity against the state history (`history.rs`) through the one gated update
+//! (`fuse.rs`); the aiding sources live in `aiding/`, one file each.
+
+use super::align::Leveller;
+use super::config::{FilterConfig, FilterKind};
+use super::events::{Event, Severity};
+use super::history::History;
+use super::nominal::Nominal;
+use super::predict::{propagate_cov, ProcessNoise};
+use super::state::{Cov, ATT, BA, BARO, BG, DECL, POS, VEL};
+use crate::estimate::{AidKind, AidStatus, Estimate, GeoOrigin, Health};
+use crate::ins::earth;
+use crate::ins::mechanization::{increments, propagate, MechanizationOptions, NavState};
+use crate::kalman::chi2;
+use crate::sample::{Gps, Imu, Sample, SampleData};
+use nalgebra::Vector3;
+
+/// Chi-square thresholds, computed once from the configured gate probabilities.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Gates {
+    pub gps_pos: f64,
+    pub gps_vel2: f64,
+    pub gps_vel3: f64,
+    pub baro: f64,
+    pub mag: f64,
+    pub attitude: f64,
+}
+
+/// Counters of what the estimator did with its input.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    pub imu_steps: u64,
+    pub imu_rejected: u64,
+    pub imu_gaps: u64,
+    pub samples_ignored: u64,
+    pub samples_too_old: u64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    pub(crate) cfg: FilterConfig,
+    pub(crate) mech: MechanizationOptions,
+    pub(crate) noise: ProcessNoise,
+    pub(crate) gates: Gates,
+    pub(crate) nominal: Nominal,
+    pub(crate) p: Cov,
+    pub(crate) history: History,
+    pub(crate) aid: [AidStatus; 10],
+    pub(crate) health: Health,
+    pub(crate) origin: Option<GeoOrigin>,
+    pub(crate) aligned: bool,
+    pub(crate) leveller: Leveller,
+    pub(crate) first_imu_us: Option<u64>,
+    pub(crate) last_imu: Option<(u64, Imu)>,
+    /// Covariance prediction pending: accumulated time and ∫ f_n dt since the last one.
+    pub(crate) cov_dt: f64,
+    pub(crate) cov_fn_dt: Vector3<f64>,
+    pub(crate) last_mag: Option<(u64, Vector3<f64>)>,
+    pub(crate) last_mag_fused_us: u64,
+    pub(crate) last_gps: Option<(u64, Gps)>,
+    pub(crate) last_gps_fix_us: u64,
+    pub(crate) last_pos_fused_us: u64,
+    pub(crate) last_baro: Option<(u64, f64)>,
+    pub(crate) gps_pos_rejected_since: Option<u64>,
+    pub(crate) counters: Counters,
+    pub(crate) events: Vec<Event>,
+}
+
+/// Covariance prediction interval, s (the filter's rate; the mechanization runs every IMU step).
+const COV_INTERVAL_S: f64 = 0.01;
+/// No accepted absolute position for this long (µs) means dead reckoning.
+const DEAD_RECKONING_US: u64 = 2_000_000;
+
+impl Estimator {
+    pub fn new(cfg: FilterConfig) -> Self {
+        let mech = MechanizationOptions {
+            earth_rate: cfg.earth_rate,
+            transport_rate: cfg.earth_rate,
+            constant_gravity: if cfg.wgs84_gravity {
+                None
+            } else {
+                Some(9.80665)
+            },
+        };
+        let gates = Gates {
+            gps_pos: chi2::quantile(cfg.gps_gate_prob, 3.0),
+            gps_vel2: chi2::quantile(cfg.gps_gate_prob, 2.0),
+            gps_vel3: chi2::quantile(cfg.gps_gate_prob, 3.0),
+            baro: chi2::quantile(cfg.baro_gate_prob, 1.0),
+            mag: chi2::quantile(cfg.mag_gate_prob, 1.0),
+            attitude: chi2::quantile(0.9999, 3.0),
+        };
+        let nav = NavState {
+            lat_rad: 0.0,
+            lon_rad: 0.0,
+            h_m: 0.0,
+            v_ned: Vector3::zeros(),
+            q_nb: nalgebra::UnitQuaternion::identity(),
+        };
+        Self {
+            noise: ProcessNoise::from_config(&cfg),
+            history: History::new(cfg.history_s),
+            leveller: Leveller::new(1.0),
+            cfg,
+            mech,
+            gates,
+            nominal: Nominal {
+                nav,
+                gyro_bias: Vector3::zeros(),
+                accel_bias: Vector3::zeros(),
+                baro_bias_m: 0.0,
+                declination_rad: 0.0,
+            },
+            p: Cov::identity(),
+            aid: [AidStatus::default(); 10],
+            health: Health::default(),
+            origin: None,
+            aligned: false,
+            first_imu_us: None,
+            last_imu: None,
+            cov_dt: 0.0,
+            cov_fn_dt: Vector3::zeros(),
+            last_mag: None,
+            last_mag_fused_us: 0,
+            last_gps: None,
+            last_gps_fix_us: 0,
+            last_pos_fused_us: 0,
+            last_baro: None,
+            gps_pos_rejected_since: None,
+            counters: Counters::default(),
+            events: Vec::new(),
+        }
+    }
+
+    pub fn config(&self) -> &FilterConfig {
+        &self.cfg
+    }
+
+    pub fn is_aligned(&self) -> bool {
+        self.aligned
+    }
+
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// Time of the latest IMU sample integrated, autopilot µs.
+    pub fn time_us(&self) -> Option<u64> {
+        self.last_imu.map(|(t, _)| t)
+    }
+
+    /// Take the events raised since the last call.
+    pub fn drain_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
+    pub(crate) fn event(&mut self, t_us: u64, severity: Severity, text: String) {
+        match severity {
+            Severity::Critical | Severity::Error => tracing::error!(t_s = t_us as f64 * 1e-6, "{text}"),
+            Severity::Warning => tracing::warn!(t_s = t_us as f64 * 1e-6, "{text}"),
+            _ => tracing::info!(t_s = t_us as f64 * 1e-6, "{text}"),
+        }
+        self.events.push(Event {
+            t_us,
+            severity,
+            text,
+        });
+    }
+
+    /// Feed one sample. Returns true when the sample was an IMU step that advanced an aligned
+    /// solution (a new estimate is available from `estimate()`).
+    pub fn push(&mut self, s: &Sample) -> bool {
+        match &s.data {
+            SampleData::Imu(imu) => return self.imu_step(s.t_us, imu),
+            SampleData::Mag(m) => self.on_mag(s.t_us, &m.field_gauss),
+            SampleData::Gps(g) => self.on_gps(s.t_us, g),
+            SampleData::Baro(b) => self.on_baro(s.t_us, b),
+            SampleData::Attitude(a) => self.on_attitude(s.t_us, a),
+            // Truth and the autopilot's own estimate are for scoring only; the other
+            // aiding kinds are not fused by this estimator yet.
+            _ => self.counters.samples_ignored += 1,
+        }
+        false
+    }
+
+    fn imu_step(&mut self, t_us: u64, imu: &Imu) -> bool {
+        if !(imu.gyro_rps.iter().all(|v| v.is_finite())
+            && imu.accel_mps2.iter().all(|v| v.is_finite()))
+        {
+            self.counters.imu_rejected += 1;
+            tracing::warn!(t_us, "IMU sample with non-finite values rejected");
+            return false;
+        }
+        self.first_imu_us.get_or_insert(t_us);
+        let Some((t_prev, prev)) = self.last_imu else {
+            self.last_imu = Some((t_us, *imu));
+            return false;
+        };
+        if t_us <= t_prev {
+            self.counters.imu_rejected += 1;
+            return false;
+        }
+        let dt = (t_us - t_prev) as f64 * 1e-6;
+        self.last_imu = Some((t_us, *imu));
+        if dt > self.cfg.imu_max_gap_s {
+            self.counters.imu_gaps += 1;
+            self.event(
+                t_us,
+                Severity::Warning,
+                format!("IMU gap of {dt:.3} s: not integrated, covariance inflated"),
+            );
+            if self.aligned {
+                // Grow the uncertainty as the process noise would have over the gap.
+                self.flush_cov();
+                let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
+                propagate_cov(&mut self.p, &c_nb, &Vector3::zeros(), dt.min(10.0), &self.noise);
+            }
+            return false;
+        }
+        if !self.aligned {
+            self.leveller.push(t_us, imu);
+            self.try_align(t_us);
+            if self.aligned {
+                self.history.push(t_us, self.nominal.nav);
+            }
+            return false;
+        }
+        let bg = self.nominal.gyro_bias;
+        let ba = self.nominal.accel_bias;
+        let inc = increments(
+            &(prev.gyro_rps - bg),
+            &(prev.accel_mps2 - ba),
+            &(imu.gyro_rps - bg),
+            &(imu.accel_mps2 - ba),
+            dt,
+        );
+        let q_before = self.nominal.nav.q_nb;
+        self.nominal.nav = propagate(&self.nominal.nav, &inc, &self.mech);
+        // Specific force in NED for the covariance prediction (interval-mean attitude).
+        self.cov_fn_dt += q_before * inc.f_mean * dt;
+        self.cov_dt += dt;
+        if self.cov_dt >= COV_INTERVAL_S - 1e-9 {
+            self.flush_cov();
+        }
+        self.history.push(t_us, self.nominal.nav);
+        self.counters.imu_steps += 1;
+        true
+    }
+
+    /// Bring the covariance prediction up to the latest IMU time.
+    pub(crate) fn flush_cov(&mut self) {
+        if self.cov_dt <= 0.0 {
+            return;
+        }
+        let f_n = self.cov_fn_dt / self.cov_dt;
+        let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
+        propagate_cov(&mut self.p, &c_nb, &f_n, self.cov_dt, &self.noise);
+        self.cov_dt = 0.0;
+        self.cov_fn_dt = Vector3::zeros();
+    }
+
+    /// The state at a measurement's time of validity, and whether it is usable.
+    pub(crate) fn state_at(&mut self, t_us: u64) -> Option<NavState> {
+        let st = self.history.at(t_us);
+        if st.is_none() {
+            self.counters.samples_too_old += 1;
+        }
+        st
+    }
+
+    /// Reset the covariance rows/columns of a block to a diagonal variance.
+    pub(crate) fn reset_block(&mut self, start: usize, len: usize, var: f64) {
+        for i in start..start + len {
+            for j in 0..self.p.ncols() {
+                self.p[(i, j)] = 0.0;
+                self.p[(j, i)] = 0.0;
+            }
+            self.p[(i, i)] = var;
+        }
+    }
+
+    /// Initial covariance after alignment.
+    pub(crate) fn init_covariance(&mut self, pos_sd: f64, alt_sd: f64, yaw_sd_rad: f64) {
+        let c = &self.cfg;
+        let tilt = c.tilt_init_sd_deg.to_radians();
+        let mut p = Cov::zeros();
+        for i in 0..2 {
+            p[(POS + i, POS + i)] = pos_sd * pos_sd;
+            p[(ATT + i, ATT + i)] = tilt * tilt;
+        }
+        p[(POS + 2, POS + 2)] = alt_sd * alt_sd;
+        p[(ATT + 2, ATT + 2)] = yaw_sd_rad * yaw_sd_rad;
+        for i in 0..3 {
+            p[(VEL + i, VEL + i)] = 0.5f64.powi(2);
+            p[(BG + i, BG + i)] = c.gyro_bias_init_sd_rps.powi(2);
+            p[(BA + i, BA + i)] = c.accel_bias_init_sd_mps2.powi(2);
+        }
+        p[(BARO, BARO)] = alt_sd * alt_sd;
+        p[(DECL, DECL)] = c.declination_init_sd_deg.to_radians().powi(2);
+        self.p = p;
+    }
+
+    /// The current estimate (at the latest IMU time), or `None` before alignment.
+    pub fn estimate(&self) -> Option<Estimate> {
+        if !self.aligned {
+            return None;
+        }
+        let (t_us, imu) = self.last_imu?;
+        let nav = &self.nominal.nav;
+        let pos_ned_m = match self.origin {
+            Some(o) => earth::ned_offset((o.lat_rad, o.lon_rad, o.alt_msl_m), nav.lat_rad, nav.lon_rad, nav.h_m),
+            None => Vector3::zeros(),
+        };
+        let mut cov = crate::estimate::NavCovariance::zeros();
+        cov.copy_from(&self.p.fixed_view::<9, 9>(0, 0));
+        let sd = |start: usize| {
+            Vector3::new(
+                self.p[(start, start)].max(0.0).sqrt(),
+                self.p[(start + 1, start + 1)].max(0.0).sqrt(),
+                self.p[(start + 2, start + 2)].max(0.0).sqrt(),
+            )
+        };
+        Some(Estimate {
+            t_us,
+            lat_rad: nav.lat_rad,
+            lon_rad: nav.lon_rad,
+            alt_msl_m: nav.h_m,
+            pos_ned_m,
+            origin: self.origin,
+            vel_ned_mps: nav.v_ned,
+            q_nb: nav.q_nb,
+            rates_rps: imu.gyro_rps - self.nominal.gyro_bias,
+            gyro_bias_rps: self.nominal.gyro_bias,
+            accel_bias_mps2: self.nominal.accel_bias,
+            cov,
+            gyro_bias_sd_rps: sd(BG),
+            accel_bias_sd_mps2: sd(BA),
+            health: Health {
+                dead_reckoning: t_us.saturating_sub(self.last_pos_fused_us) > DEAD_RECKONING_US,
+                ..self.health
+            },
+            aid: self.aid,
+        })
+    }
+
+    /// Baro bias (m) and declination (rad) with their 1-σ, for reports.
+    pub fn extra_states(&self) -> [(f64, f64); 2] {
+        [
+            (self.nominal.baro_bias_m, self.p[(BARO, BARO)].max(0.0).sqrt()),
+            (self.nominal.declination_rad, self.p[(DECL, DECL)].max(0.0).sqrt()),
+        ]
+    }
+
+    /// The full error covariance (for consistency tests).
+    pub fn covariance(&self) -> &Cov {
+        &self.p
+    }
+
+    pub(crate) fn kind(&self) -> FilterKind {
+        self.cfg.kind
+    }
+
+    pub(crate) fn status(&self, kind: AidKind) -> &AidStatus {
+        &self.aid[kind.index()]
+    }
+}

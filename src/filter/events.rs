@@ -1,0 +1,20 @@
+//! Things worth telling a person: alignment, GPS rejected/accepted, resets, time jumps.
+//! The daemon turns them into STATUSTEXT; replay logs them.
+
+/// Severity on MAVLink's MAV_SEVERITY scale (0 emergency … 7 debug).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Severity {
+    Critical = 2,
+    Error = 3,
+    Warning = 4,
+    Notice = 5,
+    Info = 6,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    /// Autopilot time, µs.
+    pub t_us: u64,
+    pub severity: Severity,
+    pub text: String,
+}

@@ -1,0 +1,45 @@
+//! The nominal (whole) state that the error state corrects: navigation state plus the
+//! sensor-error states, and the injection of an estimated error δx into it.
+
+use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, POS, VEL};
+use crate::ins::earth;
+use crate::ins::mechanization::NavState;
+use crate::ins::rotation::quat_from_rotvec;
+use nalgebra::Vector3;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Nominal {
+    pub nav: NavState,
+    /// Gyro bias, body FRD, rad/s (subtracted from the gyro).
+    pub gyro_bias: Vector3<f64>,
+    /// Accelerometer bias, body FRD, m/s² (subtracted from the accelerometer).
+    pub accel_bias: Vector3<f64>,
+    /// Baro height minus true height, m.
+    pub baro_bias_m: f64,
+    /// Magnetic declination, rad (east of true north positive).
+    pub declination_rad: f64,
+}
+
+/// Correct a navigation state by the position, velocity and attitude parts of δx, where
+/// truth = estimate + δ for position (NED, m) and velocity, and q_true = exp(δθ) ⊗ q_est.
+pub fn correct_nav(nav: &mut NavState, dx: &ErrVec) {
+    let (mn, me) = earth::metres_per_radian(nav.lat_rad, nav.h_m);
+    nav.lat_rad += dx[POS] / mn;
+    nav.lon_rad += dx[POS + 1] / me;
+    nav.h_m -= dx[POS + 2];
+    nav.v_ned += dx.fixed_rows::<3>(VEL);
+    let dth: Vector3<f64> = dx.fixed_rows::<3>(ATT).into_owned();
+    nav.q_nb = quat_from_rotvec(&dth) * nav.q_nb;
+    nav.q_nb.renormalize_fast();
+}
+
+impl Nominal {
+    /// Inject the estimated error into the nominal state (the error state then resets to zero).
+    pub fn inject(&mut self, dx: &ErrVec) {
+        correct_nav(&mut self.nav, dx);
+        self.gyro_bias += dx.fixed_rows::<3>(BG);
+        self.accel_bias += dx.fixed_rows::<3>(BA);
+        self.baro_bias_m += dx[BARO];
+        self.declination_rad += dx[DECL];
+    }
+}

@@ -1,0 +1,117 @@
+//! Covariance prediction of the error state.
+//!
+//! Continuous error dynamics in the NED frame (Groves, *Principles of GNSS, Inertial, and
+//! Multisensor Integrated Navigation Systems*, 2nd ed., §14.2.4, with the small earth-rate and
+//! transport-rate couplings neglected over the filter's short horizons):
+//!   δṗ = δv                          (m/s)
+//!   δv̇ = −[f_n ×] δθ − C_nb δb_a      (m/s², f_n = C_nb f_b the specific force in NED)
+//!   δθ̇ = −C_nb δb_g                   (rad/s)
+//!   δḃ_g, δḃ_a, δḃ_baro, δḊ = white noise (random walks)
+//! Discretised over T as Φ = I + F T and P ← Φ P Φᵀ + Q T with
+//! Q = diag(0, σ_a² I, σ_g² I, σ_bg² I, σ_ba² I, σ_baro², σ_D²) (noise densities squared).
+//! Φ P Φᵀ = P + T (F P + (F P)ᵀ) + T² F P Fᵀ is computed block-sparse: F has four 3×3 blocks.
+
+use super::config::FilterConfig;
+use super::state::{Cov, ATT, BA, BARO, BG, DECL, N, POS, VEL};
+use crate::ins::rotation::skew;
+use nalgebra::{Matrix3, Vector3};
+
+/// Process-noise densities squared (per second), from the configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProcessNoise {
+    pub accel: f64,
+    pub gyro: f64,
+    pub gyro_bias: f64,
+    pub accel_bias: f64,
+    pub baro_bias: f64,
+    pub declination: f64,
+}
+
+impl ProcessNoise {
+    pub fn from_config(c: &FilterConfig) -> Self {
+        Self {
+            accel: c.accel_noise_mps2.powi(2),
+            gyro: c.gyro_noise_rps.powi(2),
+            gyro_bias: c.gyro_bias_rw_rps2.powi(2),
+            accel_bias: c.accel_bias_rw_mps3.powi(2),
+            baro_bias: c.baro_bias_rw_mps.powi(2),
+            declination: c.declination_rw_deg.to_radians().powi(2),
+        }
+    }
+}
+
+/// F M for the sparse F of this module (rows POS, VEL, ATT nonzero).
+fn f_times(m: &Cov, c_nb: &Matrix3<f64>, fx: &Matrix3<f64>) -> Cov {
+    let mut out = Cov::zeros();
+    out.fixed_view_mut::<3, N>(POS, 0)
+        .copy_from(&m.fixed_view::<3, N>(VEL, 0));
+    let vel_rows = -(fx * m.fixed_view::<3, N>(ATT, 0)) - c_nb * m.fixed_view::<3, N>(BA, 0);
+    out.fixed_view_mut::<3, N>(VEL, 0).copy_from(&vel_rows);
+    let att_rows = -(c_nb * m.fixed_view::<3, N>(BG, 0));
+    out.fixed_view_mut::<3, N>(ATT, 0).copy_from(&att_rows);
+    out
+}
+
+/// Propagate `p` over `dt` seconds with attitude `c_nb` (body → NED DCM) and mean specific
+/// force `f_n` (NED, m/s²) over the interval.
+pub fn propagate_cov(p: &mut Cov, c_nb: &Matrix3<f64>, f_n: &Vector3<f64>, dt: f64, q: &ProcessNoise) {
+    let fx = skew(f_n);
+    let fp = f_times(p, c_nb, &fx);
+    let fpft = f_times(&fp.transpose(), c_nb, &fx);
+    let mut pn = *p + (fp + fp.transpose()) * dt + fpft * (dt * dt);
+    for i in 0..3 {
+        pn[(VEL + i, VEL + i)] += q.accel * dt;
+        pn[(ATT + i, ATT + i)] += q.gyro * dt;
+        pn[(BG + i, BG + i)] += q.gyro_bias * dt;
+        pn[(BA + i, BA + i)] += q.accel_bias * dt;
+    }
+    pn[(BARO, BARO)] += q.baro_bias * dt;
+    pn[(DECL, DECL)] += q.declination * dt;
+    crate::kalman::update::symmetrize(&mut pn);
+    *p = pn;
+}
+
+/// The dense transition matrix Φ = I + F T (for tests and documentation).
+pub fn transition(c_nb: &Matrix3<f64>, f_n: &Vector3<f64>, dt: f64) -> Cov {
+    let mut phi = Cov::identity();
+    phi.fixed_view_mut::<3, 3>(POS, VEL)
+        .copy_from(&(Matrix3::identity() * dt));
+    phi.fixed_view_mut::<3, 3>(VEL, ATT)
+        .copy_from(&(-skew(f_n) * dt));
+    phi.fixed_view_mut::<3, 3>(VEL, BA).copy_from(&(-c_nb * dt));
+    phi.fixed_view_mut::<3, 3>(ATT, BG).copy_from(&(-c_nb * dt));
+    phi
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, SMatrix};
+
+    #[test]
+    fn sparse_matches_dense() {
+        let mut a = SMatrix::<f64, N, N>::zeros();
+        for i in 0..N {
+            for j in 0..N {
+                a[(i, j)] = ((i * 7 + j * 3) % 11) as f64 * 0.1 - 0.4;
+            }
+        }
+        let p0 = a * a.transpose() + Cov::identity();
+        let c = Rotation3::from_euler_angles(0.2, -0.3, 1.1).into_inner();
+        let f = Vector3::new(0.5, -0.2, -9.8);
+        let dt = 0.005;
+        let zero = ProcessNoise {
+            accel: 0.0,
+            gyro: 0.0,
+            gyro_bias: 0.0,
+            accel_bias: 0.0,
+            baro_bias: 0.0,
+            declination: 0.0,
+        };
+        let mut p = p0;
+        propagate_cov(&mut p, &c, &f, dt, &zero);
+        let phi = transition(&c, &f, dt);
+        let dense = phi * p0 * phi.transpose();
+        assert!((p - dense).norm() < 1e-10 * dense.norm(), "{}", (p - dense).norm());
+    }
+}

@@ -1,0 +1,35 @@
+//! The error state: one table of indices, used everywhere else by name.
+//!
+//! δx = [δp (NED, m) | δv (NED, m/s) | δθ (attitude error about NED axes, rad, with
+//! C_nb,true = (I + [δθ×]) C_nb,est) | δb_g (body, rad/s) | δb_a (body, m/s²) |
+//! δb_baro (m, baro height minus true height) | δD (magnetic declination, rad)].
+
+use nalgebra::{SMatrix, SVector};
+
+/// Number of error states.
+pub const N: usize = 17;
+/// Position error, NED, m.
+pub const POS: usize = 0;
+/// Velocity error, NED, m/s.
+pub const VEL: usize = 3;
+/// Attitude error, NED, rad.
+pub const ATT: usize = 6;
+/// Gyro bias error, body FRD, rad/s.
+pub const BG: usize = 9;
+/// Accelerometer bias error, body FRD, m/s².
+pub const BA: usize = 12;
+/// Baro bias error, m.
+pub const BARO: usize = 15;
+/// Declination error, rad.
+pub const DECL: usize = 16;
+
+pub type ErrVec = SVector<f64, N>;
+pub type Cov = SMatrix<f64, N, N>;
+/// A measurement matrix for an m-dimensional observation.
+pub type Hmat<const M: usize> = SMatrix<f64, M, N>;
+
+/// Names of the error states, for logs and CSV state dumps.
+pub const NAMES: [&str; N] = [
+    "dpn", "dpe", "dpd", "dvn", "dve", "dvd", "dthn", "dthe", "dthd", "dbgx", "dbgy", "dbgz",
+    "dbax", "dbay", "dbaz", "dbaro", "ddecl",
+];

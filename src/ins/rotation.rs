@@ -1,0 +1,106 @@
+//! Rotations. Quaternions are Hamilton, scalar first, and `q_nb` rotates body FRD → NED
+//! (v_n = q_nb · v_b). Euler angles are 3-2-1 (yaw ψ, pitch θ, roll φ) and only used at the edges.
+
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+
+/// Skew-symmetric matrix [v×] so that [v×] w = v × w.
+pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+/// Quaternion of a rotation vector φ (rad): exp(φ/2), exact for any angle
+/// (Titterton & Weston, *Strapdown Inertial Navigation Technology*, 2nd ed., §11.2.5).
+pub fn quat_from_rotvec(phi: &Vector3<f64>) -> UnitQuaternion<f64> {
+    let angle = phi.norm();
+    if angle < 1e-9 {
+        // Second-order series keeps small rotations accurate without dividing by ~0.
+        let q = Quaternion::new(1.0 - angle * angle / 8.0, 0.5 * phi.x, 0.5 * phi.y, 0.5 * phi.z);
+        UnitQuaternion::new_normalize(q)
+    } else {
+        let half = 0.5 * angle;
+        let s = half.sin() / angle;
+        UnitQuaternion::new_unchecked(Quaternion::new(half.cos(), s * phi.x, s * phi.y, s * phi.z))
+    }
+}
+
+/// Rotation vector of a unit quaternion (the inverse of `quat_from_rotvec`), rad.
+pub fn rotvec_from_quat(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    q.scaled_axis()
+}
+
+/// Quaternion body → NED from Euler 3-2-1 angles (rad): q = q_z(ψ) q_y(θ) q_x(φ).
+pub fn quat_from_euler(roll: f64, pitch: f64, yaw: f64) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_euler_angles(roll, pitch, yaw)
+}
+
+/// Euler 3-2-1 angles (roll, pitch, yaw), rad, yaw in (−π, π].
+pub fn euler_from_quat(q: &UnitQuaternion<f64>) -> (f64, f64, f64) {
+    q.euler_angles()
+}
+
+/// Wrap an angle to (−π, π].
+pub fn wrap_pi(a: f64) -> f64 {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut w = a % two_pi;
+    if w <= -std::f64::consts::PI {
+        w += two_pi;
+    } else if w > std::f64::consts::PI {
+        w -= two_pi;
+    }
+    w
+}
+
+/// The notes' body → inertial rotation matrix R_B^I for 3-2-1 Euler angles, written out
+/// element by element as in the navigation equations (ẋ = u cθcψ + v(sφsθcψ − cφsψ) + …).
+pub fn dcm_from_euler(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
+    let (sf, cf) = roll.sin_cos();
+    let (st, ct) = pitch.sin_cos();
+    let (sp, cp) = yaw.sin_cos();
+    Matrix3::new(
+        ct * cp,
+        sf * st * cp - cf * sp,
+        cf * st * cp + sf * sp,
+        ct * sp,
+        st * sf * sp + cf * cp,
+        cf * st * sp - sf * cp,
+        -st,
+        sf * ct,
+        cf * ct,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotvec_round_trip() {
+        for phi in [
+            Vector3::new(0.1, -0.2, 0.3),
+            Vector3::new(1e-12, 0.0, 0.0),
+            Vector3::new(2.5, 1.0, -0.4),
+        ] {
+            let q = quat_from_rotvec(&phi);
+            assert!((rotvec_from_quat(&q) - phi).norm() < 1e-12);
+            let expected = UnitQuaternion::from_scaled_axis(phi);
+            assert!(q.angle_to(&expected) < 1e-12);
+        }
+    }
+
+    #[test]
+    fn notes_dcm_equals_quaternion_rotation() {
+        let (r, p, y) = (0.3, -0.4, 2.0);
+        let dcm = dcm_from_euler(r, p, y);
+        let q = quat_from_euler(r, p, y);
+        assert!((dcm - q.to_rotation_matrix().into_inner()).norm() < 1e-12);
+        let (r2, p2, y2) = euler_from_quat(&q);
+        assert!((r - r2).abs() < 1e-12 && (p - p2).abs() < 1e-12 && (y - y2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn wrap() {
+        assert!((wrap_pi(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
+        assert!((wrap_pi(-0.5) + 0.5).abs() < 1e-15);
+        assert!((wrap_pi(7.0) - (7.0 - 2.0 * std::f64::consts::PI)).abs() < 1e-12);
+    }
+}
