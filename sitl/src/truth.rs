@@ -92,10 +92,10 @@ pub struct TruthModel {
 }
 
 impl TruthModel {
-    /// Integrates the path from t = 0 to `end_s` (and at least to the path's end, after which
-    /// the vehicle is at rest, so later queries are exact too).
-    pub fn new(path: Path, origin: Origin, earth_rotation: bool, end_s: f64) -> Self {
-        let end_s = end_s.max(path.end_s()) + 1.0;
+    /// Integrates the path from t = 0 to one second past its end; after the end the vehicle is
+    /// at rest, so queries at any later time are exact too.
+    pub fn new(path: Path, origin: Origin, earth_rotation: bool) -> Self {
+        let end_s = path.end_s() + 1.0;
         let lat0 = origin.lat_deg.to_radians();
         let h0 = origin.alt_msl_m + origin.geoid_separation_m;
         let g_ref = geo::gravity_ned(lat0, h0);

@@ -1,0 +1,46 @@
+//! Sensor models built from [`crate::error_model`]: IMU, GPS, barometer, magnetometer, and the
+//! autopilot's attitude report. [`SensorModels`] holds all their parameters; [`NoiseProfile`]
+//! gives the two presets.
+
+pub mod ahrs;
+pub mod baro;
+pub mod gps;
+pub mod imu;
+pub mod mag;
+mod profile;
+
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+
+pub use ahrs::AhrsModel;
+pub use baro::BaroModel;
+pub use gps::{GpsFix, GpsModel, GpsSolution};
+pub use imu::{ImuModel, ImuReading};
+pub use mag::MagModel;
+pub use profile::NoiseProfile;
+
+/// Every sensor's error parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorModels {
+    pub imu: ImuModel,
+    pub mag: MagModel,
+    pub baro: BaroModel,
+    pub gps: GpsModel,
+    pub ahrs: AhrsModel,
+}
+
+impl SensorModels {
+    pub fn for_profile(profile: NoiseProfile) -> Self {
+        match profile {
+            NoiseProfile::Clean => profile::clean(),
+            NoiseProfile::Realistic => profile::realistic(),
+        }
+    }
+}
+
+/// An independent random stream per sensor, so that changing one sensor's model or rate never
+/// changes another's noise for the same seed (SplitMix-style mixing of seed and stream id).
+pub fn sensor_rng(seed: u64, stream: u64) -> StdRng {
+    let mixed = seed ^ stream.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    StdRng::seed_from_u64(mixed)
+}

@@ -1,0 +1,133 @@
+//! The two noise presets. Per-sample figures are quoted at the default stream rates (RAW_IMU
+//! 200 Hz, SCALED_PRESSURE 20 Hz, GPS 5 Hz); densities follow from N = σ √Δt.
+
+use std::str::FromStr;
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::{AhrsModel, BaroModel, GpsModel, ImuModel, MagModel, SensorModels};
+use crate::error_model::{Deterministic, ErrorModel, Stochastic, Triad};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum NoiseProfile {
+    /// Ideal sensors: no error at all, no GPS lag (only the MAVLink integer resolution remains).
+    Clean,
+    /// A hobby-grade IMU, a standalone GPS receiver, a MEMS baro (values below).
+    #[default]
+    Realistic,
+}
+
+impl FromStr for NoiseProfile {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "clean" => Ok(Self::Clean),
+            "realistic" => Ok(Self::Realistic),
+            other => Err(format!("unknown noise profile '{other}' (clean or realistic)")),
+        }
+    }
+}
+
+pub(super) fn clean() -> SensorModels {
+    SensorModels {
+        imu: ImuModel::default(),
+        mag: MagModel::default(),
+        baro: BaroModel::default(),
+        gps: GpsModel::default(),
+        ahrs: AhrsModel::default(),
+    }
+}
+
+const IMU_DT: f64 = 1.0 / 200.0;
+
+fn drifting(white_sigma: f64, dt: f64, rw: f64, gm_sigma: f64, gm_tau: f64) -> ErrorModel {
+    ErrorModel::new(
+        Deterministic::default(),
+        Stochastic {
+            white_noise_density: white_sigma * dt.sqrt(),
+            random_walk: rw,
+            gauss_markov_sigma: gm_sigma,
+            gauss_markov_tau_s: gm_tau,
+        },
+    )
+}
+
+fn with_scale_and_range(mut m: ErrorModel, scale: f64, saturation: f64) -> ErrorModel {
+    m.deterministic.scale_factor = scale;
+    m.deterministic.saturation = saturation;
+    m
+}
+
+/// Realistic preset:
+/// * gyro: white σ 0.005 rad/s per 200 Hz sample (N = 3.5e-4 rad/s/√Hz ≈ 0.02 °/s/√Hz, an MPU-class
+///   gyro with vibration), bias (2, −1.5, 1) mrad/s, random walk 2e-5 rad/s/√s, scale +0.2 %,
+///   saturation 2000 °/s;
+/// * accel: white σ 0.05 m/s² per sample (N = 3.5e-3 m/s²/√Hz ≈ 360 µg/√Hz), bias
+///   (0.03, −0.02, 0.05) m/s², Gauss–Markov 0.01 m/s² / 600 s, scale +0.2 %, saturation 16 g;
+/// * mag: white σ 3 mG per sample, hard iron (20, −15, 10) mG, soft iron 1.02/0.98/1.00 with
+///   0.01/0.005 cross terms;
+/// * baro: white σ 0.3 m per 20 Hz sample, Gauss–Markov drift 0.5 m / 300 s;
+/// * GPS 5 Hz, 100 ms lag: white 0.3 m (N, E) / 0.5 m (D), Gauss–Markov bias 0.7 m / 60 s (N, E)
+///   and 1.0 m / 60 s (D) — about 0.76 m per horizontal axis in all; velocity white
+///   0.1 m/s (N, E) / 0.15 m/s (D); reports h_acc 1.0 m, v_acc 1.5 m, vel_acc 0.2 m/s;
+/// * ATTITUDE: Gauss–Markov 0.1° / 10 s on roll and pitch, 0.7° / 30 s on yaw.
+pub(super) fn realistic() -> SensorModels {
+    let gyro = with_scale_and_range(
+        drifting(0.005, IMU_DT, 2e-5, 0.0, 0.0),
+        0.002,
+        2000f64.to_radians(),
+    );
+    let accel = with_scale_and_range(
+        drifting(0.05, IMU_DT, 0.0, 0.01, 600.0),
+        0.002,
+        16.0 * crate::geo::STANDARD_GRAVITY,
+    );
+    let gps_dt = 0.2;
+    let gps_pos = Triad {
+        axes: [
+            drifting(0.3, gps_dt, 0.0, 0.7, 60.0),
+            drifting(0.3, gps_dt, 0.0, 0.7, 60.0),
+            drifting(0.5, gps_dt, 0.0, 1.0, 60.0),
+        ],
+    };
+    let gps_vel = Triad {
+        axes: [
+            ErrorModel::white(0.1, gps_dt),
+            ErrorModel::white(0.1, gps_dt),
+            ErrorModel::white(0.15, gps_dt),
+        ],
+    };
+    let angle = |sigma_deg: f64, tau: f64| drifting(0.0, 0.02, 0.0, sigma_deg.to_radians(), tau);
+    SensorModels {
+        imu: ImuModel {
+            accel: Triad::with_biases(accel, [0.03, -0.02, 0.05]),
+            gyro: Triad::with_biases(gyro, [0.002, -0.0015, 0.001]),
+        },
+        mag: MagModel {
+            hard_iron_gauss: Vector3::new(0.020, -0.015, 0.010),
+            soft_iron: Matrix3::new(1.02, 0.01, 0.0, 0.01, 0.98, 0.005, 0.0, 0.005, 1.0),
+            noise: Triad::uniform(ErrorModel::white(0.003, IMU_DT)),
+        },
+        baro: BaroModel {
+            altitude: drifting(0.3, 0.05, 0.0, 0.5, 300.0),
+        },
+        gps: GpsModel {
+            rate_hz: 5.0,
+            lag_s: 0.1,
+            position: gps_pos,
+            velocity: gps_vel,
+            fix_type: 3,
+            satellites: 12,
+            h_acc_m: 1.0,
+            v_acc_m: 1.5,
+            vel_acc_mps: 0.2,
+            hdop: 1.21,
+            vdop: 2.0,
+        },
+        ahrs: AhrsModel {
+            roll: angle(0.1, 10.0),
+            pitch: angle(0.1, 10.0),
+            yaw: angle(0.7, 30.0),
+        },
+    }
+}

@@ -1,0 +1,331 @@
+//! The simulated vehicle: truth + sensors + streams on ArduPilot's 400 Hz scheduler clock.
+//! Pure and deterministic for a given [`SimConfig`]: no wall clock, no I/O (see `tlog` and `udp`
+//! for the two ways out).
+
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage};
+use mavlink::MavHeader;
+use rand::rngs::StdRng;
+use tracing::{debug, info};
+
+use crate::error::SitlError;
+use crate::faults::Faults;
+use crate::magfield::MagneticField;
+use crate::messages;
+use crate::scenario::{Scenario, GROUND_ALIGN_S};
+use crate::sensors::{sensor_rng, GpsFix, NoiseProfile, SensorModels};
+use crate::streams::{Stream, StreamRates, TICK_US};
+use crate::truth::{Origin, Truth, TruthModel};
+
+/// Default fake Unix time of boot for tlogs: 2023-11-14T22:13:20Z, µs.
+pub const DEFAULT_EPOCH_US: u64 = 1_700_000_000_000_000;
+
+/// Everything that defines a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    pub scenario: Scenario,
+    pub seed: u64,
+    /// Run length, s (`None`: the scenario's own length).
+    pub duration_s: Option<f64>,
+    /// Sensor error parameters (start from [`SensorModels::for_profile`] and edit per axis).
+    pub sensors: SensorModels,
+    pub faults: Faults,
+    pub origin: Origin,
+    pub magnetic_field: MagneticField,
+    /// Include the earth rate in gyro and specific-force truth (default true).
+    pub earth_rotation: bool,
+    pub rates: StreamRates,
+    pub system_id: u8,
+    pub component_id: u8,
+    /// Unix time of boot, µs: SYSTEM_TIME and tlog receipt stamps are this + sim time.
+    pub unix_epoch_us: u64,
+    /// Added to tlog receipt stamps (transport latency), s.
+    pub transport_delay_s: f64,
+}
+
+impl SimConfig {
+    pub fn new(scenario: Scenario, seed: u64, noise: NoiseProfile) -> Self {
+        Self {
+            scenario,
+            seed,
+            duration_s: None,
+            sensors: SensorModels::for_profile(noise),
+            faults: Faults::default(),
+            origin: Origin::default(),
+            magnetic_field: MagneticField::default(),
+            earth_rotation: true,
+            rates: StreamRates::default(),
+            system_id: 1,
+            component_id: 1,
+            unix_epoch_us: DEFAULT_EPOCH_US,
+            transport_delay_s: 0.0,
+        }
+    }
+
+    pub fn duration(&self) -> f64 {
+        self.duration_s
+            .unwrap_or_else(|| self.scenario.default_duration_s())
+    }
+
+    fn validate(&self) -> Result<(), SitlError> {
+        let d = self.duration();
+        if !(d.is_finite() && d > 0.0) {
+            return Err(SitlError::Config(format!("duration must be positive, got {d}")));
+        }
+        let o = &self.origin;
+        if !(o.lat_deg.abs() < 89.0 && o.lon_deg.abs() <= 180.0 && o.alt_msl_m.is_finite()) {
+            return Err(SitlError::Config(format!("origin out of range: {o:?}")));
+        }
+        if !(self.transport_delay_s.is_finite() && self.transport_delay_s >= 0.0) {
+            return Err(SitlError::Config("transport delay must be ≥ 0".into()));
+        }
+        let g = &self.sensors.gps;
+        if !(g.rate_hz.is_finite() && g.rate_hz > 0.0 && g.lag_s.is_finite() && g.lag_s >= 0.0) {
+            return Err(SitlError::Config(format!(
+                "GPS rate must be > 0 and lag ≥ 0 (rate {}, lag {})",
+                g.rate_hz, g.lag_s
+            )));
+        }
+        Ok(())
+    }
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self::new(Scenario::Box, 1, NoiseProfile::Realistic)
+    }
+}
+
+/// One emitted message: (sim time s, header, message).
+pub type Emitted = (f64, MavHeader, MavMessage);
+
+/// Independent random streams, one per sensor.
+struct Rngs {
+    imu: StdRng,
+    mag: StdRng,
+    baro: StdRng,
+    gps: StdRng,
+    ahrs: StdRng,
+}
+
+/// When each sensor was last sampled (boot µs), for its Δt.
+#[derive(Default)]
+struct LastSample {
+    imu: Option<u64>,
+    baro: Option<u64>,
+    ahrs: Option<u64>,
+}
+
+pub struct Simulator {
+    cfg: SimConfig,
+    truth: TruthModel,
+    sensors: SensorModels,
+    rates: StreamRates,
+    rngs: Rngs,
+    last: LastSample,
+    /// Next scheduler tick to run.
+    tick: u64,
+    sequence: u8,
+    next_fix_index: u64,
+    latest_fix: Option<GpsFix>,
+    pending: Vec<MavMessage>,
+    field_ned: nalgebra::Vector3<f64>,
+}
+
+impl Simulator {
+    pub fn new(cfg: SimConfig) -> Result<Self, SitlError> {
+        cfg.validate()?;
+        let truth = TruthModel::new(cfg.scenario.path(), cfg.origin, cfg.earth_rotation);
+        let s = cfg.seed;
+        info!(
+            scenario = %cfg.scenario,
+            seed = s,
+            duration_s = cfg.duration(),
+            "simulator ready"
+        );
+        Ok(Self {
+            truth,
+            sensors: cfg.sensors.clone(),
+            rates: cfg.rates.clone(),
+            rngs: Rngs {
+                imu: sensor_rng(s, 1),
+                mag: sensor_rng(s, 2),
+                baro: sensor_rng(s, 3),
+                gps: sensor_rng(s, 4),
+                ahrs: sensor_rng(s, 5),
+            },
+            last: LastSample::default(),
+            tick: 0,
+            sequence: 0,
+            next_fix_index: 0,
+            latest_fix: None,
+            pending: Vec::new(),
+            field_ned: cfg.magnetic_field.ned_gauss(),
+            cfg,
+        })
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.cfg.duration()
+    }
+
+    /// Boot time of the next scheduler tick, s.
+    pub fn time_s(&self) -> f64 {
+        (self.tick * TICK_US) as f64 * 1e-6
+    }
+
+    /// Change the Unix time of boot (live runs put it on the wall clock).
+    pub fn set_unix_epoch_us(&mut self, epoch_us: u64) {
+        self.cfg.unix_epoch_us = epoch_us;
+    }
+
+    pub fn finished(&self) -> bool {
+        self.time_s() > self.duration_s()
+    }
+
+    /// Exact truth at any boot time `t_s`.
+    pub fn truth_at(&self, t_s: f64) -> Truth {
+        self.truth.truth_at(t_s)
+    }
+
+    /// Current stream intervals (after any SET_MESSAGE_INTERVAL).
+    pub fn rates(&self) -> &StreamRates {
+        &self.rates
+    }
+
+    /// Run every scheduler tick with boot time ≤ min(`t_s`, duration) and return what it sent.
+    pub fn step_until(&mut self, t_s: f64) -> Vec<Emitted> {
+        let end_us = (t_s.min(self.duration_s()) * 1e6).floor().max(0.0) as u64;
+        let mut out = Vec::new();
+        while self.tick * TICK_US <= end_us {
+            let now_us = self.tick * TICK_US;
+            self.run_tick(now_us, &mut out);
+            self.tick += 1;
+        }
+        out
+    }
+
+    /// Handle a message from a ground station or companion; replies go out on the next tick.
+    /// Only COMMAND_LONG MAV_CMD_SET_MESSAGE_INTERVAL addressed to us (or broadcast) is acted on.
+    pub fn handle_message(&mut self, header: &MavHeader, msg: &MavMessage) {
+        let MavMessage::COMMAND_LONG(cmd) = msg else {
+            return;
+        };
+        let for_us = (cmd.target_system == 0 || cmd.target_system == self.cfg.system_id)
+            && (cmd.target_component == 0 || cmd.target_component == self.cfg.component_id);
+        if !for_us || cmd.command != MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL {
+            return;
+        }
+        let now_us = self.tick * TICK_US;
+        let result = self.rates.request(cmd.param1, cmd.param2, now_us);
+        info!(
+            message_id = cmd.param1,
+            interval_us = cmd.param2,
+            ?result,
+            "SET_MESSAGE_INTERVAL"
+        );
+        let sender = header.system_id.min(u8::MAX as u32) as u8;
+        self.pending.push(messages::command_ack(
+            cmd.command,
+            result,
+            sender,
+            header.component_id,
+        ));
+    }
+
+    fn header(&mut self) -> MavHeader {
+        let h = MavHeader {
+            system_id: self.cfg.system_id as u32,
+            component_id: self.cfg.component_id,
+            sequence: self.sequence,
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        h
+    }
+
+    fn since(last: &mut Option<u64>, now_us: u64, nominal_us: Option<u64>) -> f64 {
+        let dt_us = match *last {
+            Some(prev) if now_us > prev => now_us - prev,
+            _ => nominal_us.unwrap_or(TICK_US),
+        };
+        *last = Some(now_us);
+        dt_us as f64 * 1e-6
+    }
+
+    fn run_tick(&mut self, now_us: u64, out: &mut Vec<Emitted>) {
+        let t = now_us as f64 * 1e-6;
+        for msg in std::mem::take(&mut self.pending) {
+            let h = self.header();
+            out.push((t, h, msg));
+        }
+        self.update_gps(now_us);
+        let due = self.rates.due(now_us);
+        if due.is_empty() {
+            return;
+        }
+        let truth = self.truth.truth_at(t);
+        for s in due {
+            let msg = self.message_for(s, now_us, &truth);
+            if let Some(msg) = msg {
+                let h = self.header();
+                out.push((t, h, msg));
+            }
+        }
+    }
+
+    /// Make the fixes that have become due by `now_us` (fix n at n · interval).
+    fn update_gps(&mut self, now_us: u64) {
+        let interval_us = (self.sensors.gps.interval_s() * 1e6).round() as u64;
+        while self.next_fix_index * interval_us <= now_us {
+            let t_fix = (self.next_fix_index * interval_us) as f64 * 1e-6;
+            let fix = self.sensors.gps.fix(
+                t_fix,
+                &self.truth,
+                &self.cfg.faults,
+                &mut self.rngs.gps,
+            );
+            if fix.solution.is_none() {
+                debug!(t_fix, "GPS fix lost");
+            }
+            self.latest_fix = Some(fix);
+            self.next_fix_index += 1;
+        }
+    }
+
+    fn message_for(&mut self, s: Stream, now_us: u64, truth: &Truth) -> Option<MavMessage> {
+        let t = now_us as f64 * 1e-6;
+        let nominal = self.rates.interval_us(s);
+        Some(match s {
+            Stream::Heartbeat => {
+                let moving = t >= GROUND_ALIGN_S && t <= self.truth.path().end_s();
+                messages::heartbeat(self.cfg.scenario.vehicle(), moving)
+            }
+            Stream::SystemTime => messages::system_time(t, self.cfg.unix_epoch_us),
+            Stream::RawImu => {
+                let dt = Self::since(&mut self.last.imu, now_us, nominal);
+                let imu = self.sensors.imu.sample(truth, dt, &mut self.rngs.imu);
+                let mag = self
+                    .sensors
+                    .mag
+                    .sample(truth, &self.field_ned, dt, &mut self.rngs.mag);
+                messages::raw_imu(now_us, &imu, &mag)
+            }
+            Stream::GpsRawInt => messages::gps_raw_int(self.latest_fix.as_ref()?, &self.sensors.gps),
+            Stream::ScaledPressure => {
+                let dt = Self::since(&mut self.last.baro, now_us, nominal);
+                let baro = self.sensors.baro.sample(truth, dt, &mut self.rngs.baro);
+                messages::scaled_pressure(t, &baro)
+            }
+            Stream::Attitude => {
+                let dt = Self::since(&mut self.last.ahrs, now_us, nominal);
+                let att = self.sensors.ahrs.sample(truth, dt, &mut self.rngs.ahrs);
+                messages::attitude(t, &att)
+            }
+            Stream::SimState => messages::sim_state(truth),
+            Stream::Simstate => messages::simstate(truth),
+        })
+    }
+}

@@ -1,0 +1,120 @@
+//! Real-time mode: stream the vehicle over UDP to a target address (like ArduPilot's
+//! `--out udp:HOST:PORT`) and take commands arriving on the same socket. Sim time advances with
+//! the wall clock times `speedup`.
+
+use std::io::ErrorKind;
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::error::MessageReadError;
+use mavlink::MavlinkReader;
+use tracing::{debug, info, warn};
+
+use crate::error::SitlError;
+use crate::simulator::Simulator;
+use crate::tlog::encode_frame;
+
+/// Where to send, where to listen, how fast.
+#[derive(Debug, Clone)]
+pub struct UdpOptions {
+    /// Destination of every frame (the daemon's `udpin` port).
+    pub target: SocketAddr,
+    /// Local address of our socket (`0.0.0.0:0` for any port); replies come back here.
+    pub bind: SocketAddr,
+    /// Sim seconds per wall second (1 = real time).
+    pub speedup: f64,
+    /// Set to true from another thread to stop early.
+    pub stop: Option<Arc<AtomicBool>>,
+}
+
+/// Counters of a UDP run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UdpSummary {
+    pub frames_sent: u64,
+    /// Frames that could not be delivered (nobody listening yet: ICMP port unreachable).
+    pub frames_refused: u64,
+    pub frames_received: u64,
+    pub sim_time_s: f64,
+}
+
+/// Most frames accepted from one datagram (a flood guard).
+const MAX_FRAMES_PER_DATAGRAM: usize = 64;
+
+impl Simulator {
+    /// Stream until the configured duration has elapsed in sim time or `stop` is set.
+    pub fn run_udp(&mut self, opts: &UdpOptions) -> Result<UdpSummary, SitlError> {
+        if !(opts.speedup.is_finite() && opts.speedup > 0.0) {
+            return Err(SitlError::Config(format!(
+                "speedup must be > 0, got {}",
+                opts.speedup
+            )));
+        }
+        let socket = UdpSocket::bind(opts.bind)?;
+        socket.set_nonblocking(true)?;
+        info!(local = %socket.local_addr()?, target = %opts.target, speedup = opts.speedup, "streaming over UDP");
+        let t0 = self.time_s();
+        let wall_now_us = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map(|d| d.as_micros() as u64)
+            .unwrap_or(0);
+        self.set_unix_epoch_us(wall_now_us.saturating_sub((t0 * 1e6) as u64));
+        let start = Instant::now();
+        let mut summary = UdpSummary::default();
+        let mut buf = [0u8; 2048];
+        loop {
+            if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)) {
+                info!("stop requested");
+                break;
+            }
+            let target_t = t0 + start.elapsed().as_secs_f64() * opts.speedup;
+            for (_, header, msg) in self.step_until(target_t) {
+                let frame = encode_frame(header, &msg)?;
+                match socket.send_to(&frame, opts.target) {
+                    Ok(_) => summary.frames_sent += 1,
+                    Err(e) if e.kind() == ErrorKind::ConnectionRefused => summary.frames_refused += 1,
+                    Err(e) if e.kind() == ErrorKind::WouldBlock => summary.frames_refused += 1,
+                    Err(e) => return Err(e.into()),
+                }
+            }
+            summary.frames_received += self.drain_commands(&socket, &mut buf)?;
+            if self.finished() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        summary.sim_time_s = self.time_s();
+        info!(?summary, "UDP run finished");
+        Ok(summary)
+    }
+
+    /// Read every datagram waiting on the socket and hand its frames to `handle_message`.
+    fn drain_commands(&mut self, socket: &UdpSocket, buf: &mut [u8]) -> Result<u64, SitlError> {
+        let mut received = 0;
+        loop {
+            let n = match socket.recv_from(buf) {
+                Ok((n, from)) => {
+                    debug!(%from, bytes = n, "datagram");
+                    n
+                }
+                Err(e) if e.kind() == ErrorKind::WouldBlock => return Ok(received),
+                // A previous send bounced (Linux reports it on the next call): not fatal.
+                Err(e) if e.kind() == ErrorKind::ConnectionRefused => continue,
+                Err(e) => return Err(e.into()),
+            };
+            let mut reader = MavlinkReader::new(&buf[..n]);
+            for _ in 0..MAX_FRAMES_PER_DATAGRAM {
+                match reader.read_any_message::<MavMessage>() {
+                    Ok((header, msg)) => {
+                        received += 1;
+                        self.handle_message(&header, &msg);
+                    }
+                    Err(MessageReadError::Io(_)) => break,
+                    Err(MessageReadError::Parse(e)) => warn!("ignoring undecodable frame: {e}"),
+                }
+            }
+        }
+    }
+}
