@@ -20,6 +20,9 @@
 
 use nalgebra::Vector3;
 
+// WGS-84 semi-major axis A (m) and e² = f(2 − f): the ellipsoid of the report's eqs. 7–8.
+use super::earth::{A as WGS84_SEMI_MAJOR_M, E2 as WGS84_E2};
+
 /// The reference epoch of the embedded coefficients (WMM2025), decimal year.
 pub const MODEL_EPOCH: f64 = 2025.0;
 /// The end of the WMM2025 life span, decimal year.
@@ -38,10 +41,6 @@ const TRIANGLE: usize = (DEGREE + 1) * (DEGREE + 2) / 2;
 /// Gauss coefficient pairs of degree 1..=N.
 const COEFFICIENT_COUNT: usize = TRIANGLE - 1;
 
-/// WGS-84 semi-major axis A, m (report Table 1; NIMA TR8350.2).
-const WGS84_SEMI_MAJOR_M: f64 = 6_378_137.0;
-/// WGS-84 flattening f (report Table 1).
-const WGS84_FLATTENING: f64 = 1.0 / 298.257_223_563;
 /// Geomagnetic reference radius a, m (report eq. 1).
 const REFERENCE_RADIUS_M: f64 = 6_371_200.0;
 /// 1 gauss = 10⁵ nT.
@@ -169,6 +168,24 @@ const COEFFICIENTS: [GaussCoefficient; COEFFICIENT_COUNT] = [
     GaussCoefficient { n: 12, m: 12, g:      -0.7, h:      0.2, g_dot:   -0.1, h_dot:   -0.1 },
 ];
 
+// The synthesis reads the coefficient of (n, m) at `COEFFICIENTS[triangle_index(n, m) - 1]`:
+// checked when compiling.
+const _: () = {
+    let mut n = 1;
+    while n <= DEGREE {
+        let mut m = 0;
+        while m <= n {
+            let c = &COEFFICIENTS[triangle_index(n, m) - 1];
+            assert!(
+                c.n as usize == n && c.m as usize == m,
+                "coefficient table out of order"
+            );
+            m += 1;
+        }
+        n += 1;
+    }
+};
+
 /// Position of (n, m) in a triangular table ordered by n, then m (the coefficient file's order:
 /// `COEFFICIENTS[triangle_index(n, m) - 1]` is (n, m)).
 const fn triangle_index(n: usize, m: usize) -> usize {
@@ -186,11 +203,10 @@ struct Geocentric {
 /// (report eqs. 7–8): R_c = A / √(1 − f(2 − f) sin²φ), p = (R_c + h) cos φ,
 /// z = (R_c (1 − f(2 − f)) + h) sin φ, r = √(p² + z²), φ' = atan2(z, p).
 fn geocentric(latitude_rad: f64, altitude_m: f64) -> Geocentric {
-    let e2 = WGS84_FLATTENING * (2.0 - WGS84_FLATTENING);
     let (sin_lat, cos_lat) = latitude_rad.sin_cos();
-    let prime_vertical_radius_m = WGS84_SEMI_MAJOR_M / (1.0 - e2 * sin_lat * sin_lat).sqrt();
+    let prime_vertical_radius_m = WGS84_SEMI_MAJOR_M / (1.0 - WGS84_E2 * sin_lat * sin_lat).sqrt();
     let p = (prime_vertical_radius_m + altitude_m) * cos_lat;
-    let z = (prime_vertical_radius_m * (1.0 - e2) + altitude_m) * sin_lat;
+    let z = (prime_vertical_radius_m * (1.0 - WGS84_E2) + altitude_m) * sin_lat;
     Geocentric {
         radius_m: p.hypot(z),
         latitude_rad: z.atan2(p),
@@ -374,20 +390,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn coefficient_table_is_complete_and_in_triangle_order() {
-        assert_eq!(COEFFICIENTS.len(), 90);
-        for n in 1..=DEGREE {
-            for m in 0..=n {
-                let c = &COEFFICIENTS[triangle_index(n, m) - 1];
-                assert_eq!((c.n as usize, c.m as usize), (n, m));
-                if m == 0 {
-                    assert_eq!(
-                        (c.h, c.h_dot),
-                        (0.0, 0.0),
-                        "h of order 0 is zero by definition"
-                    );
-                }
-            }
+    fn order_zero_terms_have_no_sine_coefficient() {
+        // h of order 0 multiplies sin(0·λ) and is zero by definition in the coefficient file.
+        for c in COEFFICIENTS.iter().filter(|c| c.m == 0) {
+            assert_eq!((c.h, c.h_dot), (0.0, 0.0), "n = {}", c.n);
         }
         // The axial dipole of 2025 (report Table 2 headline value), nT.
         assert_eq!(COEFFICIENTS[0].g, -29_351.8);
@@ -496,7 +502,7 @@ mod tests {
         assert!((equator.radius_m - (WGS84_SEMI_MAJOR_M + 100.0)).abs() < 1e-9);
         assert_eq!(equator.latitude_rad, 0.0);
         let pole = geocentric(std::f64::consts::FRAC_PI_2, 0.0);
-        let semi_minor_m = WGS84_SEMI_MAJOR_M * (1.0 - WGS84_FLATTENING);
+        let semi_minor_m = WGS84_SEMI_MAJOR_M * (1.0 - crate::ins::earth::F);
         assert!((pole.radius_m - semi_minor_m).abs() < 1e-6);
         // At 45° the geocentric latitude is ≈ 0.1924° smaller (the classic 11.5′ maximum difference).
         let mid = geocentric(45f64.to_radians(), 0.0);
