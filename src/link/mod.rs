@@ -1,1 +1,24 @@
-//! (module under construction)
+//! The MAVLink edge: everything between bytes on a wire (or in a .tlog) and the estimator's
+//! vocabulary ([`crate::sample::Sample`] in, [`crate::estimate::Estimate`] out).
+//!
+//! - [`frame`]: MAVLink 1/2 framing — magic, header, CRC-16/MCRF4XX with CRC_EXTRA, signatures,
+//!   payload truncation; parse one frame (or every frame of a UDP datagram) from a byte buffer
+//!   without copying; serialise a message into a MAVLink 2 frame.
+//! - [`tlog`]: `.tlog` reader (keeps each record's receive time, resynchronises after corruption,
+//!   counts what it skipped in [`tlog::ReadStats`]) and writer.
+//! - [`decode`]: [`decode::Decoder`] turns messages from the autopilot into SI-unit samples on one
+//!   monotonic boot-time timeline; learns the autopilot from HEARTBEAT and ignores other senders.
+//! - [`covariance`]: MAVLink covariance array layouts (upper triangle / full, row-major).
+//! - [`timeline`]: the autopilot-clock → monotonic-timeline mapping (reboot detection).
+//! - [`encode`]: an estimate → the output messages (covariance messages, ODOMETRY,
+//!   ESTIMATOR_STATUS, HEARTBEAT, STATUSTEXT).
+
+pub mod covariance;
+pub mod decode;
+pub mod frame;
+pub mod timeline;
+pub mod tlog;
+
+pub use decode::{AutopilotInfo, AutopilotKind, DecodeConfig, DecodeStats, Decoder, ImuStream};
+pub use frame::{frames_in, parse_frame, FrameError, ParsedFrame, RawFrame};
+pub use tlog::{ReadStats, TlogError, TlogFrame, TlogReader, TlogWriter};

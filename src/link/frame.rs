@@ -1,0 +1,397 @@
+//! MAVLink 1 / MAVLink 2 framing: split one frame out of a byte buffer, check its CRC, decode its
+//! payload with the `ardupilotmega` dialect, and serialise a message into a MAVLink 2 frame.
+//!
+//! Frame layouts (<https://mavlink.io/en/guide/serialization.html>):
+//! - MAVLink 1: `0xFE len seq sysid compid msgid payload[len] crc_lo crc_hi` (8 + len bytes).
+//! - MAVLink 2: `0xFD len incompat compat seq sysid compid msgid(3 bytes LE) payload[len] crc_lo crc_hi
+//!   [signature 13 bytes when incompat & 0x01]` (12 + len [+ 13] bytes). Trailing zero bytes of a
+//!   MAVLink 2 payload are trimmed by the sender; the dialect's parser zero-fills short payloads.
+//!
+//! The checksum is CRC-16/MCRF4XX (the X.25 `crc_accumulate` of the MAVLink C library) over every byte
+//! after the magic up to the end of the payload, followed by the message's CRC_EXTRA byte.
+//!
+//! Nothing here allocates or copies the frame: [`split_frame`] borrows the input buffer.
+
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::{MavHeader, MavlinkVersion, Message};
+
+/// Start-of-frame marker of MAVLink 1.
+pub const MAGIC_V1: u8 = 0xFE;
+/// Start-of-frame marker of MAVLink 2.
+pub const MAGIC_V2: u8 = 0xFD;
+/// Bytes before the payload: magic + header (MAVLink 1).
+const HEADER_V1: usize = 6;
+/// Bytes before the payload: magic + header (MAVLink 2).
+const HEADER_V2: usize = 10;
+/// CRC bytes after the payload.
+const CRC_LEN: usize = 2;
+/// MAVLink 2 signature trailer length (link id 1 + timestamp 6 + signature 6).
+const SIGNATURE_LEN: usize = 13;
+/// MAVLink 2 incompatibility flag: the frame is signed.
+const IFLAG_SIGNED: u8 = 0x01;
+/// Largest possible frame (MAVLink 2, 255-byte payload, signed).
+pub const MAX_FRAME_LEN: usize = HEADER_V2 + 255 + CRC_LEN + SIGNATURE_LEN;
+
+/// Why a buffer does not start with a valid frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum FrameError {
+    /// The buffer ends before the frame does; `needed` is the full frame length when known.
+    #[error("incomplete frame: {available} of {needed} bytes")]
+    Incomplete { needed: usize, available: usize },
+    /// The first byte is neither 0xFE nor 0xFD.
+    #[error("no MAVLink magic byte (found 0x{0:02X})")]
+    BadMagic(u8),
+    /// MAVLink 2 incompatibility flags this implementation does not understand (only 0x01, signed,
+    /// is defined by the protocol): the frame must be dropped.
+    #[error("unsupported MAVLink 2 incompatibility flags 0x{0:02X}")]
+    UnsupportedFlags(u8),
+    /// The message id is not in the dialect, so its CRC_EXTRA (and the checksum) cannot be checked.
+    #[error("unknown message id {msg_id}")]
+    UnknownId { msg_id: u32, frame_len: usize },
+    /// The checksum does not match.
+    #[error("CRC mismatch on message id {msg_id}")]
+    Crc { msg_id: u32 },
+    /// Checksum valid but the payload does not decode (e.g. an enum value outside its definition).
+    #[error("message id {msg_id} does not decode: {reason}")]
+    Payload {
+        msg_id: u32,
+        frame_len: usize,
+        reason: &'static str,
+    },
+}
+
+/// One checked frame borrowed from a buffer.
+#[derive(Debug, Clone, Copy)]
+pub struct RawFrame<'a> {
+    /// The exact frame bytes, magic to CRC (and signature).
+    pub bytes: &'a [u8],
+    pub version: MavlinkVersion,
+    pub header: MavHeader,
+    pub msg_id: u32,
+    payload_start: usize,
+    payload_len: usize,
+}
+
+impl<'a> RawFrame<'a> {
+    /// The payload as sent (MAVLink 2: possibly with its trailing zeros trimmed).
+    pub fn payload(&self) -> &'a [u8] {
+        &self.bytes[self.payload_start..self.payload_start + self.payload_len]
+    }
+
+    /// True for a signed MAVLink 2 frame.
+    pub fn is_signed(&self) -> bool {
+        self.version == MavlinkVersion::V2 && self.bytes[2] & IFLAG_SIGNED != 0
+    }
+
+    /// Decode the payload with the `ardupilotmega` dialect (which includes `common`).
+    pub fn decode(&self) -> Result<MavMessage, FrameError> {
+        MavMessage::parse(self.version, self.msg_id, self.payload()).map_err(|e| {
+            FrameError::Payload {
+                msg_id: self.msg_id,
+                frame_len: self.bytes.len(),
+                reason: parser_error_kind(&e),
+            }
+        })
+    }
+}
+
+fn parser_error_kind(e: &mavlink::error::ParserError) -> &'static str {
+    use mavlink::error::ParserError as P;
+    match e {
+        P::InvalidEnum { .. } => "invalid enum value",
+        P::UnknownMessage { .. } => "unknown message",
+        P::InvalidPayloadSize { .. } => "payload too long",
+        P::BytesError(_) => "payload too short",
+    }
+}
+
+/// CRC_EXTRA of a message id in the `ardupilotmega` dialect, `None` when the id is unknown.
+///
+/// `Message::extra_crc` answers 0 for unknown ids, so a 0 is confirmed against the dialect's table.
+pub fn crc_extra(msg_id: u32) -> Option<u8> {
+    let extra = MavMessage::extra_crc(msg_id);
+    if extra != 0 || MavMessage::default_message_from_id(msg_id).is_some() {
+        Some(extra)
+    } else {
+        None
+    }
+}
+
+/// CRC-16/MCRF4XX accumulate step (MAVLink `checksum.h`, `crc_accumulate`): poly 0x1021 reflected,
+/// init 0xFFFF, no final xor.
+fn crc_accumulate(byte: u8, crc: u16) -> u16 {
+    let mut tmp = byte ^ (crc & 0xFF) as u8;
+    tmp ^= tmp << 4;
+    (crc >> 8) ^ (u16::from(tmp) << 8) ^ (u16::from(tmp) << 3) ^ (u16::from(tmp) >> 4)
+}
+
+/// MAVLink checksum of `data` (every frame byte after the magic up to the end of the payload)
+/// followed by the message's CRC_EXTRA.
+pub fn checksum(data: &[u8], extra: u8) -> u16 {
+    let crc = data
+        .iter()
+        .fold(0xFFFF_u16, |crc, &b| crc_accumulate(b, crc));
+    crc_accumulate(extra, crc)
+}
+
+/// Length of the frame at the start of `buf` as its header states it, without checking the CRC.
+/// `Err(Incomplete)` when even the header is not there.
+pub fn frame_len(buf: &[u8]) -> Result<usize, FrameError> {
+    let magic = *buf.first().ok_or(FrameError::Incomplete {
+        needed: HEADER_V1 + CRC_LEN,
+        available: 0,
+    })?;
+    let (header, min_needed) = match magic {
+        MAGIC_V1 => (HEADER_V1, 2),
+        MAGIC_V2 => (HEADER_V2, 3),
+        other => return Err(FrameError::BadMagic(other)),
+    };
+    if buf.len() < min_needed {
+        return Err(FrameError::Incomplete {
+            needed: header + CRC_LEN,
+            available: buf.len(),
+        });
+    }
+    let payload_len = usize::from(buf[1]);
+    let signature = if magic == MAGIC_V2 {
+        let incompat = buf[2];
+        if incompat & !IFLAG_SIGNED != 0 {
+            return Err(FrameError::UnsupportedFlags(incompat));
+        }
+        if incompat & IFLAG_SIGNED != 0 {
+            SIGNATURE_LEN
+        } else {
+            0
+        }
+    } else {
+        0
+    };
+    Ok(header + payload_len + CRC_LEN + signature)
+}
+
+/// Check the frame at the start of `buf` (magic, length, flags, CRC with CRC_EXTRA) and borrow it.
+/// Bytes after the frame are ignored; `RawFrame::bytes.len()` says how many were used.
+pub fn split_frame(buf: &[u8]) -> Result<RawFrame<'_>, FrameError> {
+    let len = frame_len(buf)?;
+    if buf.len() < len {
+        return Err(FrameError::Incomplete {
+            needed: len,
+            available: buf.len(),
+        });
+    }
+    let bytes = &buf[..len];
+    let payload_len = usize::from(bytes[1]);
+    let (version, header, msg_id, payload_start) = if bytes[0] == MAGIC_V1 {
+        let header = MavHeader {
+            sequence: bytes[2],
+            system_id: u32::from(bytes[3]),
+            component_id: bytes[4],
+        };
+        (MavlinkVersion::V1, header, u32::from(bytes[5]), HEADER_V1)
+    } else {
+        let header = MavHeader {
+            sequence: bytes[4],
+            system_id: u32::from(bytes[5]),
+            component_id: bytes[6],
+        };
+        let msg_id = u32::from_le_bytes([bytes[7], bytes[8], bytes[9], 0]);
+        (MavlinkVersion::V2, header, msg_id, HEADER_V2)
+    };
+    let crc_at = payload_start + payload_len;
+    let extra = crc_extra(msg_id).ok_or(FrameError::UnknownId {
+        msg_id,
+        frame_len: len,
+    })?;
+    let sent = u16::from_le_bytes([bytes[crc_at], bytes[crc_at + 1]]);
+    if checksum(&bytes[1..crc_at], extra) != sent {
+        return Err(FrameError::Crc { msg_id });
+    }
+    Ok(RawFrame {
+        bytes,
+        version,
+        header,
+        msg_id,
+        payload_start,
+        payload_len,
+    })
+}
+
+/// A frame decoded from a buffer: header, message and how many bytes it occupied.
+#[derive(Debug, Clone)]
+pub struct ParsedFrame {
+    pub header: MavHeader,
+    pub version: MavlinkVersion,
+    pub msg: MavMessage,
+    pub len: usize,
+}
+
+/// Split, check and decode the frame at the start of `buf` (e.g. a UDP datagram).
+pub fn parse_frame(buf: &[u8]) -> Result<ParsedFrame, FrameError> {
+    let raw = split_frame(buf)?;
+    Ok(ParsedFrame {
+        header: raw.header,
+        version: raw.version,
+        msg: raw.decode()?,
+        len: raw.bytes.len(),
+    })
+}
+
+/// Every frame in a buffer holding one or more back-to-back frames (a UDP datagram).
+///
+/// Bad bytes are skipped one at a time up to the next magic byte; an incomplete frame at the end
+/// ends the iteration. Each item is a decoded frame or the error that made the reader skip.
+pub fn frames_in(buf: &[u8]) -> FramesIn<'_> {
+    FramesIn { buf, pos: 0 }
+}
+
+/// Iterator returned by [`frames_in`].
+#[derive(Debug, Clone)]
+pub struct FramesIn<'a> {
+    buf: &'a [u8],
+    pos: usize,
+}
+
+impl Iterator for FramesIn<'_> {
+    type Item = Result<ParsedFrame, FrameError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let rest = self.buf.get(self.pos..)?;
+        if rest.is_empty() {
+            return None;
+        }
+        match parse_frame(rest) {
+            Ok(f) => {
+                self.pos += f.len;
+                Some(Ok(f))
+            }
+            Err(e @ FrameError::Incomplete { .. }) => {
+                self.pos = self.buf.len();
+                Some(Err(e))
+            }
+            Err(
+                e @ (FrameError::UnknownId { frame_len, .. }
+                | FrameError::Payload { frame_len, .. }),
+            ) => {
+                // A well-formed frame we cannot (or need not) decode: step over it whole.
+                self.pos += frame_len;
+                Some(Err(e))
+            }
+            Err(e) => {
+                // Corrupt: resume at the next magic byte.
+                let skip = rest[1..]
+                    .iter()
+                    .position(|&b| b == MAGIC_V1 || b == MAGIC_V2)
+                    .map_or(rest.len(), |i| i + 1);
+                self.pos += skip;
+                Some(Err(e))
+            }
+        }
+    }
+}
+
+/// Serialise `msg` as an unsigned MAVLink 2 frame into `out` (cleared first); returns the length.
+pub fn encode_v2(header: &MavHeader, msg: &MavMessage, out: &mut Vec<u8>) -> usize {
+    let mut payload = [0_u8; 255];
+    let payload_len = msg.ser(MavlinkVersion::V2, &mut payload);
+    let msg_id = msg.message_id();
+    let id = msg_id.to_le_bytes();
+    out.clear();
+    out.extend_from_slice(&[
+        MAGIC_V2,
+        payload_len as u8,
+        0, // incompat flags: unsigned
+        0, // compat flags
+        header.sequence,
+        // MAVLink 2 system ids are 8-bit on the wire (mavlink.io serialization); larger ids saturate.
+        u8::try_from(header.system_id).unwrap_or(u8::MAX),
+        header.component_id,
+        id[0],
+        id[1],
+        id[2],
+    ]);
+    out.extend_from_slice(&payload[..payload_len]);
+    let crc = checksum(&out[1..], MavMessage::extra_crc(msg_id));
+    out.extend_from_slice(&crc.to_le_bytes());
+    out.len()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::ardupilotmega::{
+        MavAutopilot, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
+    };
+
+    fn heartbeat() -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 5,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        })
+    }
+
+    #[test]
+    fn checksum_matches_the_crate() {
+        let data = [9_u8, 0, 0, 7, 1, 1, 0, 0, 0, 1, 2, 3];
+        assert_eq!(checksum(&data, 50), mavlink::calculate_crc(&data, 50));
+    }
+
+    #[test]
+    fn encode_then_parse_round_trips() {
+        let header = MavHeader {
+            system_id: 1,
+            component_id: 191,
+            sequence: 42,
+        };
+        let mut buf = Vec::new();
+        encode_v2(&header, &heartbeat(), &mut buf);
+        let f = parse_frame(&buf).expect("own frame parses");
+        assert_eq!(f.header, header);
+        assert_eq!(f.msg, heartbeat());
+        assert_eq!(f.len, buf.len());
+    }
+
+    #[test]
+    fn corrupt_byte_is_a_crc_error_and_truncation_is_incomplete() {
+        let mut buf = Vec::new();
+        encode_v2(&MavHeader::default(), &heartbeat(), &mut buf);
+        let mut bad = buf.clone();
+        bad[11] ^= 0x40;
+        assert!(matches!(
+            split_frame(&bad),
+            Err(FrameError::Crc { msg_id: 0 })
+        ));
+        assert!(matches!(
+            split_frame(&buf[..buf.len() - 1]),
+            Err(FrameError::Incomplete { .. })
+        ));
+    }
+
+    #[test]
+    fn datagram_with_garbage_between_frames_yields_both() {
+        let mut a = Vec::new();
+        encode_v2(&MavHeader::default(), &heartbeat(), &mut a);
+        let mut dgram = a.clone();
+        dgram.extend_from_slice(&[0x00, 0x13, 0xFD, 0x07]);
+        dgram.extend_from_slice(&a);
+        let good = frames_in(&dgram).filter(Result::is_ok).count();
+        assert_eq!(good, 2);
+    }
+
+    #[test]
+    fn unknown_id_is_reported_with_its_length() {
+        // A MAVLink 2 frame with id 0x00EA60 = 60000 (not in ardupilotmega), 2-byte payload, any CRC.
+        assert_eq!(crc_extra(60_000), None);
+        let buf = [MAGIC_V2, 2, 0, 0, 0, 1, 1, 0x60, 0xEA, 0x00, 5, 6, 0, 0];
+        assert_eq!(
+            split_frame(&buf).err(),
+            Some(FrameError::UnknownId {
+                msg_id: 60_000,
+                frame_len: 14
+            })
+        );
+    }
+}

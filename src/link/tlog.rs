@@ -1,0 +1,443 @@
+//! `.tlog` reading and writing.
+//!
+//! A tlog is a plain sequence of records, each an 8-byte big-endian receive time (µs since the Unix
+//! epoch) followed by one MAVLink 1 or MAVLink 2 frame (see [`super::frame`]). rust-mavlink's `file:`
+//! connection drops those stamps; this reader keeps them.
+//!
+//! Guarantees of [`TlogReader`]:
+//! - never panics, whatever the bytes;
+//! - every frame it yields had a valid magic, length, CRC (with CRC_EXTRA) and a plausible timestamp
+//!   (between 2000 and 2100, and within a day of the previous record);
+//! - after corrupt or truncated data it scans forward byte by byte to the next plausible
+//!   timestamp + magic + valid CRC and carries on; what it skipped is counted in [`ReadStats`];
+//! - frames with a message id outside the `ardupilotmega` dialect (PX4 sends 8, 380, 410, 411, 436)
+//!   are stepped over whole when the record after them also looks right, and counted per id;
+//! - an I/O error other than end-of-file ends the iteration and is kept for [`TlogReader::io_error`].
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{self, Read, Write};
+use std::path::{Path, PathBuf};
+
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::{MavHeader, MavlinkVersion};
+
+use super::frame::{self, FrameError, MAGIC_V1, MAGIC_V2, MAX_FRAME_LEN};
+
+/// Length of the receive-time stamp in front of each frame.
+const STAMP_LEN: usize = 8;
+/// 2000-01-01T00:00:00Z in µs since the Unix epoch: older stamps are taken as corruption.
+const MIN_PLAUSIBLE_US: u64 = 946_684_800_000_000;
+/// 2100-01-01T00:00:00Z in µs since the Unix epoch: later stamps are taken as corruption.
+const MAX_PLAUSIBLE_US: u64 = 4_102_444_800_000_000;
+/// Largest step between consecutive records' stamps that still counts as plausible (1 day).
+const MAX_STAMP_STEP_US: u64 = 86_400_000_000;
+/// After this many bytes skipped in a row, the "within a day of the previous stamp" rule is dropped
+/// (the previous stamp may itself have been a lucky corruption).
+const RELATIVE_CHECK_GIVE_UP: u64 = 1 << 16;
+/// Read granularity.
+const CHUNK: usize = 1 << 16;
+/// Bytes wanted in the buffer before parsing a record: a stamp, the largest frame, and the next
+/// record's stamp + magic (looked at to accept frames with unknown message ids).
+const LOOKAHEAD: usize = STAMP_LEN + MAX_FRAME_LEN + STAMP_LEN + 1;
+
+/// One record of a tlog.
+#[derive(Debug, Clone)]
+pub struct TlogFrame {
+    /// Receive time, µs since the Unix epoch (the recorder's clock).
+    pub rx_us: u64,
+    pub header: MavHeader,
+    pub version: MavlinkVersion,
+    pub msg: MavMessage,
+    /// The exact frame bytes (magic to CRC, plus signature when signed).
+    pub raw: Vec<u8>,
+}
+
+/// What the reader saw and skipped.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ReadStats {
+    /// Frames yielded (valid CRC, decoded).
+    pub frames: u64,
+    /// Of those, MAVLink 1 frames.
+    pub v1_frames: u64,
+    /// Of those, signed MAVLink 2 frames.
+    pub signed_frames: u64,
+    /// Bytes consumed from the source.
+    pub bytes: u64,
+    /// Bytes that belonged to no accepted record (corruption, garbage, a cut-off last record).
+    pub skipped_bytes: u64,
+    /// Records at an expected position whose frame failed its checksum.
+    pub crc_errors: u64,
+    /// Times the reader lost the record sequence and had to scan for the next record.
+    pub resyncs: u64,
+    /// Well-formed frames with a message id outside the dialect (stepped over, not corruption).
+    pub unknown_ids: u64,
+    /// The same, per message id.
+    pub unknown_id_counts: BTreeMap<u32, u64>,
+    /// Frames with a valid checksum whose payload did not decode (e.g. an enum out of range).
+    pub undecodable: u64,
+    /// The source ended in the middle of a record.
+    pub truncated_tail: bool,
+    /// Receive time of the first and last yielded frame, µs since the Unix epoch.
+    pub first_rx_us: Option<u64>,
+    pub last_rx_us: Option<u64>,
+}
+
+/// Errors opening a tlog.
+#[derive(Debug, thiserror::Error)]
+pub enum TlogError {
+    #[error("cannot open {path}: {source}")]
+    Open { path: PathBuf, source: io::Error },
+}
+
+/// Streaming tlog reader: an iterator of [`TlogFrame`]s with running [`ReadStats`].
+#[derive(Debug)]
+pub struct TlogReader<R> {
+    src: R,
+    buf: Vec<u8>,
+    pos: usize,
+    eof: bool,
+    /// True while records follow each other without a gap.
+    synced: bool,
+    /// Bytes skipped since the last accepted record.
+    skipping: u64,
+    prev_rx_us: Option<u64>,
+    stats: ReadStats,
+    io_error: Option<io::Error>,
+}
+
+impl TlogReader<File> {
+    /// Open a tlog file.
+    pub fn open(path: impl AsRef<Path>) -> Result<Self, TlogError> {
+        let path = path.as_ref();
+        let file = File::open(path).map_err(|source| TlogError::Open {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Ok(Self::new(file))
+    }
+}
+
+impl<R: Read> TlogReader<R> {
+    pub fn new(src: R) -> Self {
+        Self {
+            src,
+            buf: Vec::with_capacity(2 * CHUNK),
+            pos: 0,
+            eof: false,
+            synced: true,
+            skipping: 0,
+            prev_rx_us: None,
+            stats: ReadStats::default(),
+            io_error: None,
+        }
+    }
+
+    /// Counters so far (final once the iterator returned `None`).
+    pub fn stats(&self) -> &ReadStats {
+        &self.stats
+    }
+
+    /// The I/O error that ended reading early, if any.
+    pub fn io_error(&self) -> Option<&io::Error> {
+        self.io_error.as_ref()
+    }
+
+    /// Make at least `LOOKAHEAD` bytes available from `pos`, unless the source ends first.
+    fn fill(&mut self) {
+        if self.pos > CHUNK {
+            self.buf.drain(..self.pos);
+            self.pos = 0;
+        }
+        while !self.eof && self.buf.len() - self.pos < LOOKAHEAD {
+            let old = self.buf.len();
+            self.buf.resize(old + CHUNK, 0);
+            match self.src.read(&mut self.buf[old..]) {
+                Ok(0) => {
+                    self.buf.truncate(old);
+                    self.eof = true;
+                }
+                Ok(n) => {
+                    self.buf.truncate(old + n);
+                    self.stats.bytes += n as u64;
+                }
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => self.buf.truncate(old),
+                Err(e) => {
+                    self.buf.truncate(old);
+                    tracing::error!("tlog read error after {} bytes: {e}", self.stats.bytes);
+                    self.io_error = Some(e);
+                    self.eof = true;
+                }
+            }
+        }
+    }
+
+    fn plausible_stamp(&self, stamp: u64) -> bool {
+        if !(MIN_PLAUSIBLE_US..MAX_PLAUSIBLE_US).contains(&stamp) {
+            return false;
+        }
+        match self.prev_rx_us {
+            Some(prev) if self.skipping < RELATIVE_CHECK_GIVE_UP => {
+                stamp.abs_diff(prev) <= MAX_STAMP_STEP_US
+            }
+            _ => true,
+        }
+    }
+
+    /// Does a record plausibly start at `at` (stamp + magic), or does the data end exactly there?
+    fn record_or_end_at(&self, at: usize) -> bool {
+        let rest = self.buf.len().saturating_sub(at);
+        if rest == 0 {
+            return self.eof;
+        }
+        if rest < STAMP_LEN + 1 {
+            return false;
+        }
+        let magic = self.buf[at + STAMP_LEN];
+        (magic == MAGIC_V1 || magic == MAGIC_V2)
+            && self.plausible_stamp(read_stamp(&self.buf[at..]))
+    }
+
+    /// The record at `pos` is bad: count it and move one byte on.
+    fn skip_byte(&mut self, was_crc_error: bool) {
+        if self.synced {
+            self.synced = false;
+            self.stats.resyncs += 1;
+            if was_crc_error {
+                self.stats.crc_errors += 1;
+            }
+            tracing::debug!(
+                "tlog: lost sync at byte {}",
+                self.stats.bytes as usize - (self.buf.len() - self.pos)
+            );
+        }
+        self.pos += 1;
+        self.skipping += 1;
+        self.stats.skipped_bytes += 1;
+    }
+
+    fn accept(&mut self, len: usize, stamp: u64) {
+        self.pos += len;
+        self.synced = true;
+        self.skipping = 0;
+        self.prev_rx_us = Some(stamp);
+    }
+}
+
+fn read_stamp(b: &[u8]) -> u64 {
+    let mut s = [0_u8; STAMP_LEN];
+    s.copy_from_slice(&b[..STAMP_LEN]);
+    u64::from_be_bytes(s)
+}
+
+impl<R: Read> Iterator for TlogReader<R> {
+    type Item = TlogFrame;
+
+    fn next(&mut self) -> Option<TlogFrame> {
+        loop {
+            self.fill();
+            let avail = self.buf.len() - self.pos;
+            if avail == 0 {
+                return None;
+            }
+            if avail < STAMP_LEN + 1 {
+                // The source ended inside a stamp.
+                self.stats.truncated_tail = true;
+                self.stats.skipped_bytes += avail as u64;
+                self.pos = self.buf.len();
+                return None;
+            }
+            let stamp = read_stamp(&self.buf[self.pos..]);
+            if !self.plausible_stamp(stamp) {
+                self.skip_byte(false);
+                continue;
+            }
+            let at = self.pos + STAMP_LEN;
+            match frame::split_frame(&self.buf[at..]) {
+                Ok(raw) => {
+                    let len = raw.bytes.len();
+                    let decoded = raw.decode();
+                    let (header, version, signed) = (raw.header, raw.version, raw.is_signed());
+                    let bytes = raw.bytes.to_vec();
+                    self.accept(STAMP_LEN + len, stamp);
+                    match decoded {
+                        Ok(msg) => {
+                            let s = &mut self.stats;
+                            s.frames += 1;
+                            s.v1_frames += u64::from(version == MavlinkVersion::V1);
+                            s.signed_frames += u64::from(signed);
+                            s.first_rx_us.get_or_insert(stamp);
+                            s.last_rx_us = Some(stamp);
+                            return Some(TlogFrame {
+                                rx_us: stamp,
+                                header,
+                                version,
+                                msg,
+                                raw: bytes,
+                            });
+                        }
+                        Err(e) => {
+                            tracing::debug!("tlog: {e}");
+                            self.stats.undecodable += 1;
+                        }
+                    }
+                }
+                Err(FrameError::UnknownId { msg_id, frame_len }) => {
+                    let end = at + frame_len;
+                    if end <= self.buf.len() && self.record_or_end_at(end) {
+                        self.accept(STAMP_LEN + frame_len, stamp);
+                        self.stats.unknown_ids += 1;
+                        *self.stats.unknown_id_counts.entry(msg_id).or_insert(0) += 1;
+                    } else {
+                        self.skip_byte(false);
+                    }
+                }
+                Err(FrameError::Incomplete { .. }) if self.eof => {
+                    // Either the last record is cut off, or a corrupt length points past the end;
+                    // scan on in case a whole record still follows.
+                    if self.synced {
+                        self.stats.truncated_tail = true;
+                    }
+                    self.skip_byte(false);
+                }
+                Err(FrameError::Crc { .. }) => self.skip_byte(true),
+                Err(_) => self.skip_byte(false),
+            }
+        }
+    }
+}
+
+/// Tlog writer: stamps each frame with its receive time.
+#[derive(Debug)]
+pub struct TlogWriter<W: Write> {
+    out: W,
+    scratch: Vec<u8>,
+    sequence: u8,
+}
+
+impl TlogWriter<io::BufWriter<File>> {
+    /// Create (truncate) a tlog file.
+    pub fn create(path: impl AsRef<Path>) -> io::Result<Self> {
+        Ok(Self::new(io::BufWriter::new(File::create(path)?)))
+    }
+}
+
+impl<W: Write> TlogWriter<W> {
+    pub fn new(out: W) -> Self {
+        Self {
+            out,
+            scratch: Vec::with_capacity(MAX_FRAME_LEN),
+            sequence: 0,
+        }
+    }
+
+    /// Write one record from already-framed bytes (copied verbatim).
+    pub fn write_raw(&mut self, rx_us: u64, frame: &[u8]) -> io::Result<()> {
+        self.out.write_all(&rx_us.to_be_bytes())?;
+        self.out.write_all(frame)
+    }
+
+    /// Write one record holding `msg` as an unsigned MAVLink 2 frame with `header`'s ids. When
+    /// `header.sequence` is 0 the writer numbers the frames itself (wrapping at 255).
+    pub fn write_message(
+        &mut self,
+        rx_us: u64,
+        header: &MavHeader,
+        msg: &MavMessage,
+    ) -> io::Result<()> {
+        let mut h = *header;
+        if h.sequence == 0 {
+            h.sequence = self.sequence;
+            self.sequence = self.sequence.wrapping_add(1);
+        }
+        let mut scratch = std::mem::take(&mut self.scratch);
+        frame::encode_v2(&h, msg, &mut scratch);
+        let r = self.write_raw(rx_us, &scratch);
+        self.scratch = scratch;
+        r
+    }
+
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.out.flush()
+    }
+
+    /// The underlying writer (not flushed: call [`Self::flush`] first).
+    pub fn into_inner(self) -> W {
+        self.out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::ardupilotmega::{RAW_IMU_DATA, SYSTEM_TIME_DATA};
+
+    const T0: u64 = 1_700_000_000_000_000;
+
+    fn sample_log(n: u64) -> Vec<u8> {
+        let mut w = TlogWriter::new(Vec::new());
+        let h = MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: 0,
+        };
+        for i in 0..n {
+            let msg = MavMessage::RAW_IMU(RAW_IMU_DATA {
+                time_usec: 5000 * i,
+                zacc: -1000,
+                xmag: i as i16,
+                ..Default::default()
+            });
+            w.write_message(T0 + 5000 * i, &h, &msg).expect("vec write");
+        }
+        w.into_inner()
+    }
+
+    #[test]
+    fn reads_back_what_it_wrote() {
+        let bytes = sample_log(50);
+        let mut r = TlogReader::new(bytes.as_slice());
+        let frames: Vec<_> = r.by_ref().collect();
+        assert_eq!(frames.len(), 50);
+        assert_eq!(frames[7].rx_us, T0 + 35_000);
+        assert_eq!(r.stats().skipped_bytes, 0);
+        assert!(!r.stats().truncated_tail);
+    }
+
+    #[test]
+    fn garbage_in_the_middle_is_skipped_and_counted() {
+        let mut bytes = sample_log(20);
+        let cut = bytes.len() / 2;
+        let garbage = [0xFD_u8, 0x00, 0x01, 0x02, 0xFE, 0xFE, 0x33];
+        bytes.splice(cut..cut, garbage);
+        let mut r = TlogReader::new(bytes.as_slice());
+        let n = r.by_ref().count();
+        // The record the garbage landed in is lost, the rest recovered.
+        assert!(n >= 19, "recovered {n}");
+        assert!(r.stats().skipped_bytes >= garbage.len() as u64);
+        assert_eq!(r.stats().resyncs, 1);
+    }
+
+    #[test]
+    fn truncated_last_record_is_flagged() {
+        let bytes = sample_log(3);
+        let mut r = TlogReader::new(&bytes[..bytes.len() - 4]);
+        assert_eq!(r.by_ref().count(), 2);
+        assert!(r.stats().truncated_tail);
+    }
+
+    #[test]
+    fn system_time_round_trip_keeps_fields() {
+        let mut w = TlogWriter::new(Vec::new());
+        let msg = MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+            time_unix_usec: T0,
+            time_boot_ms: 1234,
+        });
+        w.write_message(T0, &MavHeader::default(), &msg)
+            .expect("vec write");
+        let bytes = w.into_inner();
+        let f = TlogReader::new(bytes.as_slice()).next().expect("one frame");
+        assert_eq!(f.msg, msg);
+        assert_eq!(f.header.system_id, 255);
+    }
+}

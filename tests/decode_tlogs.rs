@@ -1,0 +1,357 @@
+//! Decode every recorded flight in tests/data and check the samples against the figures in the
+//! tlogs README (rates, static means, GPS against simulator truth) and the decoder's guarantees
+//! (monotonic time per stream, ground-station frames ignored).
+
+use std::collections::HashMap;
+
+use mavins::link::{AutopilotKind, DecodeConfig, DecodeStats, Decoder, ReadStats, TlogReader};
+use mavins::sample::{Sample, SampleData, Truth};
+
+const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
+const FILES: [&str; 7] = [
+    "box.tlog",
+    "fig8.tlog",
+    "gpsglitch.tlog",
+    "noisy-box.tlog",
+    "px4-box.tlog",
+    "px4-static.tlog",
+    "static.tlog",
+];
+
+struct Decoded {
+    samples: Vec<Sample>,
+    stats: DecodeStats,
+    read: ReadStats,
+    kind: Option<AutopilotKind>,
+    system_id: Option<u8>,
+}
+
+fn decode(name: &str) -> Decoded {
+    let path = format!("{DATA}/{name}");
+    let mut reader = TlogReader::open(&path).unwrap_or_else(|e| panic!("{e}"));
+    let mut dec = Decoder::new(DecodeConfig::default());
+    let mut samples = Vec::new();
+    for f in reader.by_ref() {
+        dec.decode_into(f.rx_us, &f.header, &f.msg, &mut samples);
+    }
+    Decoded {
+        samples,
+        stats: dec.stats().clone(),
+        read: reader.stats().clone(),
+        kind: dec.autopilot().and_then(|a| a.kind),
+        system_id: dec.autopilot().map(|a| a.system_id),
+    }
+}
+
+fn kind(s: &Sample) -> &'static str {
+    mavins::link::decode::kind_name(&s.data)
+}
+
+/// Rate of a sample kind from its median step in autopilot time, Hz (robust to gaps such as the
+/// GPS outage before the first fix).
+fn median_rate_hz(samples: &[Sample], which: &str) -> f64 {
+    let t: Vec<u64> = samples
+        .iter()
+        .filter(|s| kind(s) == which)
+        .map(|s| s.t_us)
+        .collect();
+    let mut steps: Vec<u64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+    assert!(steps.len() > 10, "too few {which} samples");
+    steps.sort_unstable();
+    1e6 / steps[steps.len() / 2] as f64
+}
+
+/// Rate of a sample kind in receive (wall-clock) time, Hz.
+fn rate_hz(samples: &[Sample], which: &str) -> f64 {
+    let rx: Vec<u64> = samples
+        .iter()
+        .filter(|s| kind(s) == which)
+        .map(|s| s.rx_us)
+        .collect();
+    assert!(rx.len() > 10, "too few {which} samples: {}", rx.len());
+    let span_s = (rx[rx.len() - 1] - rx[0]) as f64 * 1e-6;
+    (rx.len() - 1) as f64 / span_s
+}
+
+fn assert_between(what: &str, value: f64, lo: f64, hi: f64) {
+    assert!(
+        (lo..=hi).contains(&value),
+        "{what} = {value}, expected in [{lo}, {hi}]"
+    );
+}
+
+#[test]
+fn every_tlog_decodes_with_monotonic_streams_and_no_ground_station_samples() {
+    for name in FILES {
+        let d = decode(name);
+        assert_eq!(
+            d.read.skipped_bytes, 0,
+            "{name}: clean file has no skipped bytes"
+        );
+        assert_eq!(d.read.crc_errors, 0, "{name}");
+        assert!(d.stats.imu > 10_000, "{name}: {} IMU samples", d.stats.imu);
+        assert_eq!(d.stats.non_finite, 0, "{name}");
+        assert_eq!(d.stats.reboots, 0, "{name}: no reboot in these flights");
+        // Per stream (kind, instance): IMU strictly increasing, every other stream non-decreasing.
+        let mut last: HashMap<(&str, u8), u64> = HashMap::new();
+        for s in &d.samples {
+            assert_ne!(s.source.system, 255, "{name}: ground-station sample leaked");
+            let key = (kind(s), s.source.instance);
+            if let Some(&prev) = last.get(&key) {
+                if key.0 == "imu" {
+                    assert!(s.t_us > prev, "{name}: IMU time {} after {prev}", s.t_us);
+                } else {
+                    assert!(
+                        s.t_us >= prev,
+                        "{name}: {key:?} time {} after {prev}",
+                        s.t_us
+                    );
+                }
+            }
+            last.insert(key, s.t_us);
+        }
+        let px4 = name.starts_with("px4");
+        let expected = if px4 {
+            AutopilotKind::Px4
+        } else {
+            AutopilotKind::ArduPilot
+        };
+        assert_eq!(d.kind, Some(expected), "{name}");
+        assert_eq!(
+            d.system_id,
+            Some(1),
+            "{name}: the autopilot, not the recording station (255)"
+        );
+    }
+}
+
+#[test]
+fn rates_match_the_readme() {
+    for name in ["box.tlog", "static.tlog", "fig8.tlog"] {
+        let d = decode(name);
+        // RAW_IMU ~198 Hz; GPS_RAW_INT ~9.9 Hz of which new fixes 5 Hz.
+        assert_between(
+            &format!("{name} imu Hz"),
+            rate_hz(&d.samples, "imu"),
+            190.0,
+            205.0,
+        );
+        assert_between(
+            &format!("{name} gps Hz"),
+            median_rate_hz(&d.samples, "gps"),
+            4.9,
+            5.1,
+        );
+        assert_between(
+            &format!("{name} baro Hz"),
+            rate_hz(&d.samples, "baro"),
+            19.0,
+            20.5,
+        );
+        assert_between(
+            &format!("{name} attitude Hz"),
+            rate_hz(&d.samples, "attitude"),
+            48.0,
+            51.0,
+        );
+        // Each fix arrives about twice.
+        let dup_ratio = d.stats.gps_duplicates as f64 / d.stats.gps as f64;
+        assert_between(&format!("{name} GPS repeats per fix"), dup_ratio, 0.8, 1.2);
+        // SIM_STATE + SIMSTATE, both ~49.7 Hz.
+        assert_between(
+            &format!("{name} truth Hz"),
+            rate_hz(&d.samples, "truth"),
+            95.0,
+            102.0,
+        );
+    }
+    for name in ["px4-box.tlog", "px4-static.tlog"] {
+        let d = decode(name);
+        // HIGHRES_IMU ~197 Hz, GPS_RAW_INT ~7.9 Hz, SCALED_PRESSURE ~19.7 Hz, HIL_STATE_QUATERNION ~98.6 Hz.
+        assert_between(
+            &format!("{name} imu Hz"),
+            rate_hz(&d.samples, "imu"),
+            190.0,
+            202.0,
+        );
+        assert_between(
+            &format!("{name} gps Hz"),
+            median_rate_hz(&d.samples, "gps"),
+            7.9,
+            8.1,
+        );
+        assert_between(
+            &format!("{name} gps Hz (wall)"),
+            rate_hz(&d.samples, "gps"),
+            7.5,
+            8.2,
+        );
+        assert_between(
+            &format!("{name} baro Hz"),
+            rate_hz(&d.samples, "baro"),
+            19.0,
+            20.5,
+        );
+        assert_between(
+            &format!("{name} truth Hz"),
+            rate_hz(&d.samples, "truth"),
+            95.0,
+            100.0,
+        );
+        assert_eq!(d.stats.gps_duplicates, 0, "{name}: PX4 sends each fix once");
+        assert_eq!(
+            d.stats.odometry, 0,
+            "{name}: PX4's own EKF2 ODOMETRY is not a sensor"
+        );
+    }
+}
+
+#[test]
+fn static_means_match_gravity_earth_field_and_site_pressure() {
+    let d = decode("static.tlog");
+    let mean = |xs: Vec<f64>| xs.iter().sum::<f64>() / xs.len() as f64;
+    let mut acc = Vec::new();
+    let mut mag = Vec::new();
+    let mut baro = Vec::new();
+    for s in &d.samples {
+        match &s.data {
+            SampleData::Imu(i) => acc.push(i.accel_mps2.norm()),
+            SampleData::Mag(m) => mag.push(m.field_gauss.norm()),
+            SampleData::Baro(b) => baro.push(b.pressure_pa),
+            _ => {}
+        }
+    }
+    // README: z ≈ −1001 mG at rest → 9.816 m/s²; |B| ≈ 573 mGauss; press_abs 945.03 hPa.
+    assert_between("static |accel| m/s²", mean(acc), 9.78, 9.83);
+    assert_between("static |B| gauss", mean(mag), 0.56, 0.59);
+    assert_between("static baro Pa", mean(baro), 94_300.0, 94_700.0);
+
+    let d = decode("px4-static.tlog");
+    let acc: Vec<f64> = d
+        .samples
+        .iter()
+        .filter_map(|s| match &s.data {
+            SampleData::Imu(i) => Some(i.accel_mps2.norm()),
+            _ => None,
+        })
+        .collect();
+    assert_between("px4-static |accel| m/s²", mean(acc), 9.6, 10.0);
+    let mag: Vec<f64> = d
+        .samples
+        .iter()
+        .filter_map(|s| match &s.data {
+            SampleData::Mag(m) => Some(m.field_gauss.norm()),
+            _ => None,
+        })
+        .collect();
+    // HIGHRES_IMU mag in gauss, emitted only when its fields_updated bits say so (~14 Hz, not 197).
+    assert_between("px4-static |B| gauss", mean(mag.clone()), 0.45, 0.65);
+    assert!(
+        mag.len() < d.stats.imu as usize / 5,
+        "{} mag of {} imu",
+        mag.len(),
+        d.stats.imu
+    );
+}
+
+/// Horizontal distance between two lat/lon points (rad), m, on a sphere of the WGS-84 mean radius.
+fn horizontal_m(lat1: f64, lon1: f64, lat2: f64, lon2: f64) -> f64 {
+    const R: f64 = 6_371_008.8;
+    let dn = (lat2 - lat1) * R;
+    let de = (lon2 - lon1) * R * lat1.cos();
+    dn.hypot(de)
+}
+
+#[test]
+fn gps_agrees_with_simulator_truth() {
+    for name in ["box.tlog", "px4-box.tlog"] {
+        let d = decode(name);
+        // Truth with altitude (SIM_STATE / HIL_STATE_QUATERNION), placed by receive time.
+        let truth: Vec<(u64, Truth)> = d
+            .samples
+            .iter()
+            .filter_map(|s| match &s.data {
+                SampleData::Truth(t) if t.alt_msl_m.is_finite() => Some((s.rx_us, *t)),
+                _ => None,
+            })
+            .collect();
+        assert!(truth.len() > 1000, "{name}: truth samples {}", truth.len());
+        let mut worst_h: f64 = 0.0;
+        let mut worst_v: f64 = 0.0;
+        let mut n = 0;
+        for s in &d.samples {
+            let SampleData::Gps(g) = &s.data else {
+                continue;
+            };
+            if g.fix_type < 3 {
+                continue;
+            }
+            let i = truth
+                .partition_point(|(rx, _)| *rx < s.rx_us)
+                .min(truth.len() - 1);
+            let (rx, t) = truth[i];
+            if rx.abs_diff(s.rx_us) > 50_000 {
+                continue;
+            }
+            worst_h = worst_h.max(horizontal_m(g.lat_rad, g.lon_rad, t.lat_rad, t.lon_rad));
+            worst_v = worst_v.max((g.alt_msl_m - t.alt_msl_m).abs());
+            n += 1;
+        }
+        eprintln!(
+            "{name}: {n} fixes vs truth: worst horizontal {worst_h:.2} m, vertical {worst_v:.2} m"
+        );
+        assert!(n > 300, "{name}: compared {n} fixes");
+        // ArduPilot SITL GPS: no noise, ~80 ms lag (≤ 7 m/s × 0.2 s); PX4 SIH GPS: noise ~1 m.
+        assert!(
+            worst_h < 2.5,
+            "{name}: GPS horizontal error up to {worst_h:.2} m"
+        );
+        assert!(
+            worst_v < 3.0,
+            "{name}: GPS vertical error up to {worst_v:.2} m"
+        );
+    }
+}
+
+#[test]
+fn sensor_frames_from_another_system_are_ignored() {
+    // px4-box holds the recorder's own frames (system 255: HEARTBEAT, SET_POSITION_TARGET_LOCAL_NED, …);
+    // none is a sensor message, so replay each autopilot SCALED_PRESSURE a second time as if system 255
+    // had sent it too, and check that only the autopilot's reach the output.
+    let mut reader =
+        TlogReader::open(format!("{DATA}/px4-box.tlog")).unwrap_or_else(|e| panic!("{e}"));
+    let mut dec = Decoder::new(DecodeConfig::default());
+    let mut out = Vec::new();
+    let mut baro_frames = 0;
+    let mut gcs_heartbeats = 0;
+    for f in reader.by_ref() {
+        if f.header.system_id == 255
+            && matches!(
+                f.msg,
+                mavlink::dialects::ardupilotmega::MavMessage::HEARTBEAT(_)
+            )
+        {
+            gcs_heartbeats += 1;
+        }
+        dec.decode_into(f.rx_us, &f.header, &f.msg, &mut out);
+        let is_baro = matches!(
+            f.msg,
+            mavlink::dialects::ardupilotmega::MavMessage::SCALED_PRESSURE(_)
+        );
+        // Before the autopilot's first HEARTBEAT every sensor frame waits (counted apart).
+        if is_baro && dec.autopilot().is_some() {
+            baro_frames += 1;
+            let mut spoof = f.header;
+            spoof.system_id = 255;
+            dec.decode_into(f.rx_us, &spoof, &f.msg, &mut out);
+        }
+    }
+    assert!(
+        gcs_heartbeats > 50,
+        "the log has the ground station's heartbeats"
+    );
+    assert_eq!(dec.autopilot().map(|a| a.system_id), Some(1));
+    assert_eq!(dec.stats().foreign, baro_frames);
+    assert!(dec.stats().baro > 1000 && dec.stats().baro <= baro_frames);
+    assert!(out.iter().all(|s| s.source.system == 1));
+}
