@@ -1,8 +1,8 @@
 //! Attitude truth from a path: body FRD → NED, built from the path's acceleration and heading.
 //!
 //! * Copter: thrust is along −z_body, so z_body = −(a − g)/|a − g| (NED); the nose is the
-//!   heading direction projected onto the plane normal to z_body. The specific force of a
-//!   drag-free rotor vehicle then lies on the body z axis.
+//!   normal to z_body in the vertical plane of the yaw ψ (so the Euler yaw is ψ). The specific
+//!   force of a drag-free rotor vehicle then lies on the body z axis.
 //! * Plane: x of the flight-path frame along the velocity (course ψ, flight-path angle γ), y
 //!   normal to both the velocity and the specific force (a coordinated turn: no lateral specific
 //!   force, so the bank is φ = atan(V ψ̇ / g) in a level turn), then the nose is raised by the
@@ -36,8 +36,10 @@ pub fn copter_attitude(
     g_ref: &Vector3<f64>,
 ) -> UnitQuaternion<f64> {
     let z = -(accel_ned - g_ref).normalize();
-    let h = Vector3::new(yaw_rad.cos(), yaw_rad.sin(), 0.0);
-    let x = (h - z * h.dot(&z)).normalize();
+    // x_b = y_c × z_b with y_c = (−sin ψ, cos ψ, 0): the nose stays in the vertical plane of the
+    // heading, so the 3-2-1 Euler yaw is exactly ψ (as in PX4's thrust-vector-to-attitude).
+    let y_c = Vector3::new(-yaw_rad.sin(), yaw_rad.cos(), 0.0);
+    let x = y_c.cross(&z).normalize();
     from_axes(x, z.cross(&x), z)
 }
 

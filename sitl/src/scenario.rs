@@ -183,7 +183,7 @@ fn hover() -> Path {
 }
 
 fn square() -> Path {
-    let (side, v, e) = (100.0, 7.0, 3.0);
+    let (side, v, e) = (100.0, 7.0, 6.0);
     CopterPlan::new()
         .take_off(20.0)
         // North, nose along track.
@@ -225,9 +225,9 @@ fn coordinated_turns() -> Path {
     let rate = 8.0 / 40.0;
     CopterPlan::new()
         .take_off(20.0)
-        .sweep(circle(1.0), TAU, rate, 4.0, TAU)
+        .sweep(circle(1.0), TAU, rate, 8.0, TAU)
         .hold(3.0)
-        .sweep(circle(-1.0), TAU, rate, 4.0, -TAU)
+        .sweep(circle(-1.0), TAU, rate, 8.0, -TAU)
         .hold(3.0)
         .land(20.0)
 }
@@ -235,11 +235,11 @@ fn coordinated_turns() -> Path {
 fn climb_descent() -> Path {
     CopterPlan::new()
         .take_off(20.0)
-        .go(Vector3::new(150.0, 0.0, -60.0), 6.0, 3.0, 0.0)
+        .go(Vector3::new(150.0, 0.0, -60.0), 6.0, 6.0, 0.0)
         .hold(3.0)
         .turn(PI, 0.6)
         .hold(1.0)
-        .go(Vector3::new(-150.0, 0.0, 60.0), 6.0, 3.0, 0.0)
+        .go(Vector3::new(-150.0, 0.0, 60.0), 6.0, 6.0, 0.0)
         .hold(3.0)
         .land(20.0)
 }
