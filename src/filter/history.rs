@@ -99,8 +99,8 @@ mod tests {
         }
         // 1 s span at 5 ms: the oldest kept is ~200 samples back.
         assert!(h.at(0).is_none());
-        let s = h.at(2_497_500).expect("inside");
-        assert!((s.h_m - 499.5).abs() < 1e-9);
+        let s = h.at(2_492_500).expect("inside");
+        assert!((s.h_m - 498.5).abs() < 1e-9);
         assert_eq!(h.at(9_999_999).map(|s| s.h_m), Some(499.0));
     }
 }
