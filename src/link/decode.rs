@@ -50,6 +50,7 @@ use serde::{Deserialize, Serialize};
 
 use super::covariance::upper_index;
 use super::timeline::{Placed, StreamKey, Timeline};
+use crate::ins::rotation;
 use crate::sample::{
     Attitude, AutopilotPosition, Baro, Gps, GpsVelocity, Imu, Mag, Odometry, OpticalFlow, Range,
     Sample, SampleData, Source, Truth, VisionPosition, WheelSpeed,
@@ -516,10 +517,9 @@ fn quat_wxyz(q: [f32; 4]) -> UnitQuaternion<f64> {
     }
 }
 
-/// Euler 3-2-1 (roll, pitch, yaw) rad → body → NED quaternion: q = q_z(yaw) ⊗ q_y(pitch) ⊗ q_x(roll)
-/// (nalgebra `from_euler_angles` applies roll, then pitch, then yaw about fixed axes: the same).
+/// ATTITUDE / SIMSTATE Euler 3-2-1 angles (f32 rad) → body → NED quaternion.
 fn quat_from_euler(roll: f32, pitch: f32, yaw: f32) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_euler_angles(f64::from(roll), f64::from(pitch), f64::from(yaw))
+    rotation::quat_from_euler(f64::from(roll), f64::from(pitch), f64::from(yaw))
 }
 
 fn v3(x: impl Into<f64>, y: impl Into<f64>, z: impl Into<f64>) -> Vector3<f64> {

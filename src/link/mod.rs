@@ -15,6 +15,7 @@
 
 pub mod covariance;
 pub mod decode;
+pub mod encode;
 pub mod frame;
 pub mod timeline;
 pub mod tlog;
