@@ -40,6 +40,9 @@ mod tests {
     #[test]
     fn default_reproduces_the_measured_cmac_vector() {
         let b = MagneticField::default().ned_gauss();
-        assert!((b - Vector3::new(0.2320, 0.0521, -0.5277)).norm() < 1e-3, "{b}");
+        assert!(
+            (b - Vector3::new(0.2320, 0.0521, -0.5277)).norm() < 1e-3,
+            "{b}"
+        );
     }
 }

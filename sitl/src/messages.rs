@@ -2,8 +2,8 @@
 //! (field definitions: MAVLink common.xml / ardupilotmega.xml; ArduPilot quirks noted inline).
 
 use mavlink::dialects::ardupilotmega::{
-    ATTITUDE_DATA, COMMAND_ACK_DATA, GPS_RAW_INT_DATA, GpsFixType, HEARTBEAT_DATA, MavAutopilot,
-    MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType, RAW_IMU_DATA,
+    GpsFixType, MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType,
+    ATTITUDE_DATA, COMMAND_ACK_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA, RAW_IMU_DATA,
     SCALED_PRESSURE_DATA, SIMSTATE_DATA, SIM_STATE_DATA, SYSTEM_TIME_DATA,
 };
 use nalgebra::Vector3;
@@ -233,7 +233,12 @@ pub fn simstate(t: &Truth) -> MavMessage {
     })
 }
 
-pub fn command_ack(command: MavCmd, result: MavResult, target_system: u8, target_component: u8) -> MavMessage {
+pub fn command_ack(
+    command: MavCmd,
+    result: MavResult,
+    target_system: u8,
+    target_component: u8,
+) -> MavMessage {
     MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
         command,
         result,

@@ -161,10 +161,12 @@ impl Path {
 }
 
 fn moves_velocity(moves: &[Move], t_s: f64) -> (Vector3<f64>, Vector3<f64>) {
-    moves.iter().fold((Vector3::zeros(), Vector3::zeros()), |(v, a), m| {
-        let p = m.ramp.at(t_s);
-        (v + m.delta_ned_m * p.rate, a + m.delta_ned_m * p.accel)
-    })
+    moves
+        .iter()
+        .fold((Vector3::zeros(), Vector3::zeros()), |(v, a), m| {
+            let p = m.ramp.at(t_s);
+            (v + m.delta_ned_m * p.rate, a + m.delta_ned_m * p.accel)
+        })
 }
 
 impl CopterPath {
@@ -172,8 +174,11 @@ impl CopterPath {
         let (mut v, mut a) = moves_velocity(&self.moves, t_s);
         for c in &self.curves {
             let p = c.ramp.at(t_s);
-            let (theta, theta_dot, theta_ddot) =
-                (c.sweep_rad * p.p, c.sweep_rad * p.rate, c.sweep_rad * p.accel);
+            let (theta, theta_dot, theta_ddot) = (
+                c.sweep_rad * p.p,
+                c.sweep_rad * p.rate,
+                c.sweep_rad * p.accel,
+            );
             let (d1, d2) = c.curve.derivatives(theta);
             v += d1 * theta_dot;
             a += d2 * (theta_dot * theta_dot) + d1 * theta_ddot;
@@ -238,7 +243,11 @@ mod tests {
             let t = i as f64 * 0.01;
             let k = path.kinematics(t);
             let dv = (path.kinematics(t + h).vel_ned - path.kinematics(t - h).vel_ned) / (2.0 * h);
-            assert!((dv - k.accel_ned).norm() < 1e-5, "t={t} {dv} {}", k.accel_ned);
+            assert!(
+                (dv - k.accel_ned).norm() < 1e-5,
+                "t={t} {dv} {}",
+                k.accel_ned
+            );
         }
     }
 }

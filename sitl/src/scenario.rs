@@ -151,7 +151,14 @@ impl CopterPlan {
         self
     }
     /// A curve swept at `theta_rate` rad/s; `yaw` rad of nose turn on the same ramp.
-    fn sweep(&mut self, curve: Curve, sweep: f64, theta_rate: f64, edge: f64, yaw: f64) -> &mut Self {
+    fn sweep(
+        &mut self,
+        curve: Curve,
+        sweep: f64,
+        theta_rate: f64,
+        edge: f64,
+        yaw: f64,
+    ) -> &mut Self {
         let ramp = Ramp::covering(self.t, sweep, theta_rate, edge);
         self.path.curves.push(CurveMove {
             ramp,
@@ -165,7 +172,8 @@ impl CopterPlan {
         self
     }
     fn take_off(&mut self, height: f64) -> &mut Self {
-        self.go(Vector3::new(0.0, 0.0, -height), 2.5, 2.0, 0.0).hold(3.0)
+        self.go(Vector3::new(0.0, 0.0, -height), 2.5, 2.0, 0.0)
+            .hold(3.0)
     }
     fn land(&mut self, height: f64) -> Path {
         self.go(Vector3::new(0.0, 0.0, height), 1.5, 2.0, 0.0);

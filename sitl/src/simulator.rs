@@ -69,7 +69,9 @@ impl SimConfig {
     fn validate(&self) -> Result<(), SitlError> {
         let d = self.duration();
         if !(d.is_finite() && d > 0.0) {
-            return Err(SitlError::Config(format!("duration must be positive, got {d}")));
+            return Err(SitlError::Config(format!(
+                "duration must be positive, got {d}"
+            )));
         }
         let o = &self.origin;
         if !(o.lat_deg.abs() < 89.0 && o.lon_deg.abs() <= 180.0 && o.alt_msl_m.is_finite()) {
@@ -281,12 +283,10 @@ impl Simulator {
         let interval_us = (self.sensors.gps.interval_s() * 1e6).round() as u64;
         while self.next_fix_index * interval_us <= now_us {
             let t_fix = (self.next_fix_index * interval_us) as f64 * 1e-6;
-            let fix = self.sensors.gps.fix(
-                t_fix,
-                &self.truth,
-                &self.cfg.faults,
-                &mut self.rngs.gps,
-            );
+            let fix =
+                self.sensors
+                    .gps
+                    .fix(t_fix, &self.truth, &self.cfg.faults, &mut self.rngs.gps);
             if fix.solution.is_none() {
                 debug!(t_fix, "GPS fix lost");
             }
@@ -313,7 +313,9 @@ impl Simulator {
                     .sample(truth, &self.field_ned, dt, &mut self.rngs.mag);
                 messages::raw_imu(now_us, &imu, &mag)
             }
-            Stream::GpsRawInt => messages::gps_raw_int(self.latest_fix.as_ref()?, &self.sensors.gps),
+            Stream::GpsRawInt => {
+                messages::gps_raw_int(self.latest_fix.as_ref()?, &self.sensors.gps)
+            }
             Stream::ScaledPressure => {
                 let dt = Self::since(&mut self.last.baro, now_us, nominal);
                 let baro = self.sensors.baro.sample(truth, dt, &mut self.rngs.baro);

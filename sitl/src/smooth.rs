@@ -118,8 +118,14 @@ mod tests {
         while t < 12.5 {
             let a = r.at(t);
             let (lo, hi) = (r.at(t - h), r.at(t + h));
-            assert!(((hi.p - lo.p) / (2.0 * h) - a.rate).abs() < 1e-6, "rate at {t}");
-            assert!(((hi.rate - lo.rate) / (2.0 * h) - a.accel).abs() < 1e-5, "accel at {t}");
+            assert!(
+                ((hi.p - lo.p) / (2.0 * h) - a.rate).abs() < 1e-6,
+                "rate at {t}"
+            );
+            assert!(
+                ((hi.rate - lo.rate) / (2.0 * h) - a.accel).abs() < 1e-5,
+                "accel at {t}"
+            );
             t += 0.0137;
         }
         assert_eq!(r.at(12.0).p, 1.0);

@@ -156,11 +156,16 @@ mod tests {
     #[test]
     fn default_rates_and_interval_requests() {
         let mut r = StreamRates::default();
-        let n_imu = (0..400u64).filter(|k| r.due(k * TICK_US).contains(&Stream::RawImu)).count();
+        let n_imu = (0..400u64)
+            .filter(|k| r.due(k * TICK_US).contains(&Stream::RawImu))
+            .count();
         assert_eq!(n_imu, 200);
         assert_eq!(r.request(27.0, 4000.0, 0), MavResult::MAV_RESULT_ACCEPTED);
         assert_eq!(r.request(27.0, 2500.0, 0), MavResult::MAV_RESULT_DENIED);
-        assert_eq!(r.request(9999.0, 5000.0, 0), MavResult::MAV_RESULT_UNSUPPORTED);
+        assert_eq!(
+            r.request(9999.0, 5000.0, 0),
+            MavResult::MAV_RESULT_UNSUPPORTED
+        );
         assert_eq!(r.request(27.0, -1.0, 0), MavResult::MAV_RESULT_ACCEPTED);
         assert_eq!(r.interval_us(Stream::RawImu), None);
         assert_eq!(r.request(27.0, 0.0, 0), MavResult::MAV_RESULT_ACCEPTED);

@@ -102,9 +102,8 @@ impl TruthModel {
         let n = (end_s / GRID_STEP_S).ceil() as usize + 2;
         let mut grid = Vec::with_capacity(n);
         let mut y = Vector3::new(lat0, origin.lon_deg.to_radians(), h0);
-        let rate = |t: f64, y: &Vector3<f64>| {
-            geo::position_rates(y.x, y.z, &path.kinematics(t).vel_ned)
-        };
+        let rate =
+            |t: f64, y: &Vector3<f64>| geo::position_rates(y.x, y.z, &path.kinematics(t).vel_ned);
         let dt = GRID_STEP_S;
         grid.push(y);
         for i in 0..n {

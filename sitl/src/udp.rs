@@ -65,7 +65,11 @@ impl Simulator {
         let mut summary = UdpSummary::default();
         let mut buf = [0u8; 2048];
         loop {
-            if opts.stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)) {
+            if opts
+                .stop
+                .as_ref()
+                .is_some_and(|s| s.load(Ordering::Relaxed))
+            {
                 info!("stop requested");
                 break;
             }
@@ -74,7 +78,9 @@ impl Simulator {
                 let frame = encode_frame(header, &msg)?;
                 match socket.send_to(&frame, opts.target) {
                     Ok(_) => summary.frames_sent += 1,
-                    Err(e) if e.kind() == ErrorKind::ConnectionRefused => summary.frames_refused += 1,
+                    Err(e) if e.kind() == ErrorKind::ConnectionRefused => {
+                        summary.frames_refused += 1
+                    }
                     Err(e) if e.kind() == ErrorKind::WouldBlock => summary.frames_refused += 1,
                     Err(e) => return Err(e.into()),
                 }

@@ -97,7 +97,10 @@ fn quantization_rounds_to_the_step_with_uniform_error() {
         let x = -50.0 + 100.0 * (i as f64 + 0.5) / n as f64;
         let y = m.measure(x, 0.01, r);
         let steps = y / q;
-        assert!((steps - steps.round()).abs() < 1e-9, "{y} is not a multiple of {q}");
+        assert!(
+            (steps - steps.round()).abs() < 1e-9,
+            "{y} is not a multiple of {q}"
+        );
         assert!((y - x).abs() <= q / 2.0 + 1e-12);
         sum_sq += (y - x).powi(2);
     }
@@ -139,7 +142,10 @@ fn white_noise_has_variance_n2_over_dt_and_allan_deviation_n_over_sqrt_tau() {
     let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
     let expected = density * density / dt;
     // Standard error of a sample variance: √(2/n) ≈ 0.22 %.
-    assert!((var / expected - 1.0).abs() < 5.0 * (2.0 / n as f64).sqrt(), "{var} vs {expected}");
+    assert!(
+        (var / expected - 1.0).abs() < 5.0 * (2.0 / n as f64).sqrt(),
+        "{var} vs {expected}"
+    );
     assert!(mean.abs() < 5.0 * (expected / n as f64).sqrt());
     // Non-overlapping Allan deviation at τ = m dt: σ_A² = ½ ⟨(ȳ_{k+1} − ȳ_k)²⟩ = N²/τ.
     for cluster in [1usize, 10, 100] {
@@ -152,7 +158,10 @@ fn white_noise_has_variance_n2_over_dt_and_allan_deviation_n_over_sqrt_tau() {
         let tau = cluster as f64 * dt;
         let rel = avar.sqrt() / (density / tau.sqrt());
         // Relative standard error of the Allan deviation ≈ 1/√(2k).
-        assert!((rel - 1.0).abs() < 5.0 / (2.0 * k as f64).sqrt(), "τ={tau}: {rel}");
+        assert!(
+            (rel - 1.0).abs() < 5.0 / (2.0 * k as f64).sqrt(),
+            "τ={tau}: {rel}"
+        );
     }
 }
 
@@ -182,7 +191,10 @@ fn random_walk_variance_grows_linearly_with_time() {
         let var = sums[i] / paths as f64;
         let expected = k_rw * k_rw * t;
         // Zero-mean paths: Var estimate has relative standard error √(2/M) ≈ 2.2 %.
-        assert!((var / expected - 1.0).abs() < 5.0 * (2.0 / paths as f64).sqrt(), "t={t}: {var} vs {expected}");
+        assert!(
+            (var / expected - 1.0).abs() < 5.0 * (2.0 / paths as f64).sqrt(),
+            "t={t}: {var} vs {expected}"
+        );
     }
 }
 
@@ -214,10 +226,19 @@ fn gauss_markov_is_stationary_with_exponential_autocorrelation() {
     let (v0, vl) = (s00 / m, sll / m);
     let rho = s0l / m / (v0 * vl).sqrt();
     let bound = 5.0 * (2.0 / m).sqrt();
-    assert!((v0 / (sigma * sigma) - 1.0).abs() < bound, "start variance {v0}");
-    assert!((vl / (sigma * sigma) - 1.0).abs() < bound, "variance after τ {vl}");
+    assert!(
+        (v0 / (sigma * sigma) - 1.0).abs() < bound,
+        "start variance {v0}"
+    );
+    assert!(
+        (vl / (sigma * sigma) - 1.0).abs() < bound,
+        "variance after τ {vl}"
+    );
     let e1 = (-1.0f64).exp();
-    assert!((rho - e1).abs() < 5.0 * (1.0 - e1 * e1) / m.sqrt(), "ρ(τ) = {rho}, expected {e1}");
+    assert!(
+        (rho - e1).abs() < 5.0 * (1.0 - e1 * e1) / m.sqrt(),
+        "ρ(τ) = {rho}, expected {e1}"
+    );
 }
 
 #[test]
@@ -238,7 +259,9 @@ fn composed_model_is_deterministic_part_plus_zero_mean_noise_and_seeded() {
     let run = |seed| {
         let mut m = model.clone();
         let r = &mut rng(seed);
-        (0..20_000).map(|_| m.measure(3.0, 0.01, r)).collect::<Vec<f64>>()
+        (0..20_000)
+            .map(|_| m.measure(3.0, 0.01, r))
+            .collect::<Vec<f64>>()
     };
     let a = run(5);
     assert_eq!(a, run(5), "same seed, same samples");

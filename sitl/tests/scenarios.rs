@@ -40,14 +40,15 @@ fn fly(sc: Scenario) -> Stats {
         let t = i as f64 * 0.1;
         let tr = model.truth_at(t);
         let p = ned(&origin, &tr);
-        let (roll, pitch, _) = tr.euler_rpy();
+        let (roll, _, _) = tr.euler_rpy();
         let z_body_down = tr.q_nb * Vector3::z();
         s.max_speed = s.max_speed.max(tr.vel_ned_mps.xy().norm());
         s.max_height = s.max_height.max(-p.z);
-        s.max_tilt_deg = s.max_tilt_deg.max(z_body_down.z.clamp(-1.0, 1.0).acos().to_degrees());
+        s.max_tilt_deg = s
+            .max_tilt_deg
+            .max(z_body_down.z.clamp(-1.0, 1.0).acos().to_degrees());
         s.max_roll_deg = s.max_roll_deg.max(roll.abs().to_degrees());
         s.max_yaw_rate_dps = s.max_yaw_rate_dps.max(tr.rates_nb_rps.z.abs().to_degrees());
-        let _ = pitch;
         s.samples.push((t, p, tr));
     }
     println!(
@@ -65,7 +66,10 @@ fn fly(sc: Scenario) -> Stats {
 fn assert_starts_and_ends_on_the_ground(sc: Scenario, s: &Stats) {
     for (t, p, tr) in &s.samples {
         if *t < GROUND_ALIGN_S {
-            assert!(p.norm() < 1e-9 && tr.vel_ned_mps.norm() == 0.0, "{sc} moved at {t}");
+            assert!(
+                p.norm() < 1e-9 && tr.vel_ned_mps.norm() == 0.0,
+                "{sc} moved at {t}"
+            );
         }
     }
     let (_, end, tr) = s.samples.last().expect("samples");
@@ -87,7 +91,11 @@ fn box_flies_a_100_m_square_at_20_m_and_7_m_per_s() {
     assert_starts_and_ends_on_the_ground(Scenario::Box, &s);
     assert!((s.max_speed - 7.0).abs() < 1e-6, "{}", s.max_speed);
     assert!((s.max_height - 20.0).abs() < 1e-6);
-    assert!(s.max_tilt_deg > 5.0 && s.max_tilt_deg < 20.0, "{}", s.max_tilt_deg);
+    assert!(
+        s.max_tilt_deg > 5.0 && s.max_tilt_deg < 20.0,
+        "{}",
+        s.max_tilt_deg
+    );
     // Visits the corners (100, 0), (100, 100), (0, 100) at 20 m.
     for corner in [(100.0, 0.0), (100.0, 100.0), (0.0, 100.0)] {
         let closest = s
@@ -108,8 +116,13 @@ fn figure_eight_crosses_itself_and_weaves_8_m() {
     let airborne: Vec<_> = s.samples.iter().filter(|(_, p, _)| -p.z > 15.0).collect();
     let (n_min, n_max) = airborne
         .iter()
-        .fold((f64::MAX, f64::MIN), |(a, b), (_, p, _)| (a.min(p.x), b.max(p.x)));
-    assert!((n_max - 60.0).abs() < 0.5 && (n_min + 60.0).abs() < 0.5, "{n_min} {n_max}");
+        .fold((f64::MAX, f64::MIN), |(a, b), (_, p, _)| {
+            (a.min(p.x), b.max(p.x))
+        });
+    assert!(
+        (n_max - 60.0).abs() < 0.5 && (n_min + 60.0).abs() < 0.5,
+        "{n_min} {n_max}"
+    );
     assert!((s.max_height - 38.0).abs() < 0.5, "{}", s.max_height);
     assert!(s.max_speed > 8.0 && s.max_speed < 12.0, "{}", s.max_speed);
 }
@@ -118,14 +131,30 @@ fn figure_eight_crosses_itself_and_weaves_8_m() {
 fn copter_turns_are_40_m_circles_with_the_nose_on_track() {
     let s = fly(Scenario::CoordinatedTurns);
     assert_starts_and_ends_on_the_ground(Scenario::CoordinatedTurns, &s);
-    let max_east = s.samples.iter().map(|(_, p, _)| p.y).fold(f64::MIN, f64::max);
-    let min_east = s.samples.iter().map(|(_, p, _)| p.y).fold(f64::MAX, f64::min);
-    assert!((max_east - 80.0).abs() < 0.1 && (min_east + 80.0).abs() < 0.1, "{min_east} {max_east}");
+    let max_east = s
+        .samples
+        .iter()
+        .map(|(_, p, _)| p.y)
+        .fold(f64::MIN, f64::max);
+    let min_east = s
+        .samples
+        .iter()
+        .map(|(_, p, _)| p.y)
+        .fold(f64::MAX, f64::min);
+    assert!(
+        (max_east - 80.0).abs() < 0.1 && (min_east + 80.0).abs() < 0.1,
+        "{min_east} {max_east}"
+    );
     // Nose along the velocity whenever moving.
-    for (_, _, tr) in s.samples.iter().filter(|(_, _, tr)| tr.vel_ned_mps.xy().norm() > 1.0) {
+    for (_, _, tr) in s
+        .samples
+        .iter()
+        .filter(|(_, _, tr)| tr.vel_ned_mps.xy().norm() > 1.0)
+    {
         let course = tr.vel_ned_mps.y.atan2(tr.vel_ned_mps.x);
         let (_, _, yaw) = tr.euler_rpy();
-        let d = (yaw - course + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        let d = (yaw - course + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
         assert!(d.abs() < 1e-6, "nose {yaw} vs course {course}");
     }
 }
@@ -155,7 +184,11 @@ fn plane_circuit_banks_30_deg_at_20_m_per_s_in_coordinated_turns() {
     // Coordinated: no lateral specific force beyond the tiny Coriolis/transport terms, and never
     // slower than 19 m/s while airborne (no hover).
     for (_, p, tr) in &s.samples {
-        assert!(tr.specific_force_mps2.y.abs() < 5e-3, "sideslip force {}", tr.specific_force_mps2.y);
+        assert!(
+            tr.specific_force_mps2.y.abs() < 5e-3,
+            "sideslip force {}",
+            tr.specific_force_mps2.y
+        );
         if -p.z > 1.0 {
             assert!(tr.vel_ned_mps.xy().norm() > 19.0);
         }

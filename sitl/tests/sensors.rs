@@ -4,8 +4,8 @@
 use mavins_sitl::geo::metres_per_radian;
 use mavins_sitl::sensors::MagModel;
 use mavins_sitl::{
-    Deterministic, ErrorModel, Faults, GpsGlitch, MagneticField, NoiseProfile, Scenario,
-    SimConfig, Simulator, SpoofRamp, Stochastic, TimeWindow, Triad,
+    Deterministic, ErrorModel, Faults, GpsGlitch, MagneticField, NoiseProfile, Scenario, SimConfig,
+    Simulator, SpoofRamp, Stochastic, TimeWindow, Triad,
 };
 use mavlink::dialects::ardupilotmega::{GpsFixType, MavMessage, GPS_RAW_INT_DATA};
 use nalgebra::{Matrix3, Vector2, Vector3};
@@ -27,12 +27,21 @@ fn gps_reports_lagged_truth_at_5_hz_sent_at_10_hz_with_glitch_loss_and_spoof() {
     cfg.sensors.gps.lag_s = 0.2;
     cfg.faults = Faults {
         gps_glitch: vec![GpsGlitch {
-            window: TimeWindow { start_s: 60.0, end_s: 70.0 },
+            window: TimeWindow {
+                start_s: 60.0,
+                end_s: 70.0,
+            },
             offset_ne_m: Vector2::new(12.0, 9.0),
         }],
-        gps_loss: vec![TimeWindow { start_s: 80.0, end_s: 85.0 }],
+        gps_loss: vec![TimeWindow {
+            start_s: 80.0,
+            end_s: 85.0,
+        }],
         spoof_ramp: vec![SpoofRamp {
-            window: TimeWindow { start_s: 100.0, end_s: 110.0 },
+            window: TimeWindow {
+                start_s: 100.0,
+                end_s: 110.0,
+            },
             rate_ne_mps: Vector2::new(0.5, -0.3),
         }],
     };
@@ -74,7 +83,10 @@ fn gps_reports_lagged_truth_at_5_hz_sent_at_10_hz_with_glitch_loss_and_spoof() {
             Vector2::zeros()
         };
         // degE7 resolution is 1.1 cm in latitude.
-        assert!((off - expected).norm() < 0.02, "t={tf}: offset {off} expected {expected}");
+        assert!(
+            (off - expected).norm() < 0.02,
+            "t={tf}: offset {off} expected {expected}"
+        );
         assert!((d.alt as f64 * 1e-3 - lagged.alt_msl_m).abs() <= 0.001);
         let speed = lagged.vel_ned_mps.xy().norm();
         assert!((d.vel as f64 * 0.01 - speed).abs() <= 0.006);
@@ -110,7 +122,10 @@ fn realistic_gps_error_is_about_a_metre() {
     }
     let (rn, re) = ((sn / n).sqrt(), (se / n).sqrt());
     println!("GPS RMS error north {rn:.2} m, east {re:.2} m (model 0.76 m per axis)");
-    assert!((0.4..1.2).contains(&rn) && (0.4..1.2).contains(&re), "{rn} {re}");
+    assert!(
+        (0.4..1.2).contains(&rn) && (0.4..1.2).contains(&re),
+        "{rn} {re}"
+    );
 }
 
 #[test]
@@ -126,7 +141,9 @@ fn clean_raw_imu_at_rest_is_gravity_in_milli_g_and_the_field_in_milligauss() {
         })
         .collect();
     assert_eq!(imu.len(), 401);
-    assert!(imu.windows(2).all(|w| w[1].time_usec - w[0].time_usec == 5000));
+    assert!(imu
+        .windows(2)
+        .all(|w| w[1].time_usec - w[0].time_usec == 5000));
     let g = sim.truth_at(1.0).gravity_ned_mps2.z;
     let b = MagneticField::default().ned_gauss() * 1000.0;
     for d in &imu {
@@ -149,8 +166,15 @@ fn clean_raw_imu_at_rest_is_gravity_in_milli_g_and_the_field_in_milligauss() {
         .expect("SCALED_PRESSURE");
     // ISA: p = 1013.25 hPa · (1 − 0.0065 · 584 / 288.15)^5.25588; T = 15 − 0.0065 · 584 °C.
     let p = 1013.25 * (1.0 - 0.0065 * 584.0 / 288.15f64).powf(5.255_88);
-    assert!((baro.press_abs as f64 - p).abs() < 1e-3, "{} vs {p}", baro.press_abs);
-    assert_eq!(baro.temperature, ((15.0 - 0.0065 * 584.0) * 100.0f64).round() as i16);
+    assert!(
+        (baro.press_abs as f64 - p).abs() < 1e-3,
+        "{} vs {p}",
+        baro.press_abs
+    );
+    assert_eq!(
+        baro.temperature,
+        ((15.0 - 0.0065 * 584.0) * 100.0f64).round() as i16
+    );
 }
 
 #[test]
@@ -196,15 +220,22 @@ fn magnetometer_applies_soft_iron_then_hard_iron() {
         },
     ));
     let n = 20_000;
-    let mean = (0..n).map(|_| m.sample(&truth, &field, 0.005, rng)).sum::<Vector3<f64>>() / n as f64;
+    let mean = (0..n)
+        .map(|_| m.sample(&truth, &field, 0.005, rng))
+        .sum::<Vector3<f64>>()
+        / n as f64;
     assert!((mean - expected).norm() < 5.0 * 0.003 / (n as f64).sqrt() * 3f64.sqrt());
 }
 
 #[test]
 fn same_seed_same_stream_different_seed_different_noise() {
     let frames = |seed| {
-        let mut sim = Simulator::new(SimConfig::new(Scenario::Hover, seed, NoiseProfile::Realistic))
-            .expect("cfg");
+        let mut sim = Simulator::new(SimConfig::new(
+            Scenario::Hover,
+            seed,
+            NoiseProfile::Realistic,
+        ))
+        .expect("cfg");
         sim.step_until(30.0)
     };
     let (a, b, c) = (frames(4), frames(4), frames(5));
@@ -217,12 +248,19 @@ fn same_seed_same_stream_different_seed_different_noise() {
 fn set_message_interval_is_acknowledged_and_changes_the_rate() {
     use mavlink::dialects::ardupilotmega::{MavCmd, MavResult, COMMAND_LONG_DATA};
     use mavlink::MavHeader;
-    let mut sim = Simulator::new(SimConfig::new(Scenario::Static, 1, NoiseProfile::Clean)).expect("cfg");
+    let mut sim =
+        Simulator::new(SimConfig::new(Scenario::Static, 1, NoiseProfile::Clean)).expect("cfg");
     let count_imu = |out: &[(f64, MavHeader, MavMessage)]| {
-        out.iter().filter(|(_, _, m)| matches!(m, MavMessage::RAW_IMU(_))).count()
+        out.iter()
+            .filter(|(_, _, m)| matches!(m, MavMessage::RAW_IMU(_)))
+            .count()
     };
     assert_eq!(count_imu(&sim.step_until(1.0 - 1e-9)), 200);
-    let gcs = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
+    let gcs = MavHeader {
+        system_id: 255,
+        component_id: 190,
+        sequence: 0,
+    };
     let request = |hz: f32| {
         MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
             param1: 27.0,
@@ -240,10 +278,17 @@ fn set_message_interval_is_acknowledged_and_changes_the_rate() {
         _ => None,
     });
     let ack = ack.expect("an ACK");
-    assert_eq!((ack.result, ack.target_system, ack.target_component), (MavResult::MAV_RESULT_ACCEPTED, 255, 190));
+    assert_eq!(
+        (ack.result, ack.target_system, ack.target_component),
+        (MavResult::MAV_RESULT_ACCEPTED, 255, 190)
+    );
     assert_eq!(count_imu(&out), 50);
     sim.handle_message(&gcs, &request(400.0));
     let out = sim.step_until(3.0 - 1e-9);
     assert!(out.iter().any(|(_, _, m)| matches!(m, MavMessage::COMMAND_ACK(a) if a.result == MavResult::MAV_RESULT_DENIED)));
-    assert_eq!(count_imu(&out), 50, "a denied request leaves the rate alone");
+    assert_eq!(
+        count_imu(&out),
+        50,
+        "a denied request leaves the rate alone"
+    );
 }

@@ -45,7 +45,10 @@ fn python_with_pymavlink() {
             .args(["-m", "pip", "install", "--quiet", "pymavlink"])
             .status();
     }
-    assert!(has(), "python3 with pymavlink is needed (python3 -m pip install pymavlink)");
+    assert!(
+        has(),
+        "python3 with pymavlink is needed (python3 -m pip install pymavlink)"
+    );
 }
 
 #[test]
@@ -64,7 +67,11 @@ fn pymavlink_reads_the_tlog_with_ardupilot_rates() {
         .arg(&path)
         .output()
         .expect("run python3");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     let mut counts: HashMap<String, f64> = HashMap::new();
     let mut values: HashMap<String, Vec<String>> = HashMap::new();
@@ -75,17 +82,26 @@ fn pymavlink_reads_the_tlog_with_ardupilot_rates() {
                 counts.insert(name.to_string(), n.parse().expect("count"));
             }
             [key, rest @ ..] => {
-                values.insert(key.to_string(), rest.iter().map(|s| s.to_string()).collect());
+                values.insert(
+                    key.to_string(),
+                    rest.iter().map(|s| s.to_string()).collect(),
+                );
             }
             [] => {}
         }
     }
     let total: f64 = counts.values().sum();
-    assert_eq!(total as u64, summary.frames, "pymavlink decoded every frame: {counts:?}");
+    assert_eq!(
+        total as u64, summary.frames,
+        "pymavlink decoded every frame: {counts:?}"
+    );
     assert!(!counts.contains_key("BAD_DATA"));
     let num = |k: &str| -> f64 { values[k][0].parse().expect("number") };
     let first = num("first");
-    assert!((first - (DEFAULT_EPOCH_US as f64 * 1e-6 + 0.02)).abs() < 1e-5, "first stamp {first}");
+    assert!(
+        (first - (DEFAULT_EPOCH_US as f64 * 1e-6 + 0.02)).abs() < 1e-5,
+        "first stamp {first}"
+    );
     let span = num("last") - first;
     assert!((span - 100.0).abs() < 0.01, "{span}");
     for (name, hz) in [
@@ -101,7 +117,10 @@ fn pymavlink_reads_the_tlog_with_ardupilot_rates() {
         println!("{name:16} {rate:7.2} Hz (ArduPilot {hz} Hz)");
         assert!((rate / hz - 1.0).abs() < 0.02, "{name}: {rate} Hz");
     }
-    assert!((num("gpsfixes") / span - 5.0).abs() < 0.05, "new GPS fixes at 5 Hz");
+    assert!(
+        (num("gpsfixes") / span - 5.0).abs() < 0.05,
+        "new GPS fixes at 5 Hz"
+    );
     // SIM_STATE position: lat_int degE7, and the float lat holds degE7 too (ArduPilot quirk).
     let truth = sim.truth_at(0.0);
     let lat_e7 = (truth.lat_rad.to_degrees() * 1e7).round();

@@ -61,9 +61,24 @@ fn fly(scenario: Scenario, rotating: bool) -> (f64, f64, f64) {
         let m = model.truth_at(t + dt / 2.0);
         let b = model.truth_at(t + dt);
         let k1 = derivative(&s, &a.gyro_rps, &a.specific_force_mps2, rotating);
-        let k2 = derivative(&add(&s, &k1, dt / 2.0), &m.gyro_rps, &m.specific_force_mps2, rotating);
-        let k3 = derivative(&add(&s, &k2, dt / 2.0), &m.gyro_rps, &m.specific_force_mps2, rotating);
-        let k4 = derivative(&add(&s, &k3, dt), &b.gyro_rps, &b.specific_force_mps2, rotating);
+        let k2 = derivative(
+            &add(&s, &k1, dt / 2.0),
+            &m.gyro_rps,
+            &m.specific_force_mps2,
+            rotating,
+        );
+        let k3 = derivative(
+            &add(&s, &k2, dt / 2.0),
+            &m.gyro_rps,
+            &m.specific_force_mps2,
+            rotating,
+        );
+        let k4 = derivative(
+            &add(&s, &k3, dt),
+            &b.gyro_rps,
+            &b.specific_force_mps2,
+            rotating,
+        );
         s.q += (k1.q + k2.q * 2.0 + k3.q * 2.0 + k4.q) * (dt / 6.0);
         s.q = s.q.normalize();
         s.v += (k1.v + k2.v * 2.0 + k3.v * 2.0 + k4.v) * (dt / 6.0);

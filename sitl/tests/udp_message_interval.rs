@@ -79,7 +79,8 @@ fn wait_for<F: FnMut(&[(std::net::SocketAddr, MavHeader, MavMessage)]) -> bool>(
 #[test]
 fn set_message_interval_over_udp_is_acked_and_changes_raw_imu_rate() {
     let gcs = UdpSocket::bind("127.0.0.1:0").expect("bind");
-    gcs.set_read_timeout(Some(Duration::from_millis(20))).expect("timeout");
+    gcs.set_read_timeout(Some(Duration::from_millis(20)))
+        .expect("timeout");
     let mut cfg = SimConfig::new(Scenario::Static, 1, NoiseProfile::Realistic);
     cfg.duration_s = Some(600.0);
     let mut sim = Simulator::new(cfg).expect("cfg");
@@ -95,19 +96,30 @@ fn set_message_interval_over_udp_is_acked_and_changes_raw_imu_rate() {
     // Default stream: RAW_IMU every 5000 µs, from system 1 component 1.
     let mut before = Vec::new();
     wait_for(&gcs, &mut before, |m| {
-        m.iter().filter(|(_, _, m)| matches!(m, MavMessage::RAW_IMU(_))).count() > 200
+        m.iter()
+            .filter(|(_, _, m)| matches!(m, MavMessage::RAW_IMU(_)))
+            .count()
+            > 200
     });
     assert_eq!(imu_spacing(&before), Some(5000));
-    assert!(before.iter().all(|(_, h, _)| h.system_id == 1 && h.component_id == 1));
+    assert!(before
+        .iter()
+        .all(|(_, h, _)| h.system_id == 1 && h.component_id == 1));
     let vehicle_addr = before[0].0;
 
     // 100 Hz: accepted, and the spacing becomes 10 000 µs.
     set_interval(&gcs, vehicle_addr, 27.0, 10_000.0);
     let mut after = Vec::new();
     wait_for(&gcs, &mut after, |m| {
-        let acked = m.iter().position(|(_, _, m)| matches!(m, MavMessage::COMMAND_ACK(_)));
+        let acked = m
+            .iter()
+            .position(|(_, _, m)| matches!(m, MavMessage::COMMAND_ACK(_)));
         acked.is_some_and(|i| {
-            m[i..].iter().filter(|(_, _, m)| matches!(m, MavMessage::RAW_IMU(_))).count() > 100
+            m[i..]
+                .iter()
+                .filter(|(_, _, m)| matches!(m, MavMessage::RAW_IMU(_)))
+                .count()
+                > 100
         })
     });
     let i = after
@@ -132,5 +144,8 @@ fn set_message_interval_over_udp_is_acked_and_changes_raw_imu_rate() {
 
     stop.store(true, Ordering::Relaxed);
     let summary = vehicle.join().expect("thread").expect("run_udp");
-    assert!(summary.frames_received >= 2 && summary.frames_sent > 400, "{summary:?}");
+    assert!(
+        summary.frames_received >= 2 && summary.frames_sent > 400,
+        "{summary:?}"
+    );
 }

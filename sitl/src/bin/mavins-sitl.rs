@@ -19,7 +19,10 @@ use nalgebra::Vector2;
 use tracing_subscriber::EnvFilter;
 
 #[derive(Debug, Parser)]
-#[command(name = "mavins-sitl", about = "Simulated vehicle that speaks MAVLink like ArduPilot, with exact truth")]
+#[command(
+    name = "mavins-sitl",
+    about = "Simulated vehicle that speaks MAVLink like ArduPilot, with exact truth"
+)]
 struct Args {
     /// static, hover, box, fig8, turns, climb, plane
     #[arg(long, default_value = "box")]
@@ -71,7 +74,9 @@ fn numbers(s: &str, n: usize) -> Result<Vec<f64>, String> {
         .map(|x| x.trim().parse::<f64>().map_err(|e| format!("'{x}': {e}")))
         .collect::<Result<_, _>>()?;
     if v.len() != n || v.iter().any(|x| !x.is_finite()) {
-        return Err(format!("expected {n} comma-separated finite numbers, got '{s}'"));
+        return Err(format!(
+            "expected {n} comma-separated finite numbers, got '{s}'"
+        ));
     }
     Ok(v)
 }
@@ -135,7 +140,12 @@ fn run(a: Args) -> Result<(), String> {
         }
         (None, Some(path)) => {
             let s = sim.write_tlog(&path).map_err(|e| e.to_string())?;
-            println!("wrote {} frames ({} bytes) to {}", s.frames, s.bytes, path.display());
+            println!(
+                "wrote {} frames ({} bytes) to {}",
+                s.frames,
+                s.bytes,
+                path.display()
+            );
         }
         _ => return Err("give either --udpout ADDR or --tlog FILE".into()),
     }
@@ -144,7 +154,9 @@ fn run(a: Args) -> Result<(), String> {
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
-        .with_env_filter(EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")))
+        .with_env_filter(
+            EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
+        )
         .with_writer(std::io::stderr)
         .init();
     match run(Args::parse()) {

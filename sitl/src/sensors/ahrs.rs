@@ -25,13 +25,19 @@ pub struct AttitudeReport {
 }
 
 impl AhrsModel {
-    pub fn sample<R: Rng + ?Sized>(&mut self, truth: &Truth, dt_s: f64, rng: &mut R) -> AttitudeReport {
+    pub fn sample<R: Rng + ?Sized>(
+        &mut self,
+        truth: &Truth,
+        dt_s: f64,
+        rng: &mut R,
+    ) -> AttitudeReport {
         let (r, p, y) = truth.euler_rpy();
         let yaw = self.yaw.measure(y, dt_s, rng);
         AttitudeReport {
             roll_rad: self.roll.measure(r, dt_s, rng),
             pitch_rad: self.pitch.measure(p, dt_s, rng),
-            yaw_rad: (yaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI,
+            yaw_rad: (yaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI,
             rates_rps: truth.gyro_rps,
         }
     }

@@ -22,7 +22,12 @@ pub struct BaroReading {
 }
 
 impl BaroModel {
-    pub fn sample<R: Rng + ?Sized>(&mut self, truth: &Truth, dt_s: f64, rng: &mut R) -> BaroReading {
+    pub fn sample<R: Rng + ?Sized>(
+        &mut self,
+        truth: &Truth,
+        dt_s: f64,
+        rng: &mut R,
+    ) -> BaroReading {
         let alt = self.altitude.measure(truth.alt_msl_m, dt_s, rng);
         BaroReading {
             pressure_pa: atmosphere::pressure_pa(alt),

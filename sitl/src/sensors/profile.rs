@@ -23,7 +23,9 @@ impl FromStr for NoiseProfile {
         match s.to_ascii_lowercase().as_str() {
             "clean" => Ok(Self::Clean),
             "realistic" => Ok(Self::Realistic),
-            other => Err(format!("unknown noise profile '{other}' (clean or realistic)")),
+            other => Err(format!(
+                "unknown noise profile '{other}' (clean or realistic)"
+            )),
         }
     }
 }
