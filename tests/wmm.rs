@@ -3,6 +3,9 @@
 //! simulators put into the recorded tlogs.
 
 use mavins::ins::wmm::{self, MagField};
+use mavins::link::tlog::TlogReader;
+use mavlink::dialects::ardupilotmega::MavMessage;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 /// One pygeomag result.
 struct Reference {
@@ -115,4 +118,148 @@ fn secular_variation_moves_the_field_linearly_in_time() {
     assert!((middle - (start + end) / 2.0).norm() < 1e-9);
     let change_nt = (end - start).norm() / 2.0;
     assert!((5.0..500.0).contains(&change_nt), "{change_nt} nT/yr");
+}
+
+/// The simulator's field, averaged: magnetometer samples rotated to NED by the truth attitude.
+struct SimulatedField {
+    mean_ned_gauss: Vector3<f64>,
+    samples: usize,
+    lat_rad: f64,
+    lon_rad: f64,
+    alt_m: f64,
+    unix_s: f64,
+}
+
+/// Which simulator wrote a tlog, i.e. where its magnetometer and truth live.
+#[derive(Clone, Copy)]
+enum Simulator {
+    /// ArduPilot SITL: RAW_IMU mag (mG, body FRD), SIM_STATE truth (q1..q4 = w, x, y, z body → NED;
+    /// `lat_int`/`lon_int` degE7, `alt` m above mean sea level).
+    ArduPilot,
+    /// PX4 SIH: HIGHRES_IMU mag (gauss, body FRD), HIL_STATE_QUATERNION truth (`attitude_quaternion`
+    /// w, x, y, z body → NED; lat/lon degE7, `alt` mm above mean sea level). The recording ground
+    /// station (system 255) is skipped.
+    Px4,
+}
+
+/// Averages, over the records whose receive time is `window_s` (seconds after the first record),
+/// each magnetometer sample rotated to NED by the latest truth attitude. Altitudes are above mean sea
+/// level; the WMM needs ellipsoidal height, but the ≈ 20–30 m geoid height at these sites changes
+/// the field by well under 1 nT, so MSL is used as is.
+fn simulated_field(path: &str, simulator: Simulator, window_s: (f64, f64)) -> SimulatedField {
+    let reader = TlogReader::open(path).unwrap_or_else(|e| panic!("{e}"));
+    let (mut first_us, mut truth) = (None, None::<(UnitQuaternion<f64>, f64, f64, f64)>);
+    let (mut sum, mut samples, mut unix_sum_s) = (Vector3::zeros(), 0usize, 0.0);
+    let mut last = (0.0, 0.0, 0.0);
+    for frame in reader {
+        let t_s = (frame.rx_us - *first_us.get_or_insert(frame.rx_us)) as f64 * 1e-6;
+        let q = |w: f32, x: f32, y: f32, z: f32| {
+            UnitQuaternion::from_quaternion(Quaternion::new(w as f64, x as f64, y as f64, z as f64))
+        };
+        let deg_e7 = |v: i32| (v as f64 * 1e-7).to_radians();
+        let body_gauss = match (simulator, &frame.msg) {
+            (Simulator::ArduPilot, MavMessage::SIM_STATE(s)) => {
+                truth = Some((
+                    q(s.q1, s.q2, s.q3, s.q4),
+                    deg_e7(s.lat_int),
+                    deg_e7(s.lon_int),
+                    s.alt as f64,
+                ));
+                None
+            }
+            (Simulator::Px4, MavMessage::HIL_STATE_QUATERNION(s)) => {
+                let [w, x, y, z] = s.attitude_quaternion;
+                truth = Some((
+                    q(w, x, y, z),
+                    deg_e7(s.lat),
+                    deg_e7(s.lon),
+                    s.alt as f64 * 1e-3,
+                ));
+                None
+            }
+            (Simulator::ArduPilot, MavMessage::RAW_IMU(m)) => {
+                Some(Vector3::new(m.xmag as f64, m.ymag as f64, m.zmag as f64) * 1e-3)
+            }
+            (Simulator::Px4, MavMessage::HIGHRES_IMU(m)) if frame.header.system_id != 255 => {
+                Some(Vector3::new(m.xmag as f64, m.ymag as f64, m.zmag as f64))
+            }
+            _ => None,
+        };
+        if let (Some(body), Some((q_nb, lat, lon, alt))) = (body_gauss, truth) {
+            if (window_s.0..window_s.1).contains(&t_s) {
+                sum += q_nb * body;
+                samples += 1;
+                unix_sum_s += frame.rx_us as f64 * 1e-6;
+                last = (lat, lon, alt);
+            }
+        }
+    }
+    assert!(
+        samples > 1000,
+        "{path}: only {samples} magnetometer samples with truth"
+    );
+    SimulatedField {
+        mean_ned_gauss: sum / samples as f64,
+        samples,
+        lat_rad: last.0,
+        lon_rad: last.1,
+        alt_m: last.2,
+        unix_s: unix_sum_s / samples as f64,
+    }
+}
+
+/// Declination, inclination (degrees) and intensity (gauss) of the simulator's mean field and of the
+/// WMM at the same place and date, printed; returns the differences (deg, deg, relative).
+fn compare_with_wmm(name: &str, sim: &SimulatedField) -> (f64, f64, f64) {
+    let year = wmm::decimal_year_from_unix_seconds(sim.unix_s).expect("finite");
+    let model = wmm::field(sim.lat_rad, sim.lon_rad, sim.alt_m, year).expect("in range");
+    let b = sim.mean_ned_gauss;
+    let declination_deg = b.y.atan2(b.x).to_degrees();
+    let inclination_deg = b.z.atan2(b.x.hypot(b.y)).to_degrees();
+    let d = declination_deg - model.declination_rad.to_degrees();
+    let i = inclination_deg - model.inclination_rad.to_degrees();
+    let f = (b.norm() - model.intensity_gauss) / model.intensity_gauss;
+    println!(
+        "{name}: {} samples, year {year:.3}: simulator D {declination_deg:.3}° I {inclination_deg:.3}° F {:.4} G; \
+         WMM D {:.3}° I {:.3}° F {:.4} G; Δ D {d:+.3}° Δ I {i:+.3}° Δ F {:+.2} %",
+        sim.samples,
+        b.norm(),
+        model.declination_rad.to_degrees(),
+        model.inclination_rad.to_degrees(),
+        model.intensity_gauss,
+        f * 100.0
+    );
+    (d, i, f)
+}
+
+#[test]
+fn ardupilot_sitl_field_at_cmac_is_the_wmm_field() {
+    // On the ground before take-off (tlog seconds 10–40; in the first ~10 s the simulated compass is
+    // still settling and scatters by several degrees). Flight samples are not used: over the whole
+    // flight the mean comes out 0.9° further east (13.59°), which fits the 50 Hz truth quaternion,
+    // placed on receipt time, lagging the 200 Hz RAW_IMU while the vehicle spins.
+    let sim = simulated_field("tests/data/box.tlog", Simulator::ArduPilot, (10.0, 40.0));
+    let (d, i, f) = compare_with_wmm("box.tlog (ArduPilot SITL, CMAC)", &sim);
+    // Measured (simulator − WMM, 2026.949): Δ D −0.04°, Δ I +0.30°, Δ F −0.28 %; ArduPilot SITL
+    // interpolates its own gridded field tables (AP_Declination), not a degree-12 synthesis.
+    assert!(
+        d.abs() < 0.25 && i.abs() < 0.6 && f.abs() < 0.01,
+        "{d} {i} {f}"
+    );
+}
+
+#[test]
+fn px4_sih_field_at_montreal_is_the_wmm_field() {
+    // The whole disarmed log: SIH's magnetometer noise is large (±5° of declination per sample), the mean is not.
+    let sim = simulated_field(
+        "tests/data/px4-static.tlog",
+        Simulator::Px4,
+        (0.0, f64::INFINITY),
+    );
+    let (d, i, f) = compare_with_wmm("px4-static.tlog (PX4 SIH, Montreal)", &sim);
+    // Measured: Δ D +0.05°, Δ I +0.07°, Δ F +0.13 % (simulator − WMM, 2026.949).
+    assert!(
+        d.abs() < 0.5 && i.abs() < 0.5 && f.abs() < 0.01,
+        "{d} {i} {f}"
+    );
 }
