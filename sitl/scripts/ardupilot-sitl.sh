@@ -14,11 +14,11 @@
 set -euo pipefail
 
 here="$(cd "$(dirname "$0")" && pwd)"
+# shellcheck source=common.sh
+source "$here/common.sh"
 params="$here/../params/ardupilot-mavins.parm"
 noisy="$here/../params/ardupilot-noisy.parm"
-mavins="${MAVINS:-mavins}"
 port="${MAVINS_PORT:-14551}"
-gcs="${MAVINS_GCS:-udpout:127.0.0.1:14550}"
 vehicle="${VEHICLE:-ArduCopter}"
 home="${HOME_LOC:--35.363261,149.165237,584,353}"
 param_files="$params"
@@ -26,18 +26,7 @@ if [[ "${1:-}" == "--noisy" ]]; then
     param_files="$params,$noisy"
 fi
 
-command -v "$mavins" >/dev/null || { echo "mavins not found (set MAVINS=path/to/mavins)" >&2; exit 1; }
-
-pids=()
-cleanup() {
-    for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
-    wait 2>/dev/null || true
-}
-trap cleanup EXIT INT TERM
-
-"$mavins" run --autopilot "udpin:0.0.0.0:$port" --gcs "$gcs" &
-pids+=($!)
-echo "mavins daemon pid ${pids[0]}: udpin:0.0.0.0:$port -> $gcs"
+start_mavins "$port"
 
 if [[ -n "${ARDUCOPTER_BIN:-}" ]]; then
     : "${ARDUPILOT_HOME:?set ARDUPILOT_HOME to the ardupilot checkout (for copter.parm)}"

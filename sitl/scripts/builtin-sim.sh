@@ -8,20 +8,14 @@
 # MAVINS_GCS (udpout:127.0.0.1:14550). Both binaries come from `cargo build --release`.
 set -euo pipefail
 
-mavins="${MAVINS:-mavins}"
+here="$(cd "$(dirname "$0")" && pwd)"
+# shellcheck source=common.sh
+source "$here/common.sh"
+
 sim="${MAVINS_SITL:-mavins-sitl}"
 port="${MAVINS_PORT:-14551}"
-gcs="${MAVINS_GCS:-udpout:127.0.0.1:14550}"
 
-pids=()
-cleanup() {
-    for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
-    wait 2>/dev/null || true
-}
-trap cleanup EXIT INT TERM
-
-"$mavins" run --autopilot "udpin:0.0.0.0:$port" --gcs "$gcs" &
-pids+=($!)
+start_mavins "$port"
 sleep 1
 "$sim" --udpout "127.0.0.1:$port" "$@" &
 pids+=($!)

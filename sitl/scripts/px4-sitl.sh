@@ -14,15 +14,14 @@
 set -euo pipefail
 
 here="$(cd "$(dirname "$0")" && pwd)"
+# shellcheck source=common.sh
+source "$here/common.sh"
 params="$here/../params/px4-mavins.params"
-mavins="${MAVINS:-mavins}"
 port="${MAVINS_PORT:-14540}"
-gcs="${MAVINS_GCS:-udpout:127.0.0.1:14550}"
 px4_dir="${PX4_DIR:-$HOME/PX4-Autopilot}"
 build="$px4_dir/build/px4_sitl_default"
 
 [[ -x "$build/bin/px4" ]] || { echo "no $build/bin/px4: build PX4 first (make px4_sitl)" >&2; exit 1; }
-command -v "$mavins" >/dev/null || { echo "mavins not found (set MAVINS=path/to/mavins)" >&2; exit 1; }
 
 # Parameter overrides read by PX4's POSIX startup script (rcS) at boot.
 while read -r name value; do
@@ -30,16 +29,7 @@ while read -r name value; do
     export "PX4_PARAM_${name}=${value}"
 done <"$params"
 
-pids=()
-cleanup() {
-    for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
-    wait 2>/dev/null || true
-}
-trap cleanup EXIT INT TERM
-
-"$mavins" run --autopilot "udpin:0.0.0.0:$port" --gcs "$gcs" &
-pids+=($!)
-echo "mavins daemon pid ${pids[0]}: udpin:0.0.0.0:$port -> $gcs"
+start_mavins "$port"
 
 (cd "$build/rootfs" && PX4_SYS_AUTOSTART="${PX4_SYS_AUTOSTART:-10040}" \
     PX4_SIM_MODEL="${PX4_SIM_MODEL:-sihsim_quadx}" exec "$build/bin/px4" -d) &

@@ -4,7 +4,7 @@
 use mavlink::dialects::ardupilotmega::{
     GpsFixType, MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavResult, MavState, MavType,
     ATTITUDE_DATA, COMMAND_ACK_DATA, GPS_RAW_INT_DATA, HEARTBEAT_DATA, RAW_IMU_DATA,
-    SCALED_PRESSURE_DATA, SIMSTATE_DATA, SIM_STATE_DATA, SYSTEM_TIME_DATA,
+    SCALED_PRESSURE_DATA, SIM_STATE_DATA, SYSTEM_TIME_DATA,
 };
 use nalgebra::Vector3;
 
@@ -211,25 +211,6 @@ pub fn sim_state(t: &Truth) -> MavMessage {
         vd: v.z as f32,
         lat_int: deg_e7(t.lat_rad),
         lon_int: deg_e7(t.lon_rad),
-    })
-}
-
-/// SIMSTATE (164, ardupilotmega) truth: Euler rad, specific force m/s², gyro rad/s, lat/lng degE7.
-pub fn simstate(t: &Truth) -> MavMessage {
-    let (r, p, y) = t.euler_rpy();
-    let (f, g) = (t.specific_force_mps2, t.gyro_rps);
-    MavMessage::SIMSTATE(SIMSTATE_DATA {
-        roll: r as f32,
-        pitch: p as f32,
-        yaw: y as f32,
-        xacc: f.x as f32,
-        yacc: f.y as f32,
-        zacc: f.z as f32,
-        xgyro: g.x as f32,
-        ygyro: g.y as f32,
-        zgyro: g.z as f32,
-        lat: deg_e7(t.lat_rad),
-        lng: deg_e7(t.lon_rad),
     })
 }
 

@@ -327,7 +327,6 @@ impl Simulator {
                 messages::attitude(t, &att)
             }
             Stream::SimState => messages::sim_state(truth),
-            Stream::Simstate => messages::simstate(truth),
         })
     }
 }

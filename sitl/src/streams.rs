@@ -22,11 +22,10 @@ pub enum Stream {
     ScaledPressure,
     Attitude,
     SimState,
-    Simstate,
 }
 
 impl Stream {
-    pub const ALL: [Stream; 8] = [
+    pub const ALL: [Stream; 7] = [
         Stream::Heartbeat,
         Stream::SystemTime,
         Stream::RawImu,
@@ -34,7 +33,6 @@ impl Stream {
         Stream::ScaledPressure,
         Stream::Attitude,
         Stream::SimState,
-        Stream::Simstate,
     ];
 
     /// MAVLink message id.
@@ -47,7 +45,6 @@ impl Stream {
             Stream::ScaledPressure => 29,
             Stream::Attitude => 30,
             Stream::SimState => 108,
-            Stream::Simstate => 164,
         }
     }
 
@@ -57,7 +54,7 @@ impl Stream {
 
     /// Default interval (µs) and phase within it (µs), like ArduPilot's SITL streams: HEARTBEAT
     /// and SYSTEM_TIME 1 Hz, RAW_IMU 200 Hz, GPS_RAW_INT 10 Hz (each 5 Hz fix sent twice),
-    /// SCALED_PRESSURE 20 Hz, ATTITUDE and SIM_STATE 50 Hz; SIMSTATE off.
+    /// SCALED_PRESSURE 20 Hz, ATTITUDE and SIM_STATE 50 Hz.
     fn default_schedule(self) -> (Option<u64>, u64) {
         match self {
             Stream::Heartbeat => (Some(1_000_000), 0),
@@ -67,7 +64,6 @@ impl Stream {
             Stream::ScaledPressure => (Some(50_000), 10_000),
             Stream::Attitude => (Some(20_000), 5_000),
             Stream::SimState => (Some(20_000), 5_000),
-            Stream::Simstate => (None, 0),
         }
     }
 
@@ -79,15 +75,15 @@ impl Stream {
 /// Intervals of every stream (µs, `None` = off) and when each is next due.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StreamRates {
-    interval_us: [Option<u64>; 8],
-    next_due_us: [u64; 8],
+    interval_us: [Option<u64>; 7],
+    next_due_us: [u64; 7],
 }
 
 impl Default for StreamRates {
     fn default() -> Self {
         let mut r = Self {
-            interval_us: [None; 8],
-            next_due_us: [0; 8],
+            interval_us: [None; 7],
+            next_due_us: [0; 7],
         };
         for s in Stream::ALL {
             let (interval, phase) = s.default_schedule();
