@@ -1,9 +1,10 @@
 //! The World Magnetic Model, WMM2025: the earth's main magnetic field (north, east, down in gauss,
 //! declination, inclination, intensity) at a WGS-84 geodetic position and a decimal year.
 //!
-//! The evaluation follows the calculation procedure of the WMM technical report (Chulliat et al.,
-//! "The US/UK World Magnetic Model for 2025–2030: Technical Report", NOAA NCEI / BGS, 2024, §1.2;
-//! equation numbers below are that report's, which keeps the numbering of the 2015 and 2020 reports):
+//! The evaluation follows the "calculation procedure" of the WMM technical report (Chulliat et al.,
+//! "The US/UK World Magnetic Model for 2025–2030: Technical Report", NOAA NCEI / BGS, 2024; the
+//! equation numbers below are those of that procedure as laid out in the WMM2020 report, which the
+//! 2025 report repeats):
 //! geodetic → geocentric spherical coordinates (eqs. 7–8), Gauss coefficients moved to the date by
 //! their secular variation (eq. 9), Schmidt semi-normalised associated Legendre functions (eqs. 4–6,
 //! computed by the standard three-term recursion), the spherical-harmonic synthesis of X', Y', Z' in
@@ -27,9 +28,9 @@ use super::earth::{A as WGS84_SEMI_MAJOR_M, E2 as WGS84_E2};
 pub const MODEL_EPOCH: f64 = 2025.0;
 /// The end of the WMM2025 life span, decimal year.
 pub const MODEL_VALID_UNTIL: f64 = MODEL_EPOCH + 5.0;
-/// Lowest altitude above the WGS-84 ellipsoid the model is specified for, m (report §1.1).
+/// Lowest altitude above the WGS-84 ellipsoid the model is specified for, m (the report's validity range).
 pub const MIN_ALTITUDE_M: f64 = -1_000.0;
-/// Highest altitude above the WGS-84 ellipsoid the model is specified for, m (report §1.1).
+/// Highest altitude above the WGS-84 ellipsoid the model is specified for, m (the report's validity range).
 pub const MAX_ALTITUDE_M: f64 = 850_000.0;
 /// How far (geodetic latitude, rad; ≈ 6 cm) an evaluation at a geographic pole is moved towards the equator.
 pub const POLE_OFFSET_RAD: f64 = 1e-8;
@@ -395,13 +396,14 @@ mod tests {
         for c in COEFFICIENTS.iter().filter(|c| c.m == 0) {
             assert_eq!((c.h, c.h_dot), (0.0, 0.0), "n = {}", c.n);
         }
-        // The axial dipole of 2025 (report Table 2 headline value), nT.
+        // The axial dipole of 2025, nT: the first row of WMM.COF.
         assert_eq!(COEFFICIENTS[0].g, -29_351.8);
     }
 
     #[test]
     fn legendre_matches_closed_forms_and_finite_differences() {
-        // Closed-form Schmidt semi-normalised functions (e.g. Langel 1987, Table 4), μ = sin φ', s = cos φ'.
+        // Closed forms worked out from the definition P̆ₙᵐ = √(2 (n − m)!/(n + m)!) Pₙₘ (m > 0),
+        // P̆ₙ⁰ = Pₙ, with μ = sin φ', s = cos φ'.
         let closed = |n: usize, m: usize, lat: f64| -> f64 {
             let (mu, s) = lat.sin_cos();
             match (n, m) {
@@ -469,7 +471,7 @@ mod tests {
 
     #[test]
     fn synthesis_is_minus_the_gradient_of_the_potential() {
-        // B = −∇V (report eq. 5): north = −(1/r) ∂V/∂φ', east = −(1/(r cos φ')) ∂V/∂λ, down = ∂V/∂r.
+        // B = −∇V (the field is the negative gradient of the potential): north = −(1/r) ∂V/∂φ', east = −(1/(r cos φ')) ∂V/∂λ, down = ∂V/∂r.
         for (lat, lon, r) in [(0.3, 2.6, 6.4e6), (-0.9, -1.2, 6.9e6), (1.2, 0.1, 6.36e6)] {
             let point = Geocentric {
                 radius_m: r,
