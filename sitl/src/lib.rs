@@ -20,6 +20,7 @@
 
 pub mod atmosphere;
 pub mod attitude;
+pub mod cli;
 pub mod error;
 pub mod error_model;
 pub mod faults;

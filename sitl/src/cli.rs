@@ -1,0 +1,167 @@
+//! Command-line arguments of the simulated vehicle, as a `clap::Args` group so that both the
+//! standalone `mavins-sitl` binary and `mavins sim` can flatten the same options.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use nalgebra::Vector2;
+
+use crate::error::SitlError;
+use crate::faults::{Faults, GpsGlitch, SpoofRamp, TimeWindow};
+use crate::scenario::Scenario;
+use crate::sensors::NoiseProfile;
+use crate::simulator::{SimConfig, Simulator};
+use crate::udp::UdpOptions;
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct SimArgs {
+    /// static, hover, box, fig8, turns, climb, plane
+    #[arg(long, default_value = "box")]
+    pub scenario: Scenario,
+    /// Seed of every sensor's random stream
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Run length, s (default: the scenario's own length)
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Sensor noise preset: clean or realistic
+    #[arg(long, default_value = "realistic")]
+    pub noise: NoiseProfile,
+    /// Sim seconds per wall second in UDP mode
+    #[arg(long, default_value_t = 1.0)]
+    pub speedup: f64,
+    /// Stream to this address in real time (the daemon's udpin port), e.g. 127.0.0.1:14551
+    #[arg(long, conflicts_with = "tlog")]
+    pub udpout: Option<SocketAddr>,
+    /// Local address of the UDP socket (commands are read here)
+    #[arg(long, default_value = "0.0.0.0:0")]
+    pub bind: SocketAddr,
+    /// Write a .tlog of the whole run instead, as fast as possible
+    #[arg(long)]
+    pub tlog: Option<PathBuf>,
+    /// Transport delay added to tlog receipt stamps, ms
+    #[arg(long, default_value_t = 0.0)]
+    pub transport_delay_ms: f64,
+    /// GPS glitch START,END,NORTH_M,EAST_M (s, s, m, m); repeatable
+    #[arg(long, value_parser = parse_glitch)]
+    pub gps_glitch: Vec<GpsGlitch>,
+    /// GPS loss START,END (s); repeatable
+    #[arg(long, value_parser = parse_loss)]
+    pub gps_loss: Vec<TimeWindow>,
+    /// GPS spoof ramp START,END,NORTH_MPS,EAST_MPS (s, s, m/s, m/s); repeatable
+    #[arg(long, value_parser = parse_spoof)]
+    pub spoof_ramp: Vec<SpoofRamp>,
+    /// GPS fix rate, Hz (default: the preset's 5 Hz)
+    #[arg(long)]
+    pub gps_rate: Option<f64>,
+    /// Leave the earth rate out of the gyro and specific-force truth (like ArduPilot SITL)
+    #[arg(long)]
+    pub no_earth_rotation: bool,
+}
+
+fn numbers(s: &str, n: usize) -> Result<Vec<f64>, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("'{x}': {e}")))
+        .collect::<Result<_, _>>()?;
+    if v.len() != n || v.iter().any(|x| !x.is_finite()) {
+        return Err(format!(
+            "expected {n} comma-separated finite numbers, got '{s}'"
+        ));
+    }
+    Ok(v)
+}
+
+fn window(start_s: f64, end_s: f64) -> Result<TimeWindow, String> {
+    if end_s <= start_s {
+        return Err(format!("window end {end_s} must be after start {start_s}"));
+    }
+    Ok(TimeWindow { start_s, end_s })
+}
+
+fn parse_glitch(s: &str) -> Result<GpsGlitch, String> {
+    let v = numbers(s, 4)?;
+    Ok(GpsGlitch {
+        window: window(v[0], v[1])?,
+        offset_ne_m: Vector2::new(v[2], v[3]),
+    })
+}
+
+fn parse_loss(s: &str) -> Result<TimeWindow, String> {
+    let v = numbers(s, 2)?;
+    window(v[0], v[1])
+}
+
+fn parse_spoof(s: &str) -> Result<SpoofRamp, String> {
+    let v = numbers(s, 4)?;
+    Ok(SpoofRamp {
+        window: window(v[0], v[1])?,
+        rate_ne_mps: Vector2::new(v[2], v[3]),
+    })
+}
+
+impl SimArgs {
+    /// The simulator configuration these options describe.
+    pub fn config(&self) -> SimConfig {
+        let mut cfg = SimConfig::new(self.scenario, self.seed, self.noise);
+        cfg.duration_s = self.duration;
+        cfg.earth_rotation = !self.no_earth_rotation;
+        cfg.transport_delay_s = self.transport_delay_ms * 1e-3;
+        if let Some(rate) = self.gps_rate {
+            cfg.sensors.gps.rate_hz = rate;
+        }
+        cfg.faults = Faults {
+            gps_glitch: self.gps_glitch.clone(),
+            gps_loss: self.gps_loss.clone(),
+            spoof_ramp: self.spoof_ramp.clone(),
+        };
+        cfg
+    }
+
+    /// Run in the mode chosen (`--udpout` or `--tlog`) and say what was done.
+    pub fn run(&self) -> Result<String, SitlError> {
+        let mut sim = Simulator::new(self.config())?;
+        match (self.udpout, &self.tlog) {
+            (Some(target), None) => {
+                let s = sim.run_udp(&UdpOptions {
+                    target,
+                    bind: self.bind,
+                    speedup: self.speedup,
+                    stop: None,
+                })?;
+                Ok(format!(
+                    "sent {} frames ({} refused), received {}, sim time {:.1} s",
+                    s.frames_sent, s.frames_refused, s.frames_received, s.sim_time_s
+                ))
+            }
+            (None, Some(path)) => {
+                let s = sim.write_tlog(path)?;
+                Ok(format!(
+                    "wrote {} frames ({} bytes) to {}",
+                    s.frames,
+                    s.bytes,
+                    path.display()
+                ))
+            }
+            _ => Err(SitlError::Config(
+                "give either --udpout ADDR or --tlog FILE".into(),
+            )),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fault_options_parse_and_reject_bad_input() {
+        let g = parse_glitch("78.4, 98.6, 12, 9").expect("valid");
+        assert_eq!(g.window.start_s, 78.4);
+        assert_eq!(g.offset_ne_m, Vector2::new(12.0, 9.0));
+        assert!(parse_glitch("1,2,3").is_err());
+        assert!(parse_loss("5,4").is_err());
+        assert!(parse_spoof("0,10,NaN,1").is_err());
+        assert!(parse_spoof("0,10,x,1").is_err());
+    }
+}
