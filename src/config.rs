@@ -1,1 +1,75 @@
-//! (module under construction)
+//! The TOML configuration: one table per part of the product. Every setting has a default;
+//! a file need only name what it changes. `mavins config --print-default` prints the full,
+//! commented default (`config_default.toml`, checked against these defaults by a test).
+
+use crate::filter::FilterConfig;
+use crate::link::decode::DecodeConfig;
+use crate::output::OutputConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// The estimator: noise densities, aiding floors, gates, delays.
+    pub filter: FilterConfig,
+    /// MAVLink decoding: sender units, which system and IMU stream to use.
+    pub decode: DecodeConfig,
+    /// The outgoing stream: message rates and our component id.
+    pub output: OutputConfig,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("invalid config {path}: {source}")]
+    Parse {
+        path: PathBuf,
+        source: toml::de::Error,
+    },
+}
+
+/// The documented default configuration, as shipped.
+pub const DEFAULT_TOML: &str = include_str!("config_default.toml");
+
+impl Config {
+    /// Read a config file; settings it does not name keep their defaults.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        toml::from_str(&text).map_err(|source| ConfigError::Parse {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// `load` when a path is given, the defaults otherwise.
+    pub fn load_or_default(path: Option<&Path>) -> Result<Self, ConfigError> {
+        match path {
+            Some(p) => Self::load(p),
+            None => Ok(Self::default()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_default_file_equals_code_defaults() {
+        let parsed: Config = toml::from_str(DEFAULT_TOML).expect("config_default.toml parses");
+        assert_eq!(parsed, Config::default());
+    }
+
+    #[test]
+    fn unknown_keys_are_errors() {
+        assert!(toml::from_str::<Config>("[filter]\nno_such_key = 1\n").is_err());
+    }
+}

@@ -7,6 +7,8 @@
 //! - [`ins`] (frames, rotations, WGS-84, mechanization), [`kalman`] (the notes' linear KF and the one
 //!   gated Joseph update), [`filter`] (the aided-INS error-state filter, one file per aiding source):
 //!   the pure estimator core — no I/O, no wall clock, deterministic.
+//! - [`output`]: the outgoing MAVLink stream (estimate messages, status, heartbeat, STATUSTEXT).
+//! - [`pipeline`]: decode → estimator → output schedule, the one path live and replay share.
 //! - [`replay`] (tlog → core → CSV/tlog), [`daemon`] (live UDP), [`report`] (truth scoring, NEES, plots),
 //!   [`calib`] (static fit, Allan deviation), [`config`] (the TOML settings).
 
@@ -18,6 +20,8 @@ pub mod filter;
 pub mod ins;
 pub mod kalman;
 pub mod link;
+pub mod output;
+pub mod pipeline;
 pub mod replay;
 pub mod report;
 pub mod sample;

@@ -1,0 +1,116 @@
+//! The estimator's outgoing MAVLink stream, shared by the daemon and replay's output tlog:
+//! estimate messages at the output rate, ESTIMATOR_STATUS at its own rate, HEARTBEAT at 1 Hz
+//! (all on the autopilot clock, so live and replay produce the same messages), STATUSTEXT
+//! for estimator events.
+
+use crate::estimate::Estimate;
+use crate::filter::{Event, Severity};
+use crate::link::encode;
+use mavlink::dialects::ardupilotmega::{MavMessage, MavSeverity};
+use serde::{Deserialize, Serialize};
+
+/// `[output]` in the TOML config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OutputConfig {
+    /// Rate of ATTITUDE_QUATERNION_COV, LOCAL_POSITION_NED_COV, GLOBAL_POSITION_INT_COV and ODOMETRY, Hz (autopilot clock).
+    pub estimate_hz: f64,
+    /// Rate of ESTIMATOR_STATUS, Hz.
+    pub status_hz: f64,
+    /// Our MAVLink component id (MAV_COMP_ID_ONBOARD_COMPUTER = 191); the system id is the autopilot's.
+    pub component_id: u8,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            estimate_hz: 50.0,
+            status_hz: 5.0,
+            component_id: 191,
+        }
+    }
+}
+
+pub struct OutputStream {
+    estimate_period_us: u64,
+    status_period_us: u64,
+    next_estimate_us: u64,
+    next_status_us: u64,
+    next_heartbeat_us: u64,
+    statustext_id: u16,
+}
+
+fn period(hz: f64) -> u64 {
+    if hz > 0.0 {
+        (1e6 / hz).round() as u64
+    } else {
+        u64::MAX
+    }
+}
+
+/// Next multiple of `period` after `t` (schedules independent of where a session started).
+fn next_slot(t: u64, period: u64) -> u64 {
+    if period == u64::MAX {
+        u64::MAX
+    } else {
+        (t / period + 1) * period
+    }
+}
+
+pub fn mav_severity(s: Severity) -> MavSeverity {
+    match s {
+        Severity::Critical => MavSeverity::MAV_SEVERITY_CRITICAL,
+        Severity::Error => MavSeverity::MAV_SEVERITY_ERROR,
+        Severity::Warning => MavSeverity::MAV_SEVERITY_WARNING,
+        Severity::Notice => MavSeverity::MAV_SEVERITY_NOTICE,
+        Severity::Info => MavSeverity::MAV_SEVERITY_INFO,
+    }
+}
+
+impl OutputStream {
+    pub fn new(cfg: &OutputConfig) -> Self {
+        Self {
+            estimate_period_us: period(cfg.estimate_hz),
+            status_period_us: period(cfg.status_hz),
+            next_estimate_us: 0,
+            next_status_us: 0,
+            next_heartbeat_us: 0,
+            statustext_id: 0,
+        }
+    }
+
+    /// The messages due for this estimate (often none).
+    pub fn on_estimate(&mut self, est: &Estimate, out: &mut Vec<MavMessage>) {
+        let t = est.t_us;
+        if t >= self.next_heartbeat_us {
+            out.push(MavMessage::HEARTBEAT(encode::heartbeat(&est.health)));
+            self.next_heartbeat_us = next_slot(t, 1_000_000);
+        }
+        if t >= self.next_estimate_us {
+            for m in encode::estimate_messages(est) {
+                if !matches!(m, MavMessage::ESTIMATOR_STATUS(_)) {
+                    out.push(m);
+                }
+            }
+            self.next_estimate_us = next_slot(t, self.estimate_period_us);
+        }
+        if t >= self.next_status_us {
+            out.push(MavMessage::ESTIMATOR_STATUS(encode::estimator_status(est)));
+            self.next_status_us = next_slot(t, self.status_period_us);
+        }
+    }
+
+    /// STATUSTEXT chunks for an estimator event.
+    pub fn on_event(&mut self, ev: &Event, out: &mut Vec<MavMessage>) {
+        self.statustext_id = self.statustext_id.wrapping_add(1).max(1);
+        let text = format!("mavins: {}", ev.text);
+        for chunk in encode::statustext(mav_severity(ev.severity), &text, self.statustext_id) {
+            out.push(MavMessage::STATUSTEXT(chunk));
+        }
+    }
+
+    /// The fastest rate any estimate-driven message needs, Hz (the pipeline's output rate).
+    pub fn pipeline_rate_hz(cfg: &OutputConfig) -> f64 {
+        cfg.estimate_hz.max(cfg.status_hz).max(1.0)
+    }
+}

@@ -1,0 +1,87 @@
+//! The one code path from MAVLink messages to estimates, shared by live mode (`daemon`) and
+//! `replay`: decode → estimator → output schedule on the autopilot clock. Being driven only by
+//! the messages (never by a wall clock), it gives the same output for the same input.
+
+use crate::config::Config;
+use crate::estimate::Estimate;
+use crate::filter::{Estimator, Event};
+use crate::link::decode::Decoder;
+use crate::sample::Sample;
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::MavHeader;
+
+/// What the pipeline hands to its caller for each message.
+pub enum Emitted<'a> {
+    /// A decoded input sample (replay keeps truth and the autopilot's own estimate for scoring).
+    Sample(&'a Sample),
+    /// An estimate due on the output schedule.
+    Estimate(&'a Estimate),
+    /// An estimator event (alignment, GPS rejected, …).
+    Event(&'a Event),
+}
+
+pub struct Pipeline {
+    decoder: Decoder,
+    estimator: Estimator,
+    /// Output period on the autopilot clock, µs (0 = every IMU step).
+    period_us: u64,
+    next_out_us: u64,
+    samples: Vec<Sample>,
+}
+
+impl Pipeline {
+    /// `rate_hz` is the estimate output rate on the autopilot clock; 0 gives every IMU step.
+    pub fn new(cfg: &Config, rate_hz: f64) -> Self {
+        let period_us = if rate_hz > 0.0 {
+            (1e6 / rate_hz).round() as u64
+        } else {
+            0
+        };
+        Self {
+            decoder: Decoder::new(cfg.decode.clone()),
+            estimator: Estimator::new(cfg.filter.clone()),
+            period_us,
+            next_out_us: 0,
+            samples: Vec::with_capacity(4),
+        }
+    }
+
+    pub fn decoder(&self) -> &Decoder {
+        &self.decoder
+    }
+
+    pub fn estimator(&self) -> &Estimator {
+        &self.estimator
+    }
+
+    /// Feed one received message (`rx_us` is its receive time; only scoring looks at it).
+    pub fn push(
+        &mut self,
+        rx_us: u64,
+        header: &MavHeader,
+        msg: &MavMessage,
+        sink: &mut dyn FnMut(Emitted<'_>),
+    ) {
+        self.samples.clear();
+        self.decoder.decode_into(rx_us, header, msg, &mut self.samples);
+        for s in &self.samples {
+            sink(Emitted::Sample(s));
+            let stepped = self.estimator.push(s);
+            for ev in self.estimator.drain_events() {
+                sink(Emitted::Event(&ev));
+            }
+            if stepped && s.t_us >= self.next_out_us {
+                if let Some(est) = self.estimator.estimate() {
+                    sink(Emitted::Estimate(&est));
+                }
+                self.next_out_us = if self.period_us == 0 {
+                    0
+                } else {
+                    // Aligned to multiples of the period, so the schedule does not depend on
+                    // where a replay or a live session started.
+                    (s.t_us / self.period_us + 1) * self.period_us
+                };
+            }
+        }
+    }
+}
