@@ -64,7 +64,10 @@ pub struct ReadStats {
     pub signed_frames: u64,
     /// Bytes consumed from the source.
     pub bytes: u64,
+    /// Bytes of accepted records (stamp + frame): yielded, unknown-id and undecodable ones.
+    pub record_bytes: u64,
     /// Bytes that belonged to no accepted record (corruption, garbage, a cut-off last record).
+    /// Once the iterator has ended, `bytes == record_bytes + skipped_bytes`.
     pub skipped_bytes: u64,
     /// Records at an expected position whose frame failed its checksum.
     pub crc_errors: u64,
@@ -218,6 +221,7 @@ impl<R: Read> TlogReader<R> {
 
     fn accept(&mut self, len: usize, stamp: u64) {
         self.pos += len;
+        self.stats.record_bytes += len as u64;
         self.synced = true;
         self.skipping = 0;
         self.prev_rx_us = Some(stamp);
@@ -312,6 +316,7 @@ impl<R: Read> Iterator for TlogReader<R> {
 pub struct TlogWriter<W: Write> {
     out: W,
     scratch: Vec<u8>,
+    /// Next sequence number of [`Self::write_numbered`].
     sequence: u8,
 }
 
@@ -337,24 +342,35 @@ impl<W: Write> TlogWriter<W> {
         self.out.write_all(frame)
     }
 
-    /// Write one record holding `msg` as an unsigned MAVLink 2 frame with `header`'s ids. When
-    /// `header.sequence` is 0 the writer numbers the frames itself (wrapping at 255).
+    /// Write one record holding `msg` as an unsigned MAVLink 2 frame with `header`'s ids and
+    /// sequence number.
     pub fn write_message(
         &mut self,
         rx_us: u64,
         header: &MavHeader,
         msg: &MavMessage,
     ) -> io::Result<()> {
-        let mut h = *header;
-        if h.sequence == 0 {
-            h.sequence = self.sequence;
-            self.sequence = self.sequence.wrapping_add(1);
-        }
         let mut scratch = std::mem::take(&mut self.scratch);
-        frame::encode_v2(&h, msg, &mut scratch);
+        frame::encode_v2(header, msg, &mut scratch);
         let r = self.write_raw(rx_us, &scratch);
         self.scratch = scratch;
         r
+    }
+
+    /// As [`Self::write_message`], but with the writer's own sequence number (0, 1, …, 255, 0, …)
+    /// in place of `header.sequence`: for a stream of frames this program originates.
+    pub fn write_numbered(
+        &mut self,
+        rx_us: u64,
+        header: &MavHeader,
+        msg: &MavMessage,
+    ) -> io::Result<()> {
+        let h = MavHeader {
+            sequence: self.sequence,
+            ..*header
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        self.write_message(rx_us, &h, msg)
     }
 
     pub fn flush(&mut self) -> io::Result<()> {
@@ -424,6 +440,27 @@ mod tests {
         let mut r = TlogReader::new(&bytes[..bytes.len() - 4]);
         assert_eq!(r.by_ref().count(), 2);
         assert!(r.stats().truncated_tail);
+    }
+
+    #[test]
+    fn numbered_writes_count_up_and_wrap() {
+        let mut w = TlogWriter::new(Vec::new());
+        let msg = MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA {
+            time_unix_usec: T0,
+            time_boot_ms: 1,
+        });
+        for _ in 0..258 {
+            w.write_numbered(T0, &MavHeader::default(), &msg)
+                .expect("vec write");
+        }
+        let bytes = w.into_inner();
+        let seq: Vec<u8> = TlogReader::new(bytes.as_slice())
+            .map(|f| f.header.sequence)
+            .collect();
+        assert_eq!(
+            (seq[0], seq[1], seq[255], seq[256], seq[257]),
+            (0, 1, 255, 0, 1)
+        );
     }
 
     #[test]
