@@ -338,7 +338,7 @@ pub fn statustext(severity: MavSeverity, text: &str, id: u16) -> Vec<STATUSTEXT_
         out.push(make(&rest[..cut], id, out.len() as u8));
         rest = &rest[cut..];
     }
-    if text.len() % STATUSTEXT_LEN == 0 && out.len() < usize::from(u8::MAX) {
+    if text.len().is_multiple_of(STATUSTEXT_LEN) && out.len() < usize::from(u8::MAX) {
         out.push(make("", id, out.len() as u8));
     }
     out
