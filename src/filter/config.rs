@@ -84,6 +84,12 @@ pub struct FilterConfig {
     pub declination_init_sd_deg: f64,
     /// Decimal year for the World Magnetic Model.
     pub wmm_year: f64,
+    /// Age of a magnetometer reading at its timestamp (RAW_IMU carries the last compass sample,
+    /// older than the IMU's), ms.
+    pub mag_delay_ms: f64,
+    /// Uncertainty of the sensor delays (GPS, magnetometer), ms: rate × this is added to the
+    /// measurement noise, so timing errors on unseen setups widen R instead of biasing the state.
+    pub delay_sd_ms: f64,
     /// Chi-square gate probability for magnetometer heading.
     pub mag_gate_prob: f64,
 
@@ -136,6 +142,8 @@ impl Default for FilterConfig {
             declination_rw_deg: 0.005,
             declination_init_sd_deg: 2.0,
             wmm_year: 2026.5,
+            mag_delay_ms: 80.0,
+            delay_sd_ms: 30.0,
             mag_gate_prob: 0.9999,
             use_attitude: false,
             attitude_sd_deg: 1.0,

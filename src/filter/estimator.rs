@@ -348,6 +348,20 @@ impl Estimator {
         })
     }
 
+    /// Bias-corrected body rate of the latest IMU sample, rad/s.
+    pub(crate) fn body_rate(&self) -> Vector3<f64> {
+        self.last_imu
+            .map(|(_, imu)| imu.gyro_rps - self.nominal.gyro_bias)
+            .unwrap_or_else(Vector3::zeros)
+    }
+
+    /// Bias-corrected specific force of the latest IMU sample, body FRD, m/s².
+    pub(crate) fn body_accel(&self) -> Vector3<f64> {
+        self.last_imu
+            .map(|(_, imu)| imu.accel_mps2 - self.nominal.accel_bias)
+            .unwrap_or_else(Vector3::zeros)
+    }
+
     /// Baro bias (m) and declination (rad) with their 1-σ, for reports.
     pub fn extra_states(&self) -> [(f64, f64); 2] {
         [

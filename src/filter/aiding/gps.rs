@@ -46,8 +46,11 @@ impl Estimator {
         let o = (origin.lat_rad, origin.lon_rad, origin.alt_msl_m);
         let z = ned_offset(o, g.lat_rad, g.lon_rad, g.alt_msl_m);
         let p_hat = ned_offset(o, nav.lat_rad, nav.lon_rad, nav.h_m);
-        let sd_h = g.h_acc_m.unwrap_or(0.0).max(self.cfg.gps_pos_sd_min_m);
-        let sd_v = g.v_acc_m.unwrap_or(0.0).max(self.cfg.gps_alt_sd_min_m);
+        // Receiver accuracy (floored), plus the motion over the delay's uncertainty (m).
+        let dt_sd = self.cfg.delay_sd_ms * 1e-3;
+        let v = nav.v_ned * dt_sd;
+        let sd_h = (g.h_acc_m.unwrap_or(0.0).max(self.cfg.gps_pos_sd_min_m).powi(2) + v.x * v.x + v.y * v.y).sqrt();
+        let sd_v = (g.v_acc_m.unwrap_or(0.0).max(self.cfg.gps_alt_sd_min_m).powi(2) + v.z * v.z).sqrt();
         match self.kind() {
             FilterKind::Ins => {}
             FilterKind::Reset => self.reset_position(t_us, &(z - p_hat), sd_h, sd_v),
@@ -89,7 +92,12 @@ impl Estimator {
     }
 
     fn fuse_gps_velocity(&mut self, t_us: u64, g: &Gps, v_hat: &Vector3<f64>) {
-        let sd = g.vel_acc_mps.unwrap_or(0.0).max(self.cfg.gps_vel_sd_min_mps);
+        // Receiver accuracy (floored), plus the velocity change over the delay's uncertainty:
+        // |a| ≈ |f − g| with f the specific force rotated to NED (m/s).
+        let accel_n = self.nominal.nav.q_nb * self.body_accel()
+            + crate::ins::mechanization::gravity(&self.nominal.nav, &self.mech);
+        let timing = accel_n.norm() * self.cfg.delay_sd_ms * 1e-3;
+        let sd = (g.vel_acc_mps.unwrap_or(0.0).max(self.cfg.gps_vel_sd_min_mps).powi(2) + timing * timing).sqrt();
         match g.velocity {
             GpsVelocity::SpeedCourse {
                 speed_mps,

@@ -34,7 +34,8 @@ impl Estimator {
         }
         self.last_mag_fused_us = t_us;
         self.flush_cov();
-        let Some(nav) = self.state_at(t_us) else {
+        let t_valid = t_us.saturating_sub((self.cfg.mag_delay_ms * 1e3) as u64);
+        let Some(nav) = self.state_at(t_valid) else {
             return;
         };
         let m_n = nav.q_nb * m_b;
@@ -48,7 +49,10 @@ impl Estimator {
         let mut h = Hmat::<1>::zeros();
         h.fixed_view_mut::<1, 3>(0, ATT).copy_from(&h_att);
         h[(0, DECL)] = 1.0;
-        let r = SMatrix::<f64, 1, 1>::new(self.cfg.mag_heading_sd_deg.to_radians().powi(2));
+        // Heading noise plus the heading change over the delay's uncertainty (rad).
+        let yaw_rate = (nav.q_nb * self.body_rate()).z;
+        let timing = yaw_rate * self.cfg.delay_sd_ms * 1e-3;
+        let r = SMatrix::<f64, 1, 1>::new(self.cfg.mag_heading_sd_deg.to_radians().powi(2) + timing * timing);
         let innov = wrap_pi(alpha - self.nominal.declination_rad);
         let gate = self.gates.mag;
         let res = self.fuse(
