@@ -40,8 +40,10 @@ pub struct UdpSummary {
     pub sim_time_s: f64,
 }
 
-/// Most frames accepted from one datagram (a flood guard).
+/// Most frames accepted from one datagram, and most datagrams read per loop pass (flood guards:
+/// a flooding peer cannot starve the outgoing stream).
 const MAX_FRAMES_PER_DATAGRAM: usize = 64;
+const MAX_DATAGRAMS_PER_PASS: usize = 256;
 
 impl Simulator {
     /// Stream until the configured duration has elapsed in sim time or `stop` is set.
@@ -99,7 +101,7 @@ impl Simulator {
     /// Read every datagram waiting on the socket and hand its frames to `handle_message`.
     fn drain_commands(&mut self, socket: &UdpSocket, buf: &mut [u8]) -> Result<u64, SitlError> {
         let mut received = 0;
-        loop {
+        for _ in 0..MAX_DATAGRAMS_PER_PASS {
             let n = match socket.recv_from(buf) {
                 Ok((n, from)) => {
                     debug!(%from, bytes = n, "datagram");
@@ -122,5 +124,6 @@ impl Simulator {
                 }
             }
         }
+        Ok(received)
     }
 }

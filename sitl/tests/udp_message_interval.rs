@@ -1,7 +1,7 @@
 //! Over loopback UDP, as a ground station would: the vehicle streams to our socket, a
 //! SET_MESSAGE_INTERVAL for RAW_IMU gets a COMMAND_ACK and changes the RAW_IMU rate (measured on
 //! the messages' own boot-time stamps), and a request faster than the 400 Hz loop allows is
-//! DENIED.
+//! DENIED; junk datagrams are ignored.
 
 use std::net::UdpSocket;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -106,6 +106,14 @@ fn set_message_interval_over_udp_is_acked_and_changes_raw_imu_rate() {
         .iter()
         .all(|(_, h, _)| h.system_id == 1 && h.component_id == 1));
     let vehicle_addr = before[0].0;
+
+    // Junk first (a truncated MAVLink 2 header, then noise): ignored, the vehicle carries on.
+    gcs.send_to(&[0xFD, 0x09, 0, 0, 0, 1, 1, 0x4C, 0], vehicle_addr)
+        .expect("send");
+    let noise: Vec<u8> = (0..1500u32)
+        .map(|i| ((i * 2_654_435_761u32) >> 24) as u8)
+        .collect();
+    gcs.send_to(&noise, vehicle_addr).expect("send");
 
     // 100 Hz: accepted, and the spacing becomes 10 000 µs.
     set_interval(&gcs, vehicle_addr, 27.0, 10_000.0);

@@ -10,7 +10,8 @@ use crate::error_model::{Deterministic, ErrorModel, Stochastic, Triad};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum NoiseProfile {
-    /// Ideal sensors: no error at all, no GPS lag (only the MAVLink integer resolution remains).
+    /// Ideal sensors: no error at all (only the MAVLink integer resolution remains) and the
+    /// 80 ms GPS latency of ArduPilot's noise-free SITL.
     Clean,
     /// A hobby-grade IMU, a standalone GPS receiver, a MEMS baro (values below).
     #[default]
@@ -30,12 +31,17 @@ impl FromStr for NoiseProfile {
     }
 }
 
+/// Clean preset: ideal sensors; the GPS keeps only the 80 ms latency of ArduPilot's noise-free
+/// SITL receiver (the delay mavins' default configuration assumes).
 pub(super) fn clean() -> SensorModels {
     SensorModels {
         imu: ImuModel::default(),
         mag: MagModel::default(),
         baro: BaroModel::default(),
-        gps: GpsModel::default(),
+        gps: GpsModel {
+            lag_s: 0.08,
+            ..GpsModel::default()
+        },
         ahrs: AhrsModel::default(),
     }
 }
@@ -66,8 +72,9 @@ fn with_scale_and_range(mut m: ErrorModel, scale: f64, saturation: f64) -> Error
 ///   saturation 2000 °/s;
 /// * accel: white σ 0.05 m/s² per sample (N = 3.5e-3 m/s²/√Hz ≈ 360 µg/√Hz), bias
 ///   (0.03, −0.02, 0.05) m/s², Gauss–Markov 0.01 m/s² / 600 s, scale +0.2 %, saturation 16 g;
-/// * mag: white σ 3 mG per sample, hard iron (20, −15, 10) mG, soft iron 1.02/0.98/1.00 with
-///   0.01/0.005 cross terms;
+/// * mag: white σ 3 mG per sample; the residual of a compass calibration (ArduPilot's RAW_IMU
+///   field is already offset-corrected): hard iron (6, −5, 4) mG, soft iron 1.01/0.99/1.00 with
+///   0.005/0.003 cross terms (≈ 1.5° of heading error if left uncalibrated);
 /// * baro: white σ 0.3 m per 20 Hz sample, Gauss–Markov drift 0.5 m / 300 s;
 /// * GPS 5 Hz, 100 ms lag: white 0.3 m (N, E) / 0.5 m (D), Gauss–Markov bias 0.7 m / 60 s (N, E)
 ///   and 1.0 m / 60 s (D) — about 0.76 m per horizontal axis in all; velocity white
@@ -106,8 +113,8 @@ pub(super) fn realistic() -> SensorModels {
             gyro: Triad::with_biases(gyro, [0.002, -0.0015, 0.001]),
         },
         mag: MagModel {
-            hard_iron_gauss: Vector3::new(0.020, -0.015, 0.010),
-            soft_iron: Matrix3::new(1.02, 0.01, 0.0, 0.01, 0.98, 0.005, 0.0, 0.005, 1.0),
+            hard_iron_gauss: Vector3::new(0.006, -0.005, 0.004),
+            soft_iron: Matrix3::new(1.01, 0.005, 0.0, 0.005, 0.99, 0.003, 0.0, 0.003, 1.0),
             noise: Triad::uniform(ErrorModel::white(0.003, IMU_DT)),
         },
         baro: BaroModel {
