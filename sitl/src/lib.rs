@@ -45,5 +45,6 @@ pub use scenario::{Scenario, Vehicle, GROUND_ALIGN_S};
 pub use sensors::{NoiseProfile, SensorModels};
 pub use simulator::{Emitted, SimConfig, Simulator, DEFAULT_EPOCH_US};
 pub use streams::{Stream, StreamRates};
+pub use tlog::{encode_frame, TlogSummary};
 pub use truth::{Origin, Truth, TruthModel};
 pub use udp::{UdpOptions, UdpSummary};
