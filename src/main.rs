@@ -17,6 +17,10 @@ enum Command {
     Inspect(cli::inspect::Args),
     /// Run a .tlog through the estimator as fast as the CPU allows; CSV, output tlog, report.
     Replay(cli::replay::Args),
+    /// The lecture notes' Kalman filter examples: Simon's vehicle, the two thermometers.
+    Demo(cli::demo::Args),
+    /// Static IMU calibration: bias, drift, Allan deviation, the filter's noise parameters.
+    Calibrate(cli::calibrate::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -24,5 +28,7 @@ fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Inspect(a) => cli::inspect::run(a),
         Command::Replay(a) => cli::replay::run(a),
+        Command::Demo(a) => cli::demo::run(a),
+        Command::Calibrate(a) => cli::calibrate::run(a),
     }
 }

@@ -1,4 +1,6 @@
 //! Subcommand bodies: argument structs (clap) and the glue from the library to the terminal.
+pub mod calibrate;
+pub mod demo;
 pub mod inspect;
 pub mod logging;
 pub mod replay;

@@ -85,6 +85,8 @@ pub struct SimonRun {
     pub pred_vel_ftps: Vec<f64>,
     pub pred_pos_sigma_ft: Vec<f64>,
     pub pred_vel_sigma_ftps: Vec<f64>,
+    /// NIS νᵀ S⁻¹ ν of each update (χ²(1) when consistent).
+    pub nis: Vec<f64>,
     /// Mean NIS of the filter form (≈ 1 when consistent).
     pub nis_mean: f64,
 }
@@ -113,6 +115,7 @@ pub fn simulate(params: &SimonParams, seed: u64) -> Result<SimonRun, LinearKfErr
         if !res.fused() {
             return Err(LinearKfError::InnovationCovNotPd);
         }
+        run.nis.push(res.nis);
         run.t_s.push(k as f64 * params.dt_s);
         run.true_pos_ft.push(x[0]);
         run.true_vel_ftps.push(x[1]);

@@ -1,0 +1,326 @@
+//! `mavins calibrate`: static IMU calibration from a tlog (or a CSV of samples): bias and drift by
+//! least squares, noise σ, temperature slope, Allan deviation with N / B / K, and the filter's
+//! noise parameters as a TOML `[filter]` snippet.
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::ValueEnum;
+
+use mavins::calib::allan::{AllanPoint, NoiseTerms};
+use mavins::calib::imu_calibration::{AxisCalibration, ImuCalibration};
+use mavins::calib::series::ImuSeries;
+use mavins::calib::stationary::{longest_still, StillnessThresholds};
+use mavins::link::decode::{DecodeConfig, Decoder, ImuStream};
+use mavins::link::tlog::TlogReader;
+use mavins::report::plot::{Figure, Mark, Series};
+
+/// Which MAVLink message carries the IMU (tlog input only).
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Stream {
+    /// RAW_IMU for ArduPilot, HIGHRES_IMU for PX4.
+    Auto,
+    RawImu,
+    ScaledImu,
+    ScaledImu2,
+    ScaledImu3,
+    HighresImu,
+}
+
+impl From<Stream> for ImuStream {
+    fn from(s: Stream) -> Self {
+        match s {
+            Stream::Auto => ImuStream::Auto,
+            Stream::RawImu => ImuStream::RawImu,
+            Stream::ScaledImu => ImuStream::ScaledImu,
+            Stream::ScaledImu2 => ImuStream::ScaledImu2,
+            Stream::ScaledImu3 => ImuStream::ScaledImu3,
+            Stream::HighresImu => ImuStream::HighresImu,
+        }
+    }
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A .tlog, or a .csv with columns t_s,gx,gy,gz,ax,ay,az[,temp_c] (s, rad/s, m/s², °C).
+    pub input: PathBuf,
+    /// IMU instance (0 = the primary stream; 1/2 = SCALED_IMU2/3).
+    #[arg(long, default_value_t = 0)]
+    pub imu: u8,
+    /// IMU message for instance 0 (tlog input).
+    #[arg(long, value_enum, default_value_t = Stream::Auto)]
+    pub stream: Stream,
+    /// Start of the stretch, s after the first IMU sample (default: the longest still stretch).
+    #[arg(long)]
+    pub from: Option<f64>,
+    /// End of the stretch, s after the first IMU sample.
+    #[arg(long)]
+    pub to: Option<f64>,
+    /// Window of the stillness detector, s.
+    #[arg(long, default_value_t = 2.0)]
+    pub window: f64,
+    /// Largest per-axis gyro standard deviation in a still window, rad/s.
+    #[arg(long, default_value_t = 0.05)]
+    pub gyro_std_max: f64,
+    /// Largest per-axis accelerometer standard deviation in a still window, m/s².
+    #[arg(long, default_value_t = 0.5)]
+    pub accel_std_max: f64,
+    /// Write the `[filter]` TOML snippet to this file too.
+    #[arg(long)]
+    pub config_out: Option<PathBuf>,
+    /// Directory for the Allan deviation plots.
+    #[arg(long, default_value = "out/calibrate")]
+    pub out: PathBuf,
+}
+
+fn load(a: &Args) -> anyhow::Result<ImuSeries> {
+    let is_csv = a
+        .input
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+    if is_csv {
+        let f = std::fs::File::open(&a.input)
+            .with_context(|| format!("opening {}", a.input.display()))?;
+        return ImuSeries::from_csv(std::io::BufReader::new(f))
+            .with_context(|| format!("reading {}", a.input.display()));
+    }
+    let mut reader = TlogReader::open(&a.input)?;
+    let mut decoder = Decoder::new(DecodeConfig {
+        primary_imu: a.stream.into(),
+        emit_secondary_imus: a.imu != 0,
+        emit_truth: false,
+        ..DecodeConfig::default()
+    });
+    let mut samples = Vec::new();
+    for frame in reader.by_ref() {
+        decoder.decode_into(frame.rx_us, &frame.header, &frame.msg, &mut samples);
+        samples.retain(|s| {
+            s.source.instance == a.imu && matches!(s.data, mavins::sample::SampleData::Imu(_))
+        });
+    }
+    if let Some(e) = reader.io_error() {
+        anyhow::bail!("reading {}: {e}", a.input.display());
+    }
+    let st = reader.stats();
+    if st.skipped_bytes > 0 {
+        tracing::warn!(
+            skipped = st.skipped_bytes,
+            resyncs = st.resyncs,
+            "tlog had corrupt stretches"
+        );
+    }
+    ImuSeries::from_samples(&samples, a.imu).context("collecting IMU samples")
+}
+
+fn choose_stretch(a: &Args, all: &ImuSeries) -> anyhow::Result<(ImuSeries, String)> {
+    if a.from.is_some() || a.to.is_some() {
+        let (from, to) = (a.from.unwrap_or(0.0), a.to.unwrap_or(f64::INFINITY));
+        anyhow::ensure!(from < to, "--from {from} must be before --to {to}");
+        return Ok((
+            all.slice_relative(from, to),
+            format!("--from {from} --to {to}"),
+        ));
+    }
+    let th = StillnessThresholds {
+        window_s: a.window,
+        gyro_std_max: a.gyro_std_max,
+        accel_std_max: a.accel_std_max,
+    };
+    anyhow::ensure!(th.window_s > 0.0, "--window must be positive");
+    let (i, j) = longest_still(all, &th).with_context(|| {
+        format!(
+            "no still window of {} s (gyro σ ≤ {} rad/s, accel σ ≤ {} m/s²): use --from/--to or raise the thresholds",
+            th.window_s, th.gyro_std_max, th.accel_std_max
+        )
+    })?;
+    Ok((
+        all.select(i, j),
+        format!("longest still stretch ({} s windows)", th.window_s),
+    ))
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or_else(|| "—".to_string(), |x| format!("{x:.3e}"))
+}
+
+fn print_sensor(name: &str, unit: &str, axes: &[AxisCalibration; 3]) {
+    println!(
+        "{name} ({unit}): {:>11} {:>9} {:>11} {:>9} {:>10} {:>11} {:>10} {:>10} {:>10}",
+        "mean", "±se", "drift/s", "±se", "noise σ", "per °C", "N", "B", "K"
+    );
+    for (ax, c) in ["x", "y", "z"].iter().zip(axes) {
+        let t = &c.terms;
+        let b = t.bias_instability.map(|b| {
+            if b.upper_bound {
+                format!("≤{:.2e}", b.value)
+            } else {
+                format!("{:.3e}", b.value)
+            }
+        });
+        println!(
+            "  {ax} {:>+19.4e} {:>9.1e} {:>+11.3e} {:>9.1e} {:>10.3e} {:>11} {:>10} {:>10} {:>10}",
+            c.fit.bias,
+            c.fit.bias_se,
+            c.fit.drift,
+            c.fit.drift_se,
+            c.fit.residual_sigma,
+            c.temp_fit
+                .map_or_else(|| "—".to_string(), |f| format!("{:+.3e}", f.drift)),
+            opt(t.white.map(|w| w.value)),
+            b.unwrap_or_else(|| "—".into()),
+            opt(t.random_walk.map(|w| w.value)),
+        );
+    }
+}
+
+/// Reference line of slope `k` through the fitted term, over the curve's τ range.
+fn reference(name: &str, curve: &[AllanPoint], at: impl Fn(f64) -> f64) -> Series {
+    let taus: Vec<f64> = curve.iter().map(|p| p.tau_s).collect();
+    let ys = taus.iter().map(|t| at(*t)).collect();
+    Series::new(name, taus, ys, Mark::Dashed)
+}
+
+fn allan_figure(
+    title: &str,
+    unit: &str,
+    axes: &[AxisCalibration; 3],
+    terms: &NoiseTerms,
+) -> Figure {
+    let mut fig = Figure::new(
+        title,
+        "cluster time τ (s)",
+        &format!("Allan deviation σ(τ) ({unit})"),
+    )
+    .log_log();
+    for (ax, c) in ["x", "y", "z"].iter().zip(axes) {
+        let taus = c.adev.iter().map(|p| p.tau_s).collect();
+        let devs = c.adev.iter().map(|p| p.adev).collect();
+        fig = fig.with(Series::new(ax, taus, devs, Mark::LinePoints));
+    }
+    let curve = &axes[0].adev;
+    if let Some(n) = terms.white {
+        fig = fig.with(reference(
+            &format!("N = {:.2e} (slope −½)", n.value),
+            curve,
+            |t| n.value / t.sqrt(),
+        ));
+    }
+    if let Some(k) = terms.random_walk {
+        fig = fig.with(reference(
+            &format!("K = {:.2e} (slope +½)", k.value),
+            curve,
+            |t| k.value * (t / 3.0).sqrt(),
+        ));
+    }
+    if let Some(b) = terms.bias_instability {
+        fig = fig.with(reference(
+            &format!("0.664 B, B = {:.2e}", b.value),
+            curve,
+            |_| 0.664 * b.value,
+        ));
+    }
+    fig
+}
+
+/// The axis-RMS terms as one `NoiseTerms` for the plot's reference lines.
+fn combined(n: Option<f64>, b: Option<f64>, k: Option<f64>) -> NoiseTerms {
+    use mavins::calib::allan::{FlatTerm, LineTerm};
+    let line = |v: f64| LineTerm {
+        value: v,
+        tau_from_s: f64::NAN,
+        tau_to_s: f64::NAN,
+        points: 0,
+    };
+    NoiseTerms {
+        white: n.map(line),
+        random_walk: k.map(line),
+        bias_instability: b.map(|v| FlatTerm {
+            value: v,
+            tau_s: f64::NAN,
+            upper_bound: false,
+        }),
+        ..NoiseTerms::default()
+    }
+}
+
+fn write_plot(fig: Figure, path: &Path) {
+    match fig.write_svg(path) {
+        Ok(()) => println!("wrote {}", path.display()),
+        Err(e) => tracing::warn!(path = %path.display(), "no plot: {e}"),
+    }
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let all = load(&a)?;
+    anyhow::ensure!(
+        all.len() >= 3,
+        "{}: only {} IMU samples of instance {}",
+        a.input.display(),
+        all.len(),
+        a.imu
+    );
+    let (stretch, how) = choose_stretch(&a, &all)?;
+    anyhow::ensure!(
+        stretch.len() >= 16,
+        "the chosen stretch has only {} samples",
+        stretch.len()
+    );
+    let cal = ImuCalibration::compute(&stretch).context("calibrating")?;
+    println!(
+        "mavins calibrate {} (IMU {}, stream {:?})",
+        a.input.display(),
+        a.imu,
+        a.stream
+    );
+    println!(
+        "  {} IMU samples over {:.2} s; using {:.2} … {:.2} s after the first ({how}): {} samples, τ₀ = {:.3} ms, gaps {:.2} %",
+        all.len(),
+        all.duration_s(),
+        cal.t_from_s - all.t_s[0],
+        cal.t_to_s - all.t_s[0],
+        cal.samples,
+        cal.dt_s * 1e3,
+        100.0 * cal.gap_fraction
+    );
+    match cal.temperature {
+        Some(t) => println!(
+            "  temperature {:.2} … {:.2} °C (mean {:.2})",
+            t.min_c, t.max_c, t.mean_c
+        ),
+        None => println!("  no temperature in the samples"),
+    }
+    println!("  mean/drift: least squares (mean at mid-stretch); N at τ = 1 s, B = flat minimum / 0.664, K at τ = 3 s");
+    print_sensor("gyro", "rad/s", &cal.gyro);
+    print_sensor("accel", "m/s²", &cal.accel);
+    let noise = cal.filter_noise();
+    let toml = noise.to_toml(&a.input.display().to_string());
+    println!();
+    print!("{toml}");
+    if let Some(path) = &a.config_out {
+        std::fs::write(path, &toml).with_context(|| format!("writing {}", path.display()))?;
+        println!("wrote {}", path.display());
+    }
+    let gyro_terms = combined(
+        noise.gyro_noise_rps,
+        noise.gyro_bias_instability_rps,
+        noise.gyro_bias_rw_rps2,
+    );
+    let accel_terms = combined(
+        noise.accel_noise_mps2,
+        noise.accel_bias_instability_mps2,
+        noise.accel_bias_rw_mps3,
+    );
+    write_plot(
+        allan_figure("Gyro Allan deviation", "rad/s", &cal.gyro, &gyro_terms),
+        &a.out.join("allan-gyro.svg"),
+    );
+    write_plot(
+        allan_figure(
+            "Accelerometer Allan deviation",
+            "m/s²",
+            &cal.accel,
+            &accel_terms,
+        ),
+        &a.out.join("allan-accel.svg"),
+    );
+    Ok(())
+}
