@@ -27,6 +27,8 @@ pub struct Leveller {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WindowStats {
     pub end_us: u64,
+    /// Time from the window's first to last sample, s.
+    pub duration_s: f64,
     pub n: usize,
     pub mean_f: Vector3<f64>,
     pub sd_f: Vector3<f64>,
@@ -78,6 +80,7 @@ impl Leveller {
             };
             self.last = Some(WindowStats {
                 end_us: t_us,
+                duration_s: (t_us - start) as f64 * 1e-6,
                 n: self.n,
                 mean_f,
                 sd_f: var(&self.sum_f2, &mean_f),
@@ -141,6 +144,25 @@ use crate::estimate::GeoOrigin;
 use crate::ins::rotation::quat_from_euler;
 
 impl Estimator {
+    /// White noise of variance σ² per sample at interval Δt has density σ √Δt (per √Hz); take
+    /// the larger of that and the configured density, per sensor (the worst axis).
+    fn adapt_noise(&mut self, stats: &WindowStats) {
+        let dt = stats.duration_s / (stats.n - 1) as f64;
+        let gyro = stats.sd_w.max() * dt.sqrt();
+        let accel = stats.sd_f.max() * dt.sqrt();
+        let g = gyro.max(self.cfg.gyro_noise_rps);
+        let a = accel.max(self.cfg.accel_noise_mps2);
+        if g > self.cfg.gyro_noise_rps || a > self.cfg.accel_noise_mps2 {
+            tracing::info!(
+                gyro_noise_rps = g,
+                accel_noise_mps2 = a,
+                "IMU noisier than configured: process noise raised to the alignment window's"
+            );
+        }
+        self.noise.gyro = g * g;
+        self.noise.accel = a * a;
+    }
+
     /// A GPS fix good enough to set the origin.
     pub(crate) fn gps_good_for_origin(&self, g: &crate::sample::Gps) -> bool {
         g.fix_type >= self.cfg.gps_min_fix
@@ -168,6 +190,9 @@ impl Estimator {
             return;
         }
         let (roll, pitch) = stats.level();
+        if self.cfg.adapt_imu_noise && stats.n > 1 {
+            self.adapt_noise(&stats);
+        }
         let (lat, lon, alt) = match gps {
             Some(g) => (g.lat_rad, g.lon_rad, g.alt_msl_m),
             None => (0.0, 0.0, 0.0),

@@ -34,9 +34,13 @@ pub struct FilterConfig {
     pub gyro_bias_instability_rps: f64,
     /// Accelerometer bias instability (informational), m/s².
     pub accel_bias_instability_mps2: f64,
+    /// Raise the gyro/accelerometer noise densities to what the still alignment window shows
+    /// (sample σ · √Δt), when that is larger than the configured values (noisy IMUs, vibration).
+    pub adapt_imu_noise: bool,
     /// Initial 1-σ of the gyro bias, rad/s.
     pub gyro_bias_init_sd_rps: f64,
-    /// Initial 1-σ of the accelerometer bias, m/s².
+    /// Initial 1-σ of the accelerometer bias, m/s² (autopilots send calibrated IMU data; PX4
+    /// even subtracts its EKF2's bias estimates).
     pub accel_bias_init_sd_mps2: f64,
     /// Initial 1-σ of roll and pitch after levelling, deg.
     pub tilt_init_sd_deg: f64,
@@ -49,10 +53,15 @@ pub struct FilterConfig {
 
     /// GPS horizontal position 1-σ floor, m (the receiver's h_acc is used when larger).
     pub gps_pos_sd_min_m: f64,
-    /// GPS vertical position 1-σ floor, m (v_acc is used when larger).
+    /// GPS vertical position 1-σ floor, m (v_acc is used when larger); wide, so the baro carries
+    /// short-term height and GPS only its long-term bias, as on ArduPilot.
     pub gps_alt_sd_min_m: f64,
     /// GPS velocity 1-σ floor, m/s (vel_acc is used when larger).
     pub gps_vel_sd_min_mps: f64,
+    /// Correlation time of GPS position errors, s (multipath, atmosphere): each fix is weighted
+    /// as if the error were white at one fix per 2·τ, so the covariance stays honest when the
+    /// errors do not average out. 0 treats them as white.
+    pub gps_error_corr_s: f64,
     /// Age of a GPS fix at its reported time (`time_usec` − true time of validity), ms.
     pub gps_delay_ms: f64,
     /// Minimum fix type accepted (3 = 3D).
@@ -119,15 +128,17 @@ impl Default for FilterConfig {
             accel_bias_rw_mps3: 1e-3,
             gyro_bias_instability_rps: 0.0,
             accel_bias_instability_mps2: 0.0,
+            adapt_imu_noise: true,
             gyro_bias_init_sd_rps: 0.005,
-            accel_bias_init_sd_mps2: 0.2,
+            accel_bias_init_sd_mps2: 0.05,
             tilt_init_sd_deg: 2.0,
             yaw_init_sd_deg: 5.0,
             wgs84_gravity: true,
             earth_rate: true,
             gps_pos_sd_min_m: 0.5,
-            gps_alt_sd_min_m: 1.0,
+            gps_alt_sd_min_m: 3.0,
             gps_vel_sd_min_mps: 0.2,
+            gps_error_corr_s: 1.0,
             gps_delay_ms: 80.0,
             gps_min_fix: 3,
             gps_origin_max_hacc_m: 5.0,

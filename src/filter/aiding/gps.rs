@@ -29,6 +29,7 @@ impl Estimator {
         if t_us == self.last_gps_fix_us {
             return; // a repeated fix
         }
+        let prev_fix_us = self.last_gps_fix_us;
         self.last_gps_fix_us = t_us;
         self.last_gps = Some((t_us, *g));
         if !self.aligned {
@@ -51,6 +52,11 @@ impl Estimator {
         let v = nav.v_ned * dt_sd;
         let sd_h = (g.h_acc_m.unwrap_or(0.0).max(self.cfg.gps_pos_sd_min_m).powi(2) + v.x * v.x + v.y * v.y).sqrt();
         let sd_v = (g.v_acc_m.unwrap_or(0.0).max(self.cfg.gps_alt_sd_min_m).powi(2) + v.z * v.z).sqrt();
+        // Correlated errors (first-order Markov, time constant τ) average out like white ones
+        // sampled every 2τ, not every fix: inflate the variance by 2τ/Δt_fix.
+        let fix_dt = (t_us.saturating_sub(prev_fix_us) as f64 * 1e-6).clamp(0.02, 2.0);
+        let corr = (2.0 * self.cfg.gps_error_corr_s / fix_dt).max(1.0).sqrt();
+        let (sd_h, sd_v) = (sd_h * corr, sd_v * corr);
         match self.kind() {
             FilterKind::Ins => {}
             FilterKind::Reset => self.reset_position(t_us, &(z - p_hat), sd_h, sd_v),
