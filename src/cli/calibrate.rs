@@ -144,8 +144,8 @@ fn opt(v: Option<f64>) -> String {
 
 fn print_sensor(name: &str, unit: &str, axes: &[AxisCalibration; 3]) {
     println!(
-        "{name} ({unit}): {:>11} {:>9} {:>11} {:>9} {:>10} {:>11} {:>10} {:>10} {:>10}",
-        "mean", "±se", "drift/s", "±se", "noise σ", "per °C", "N", "B", "K"
+        "{name} ({unit}): {:>11} {:>9} {:>11} {:>9} {:>10} {:>11} {:>10} {:>10} {:>10} {:>10}",
+        "mean", "±se", "drift/s", "±se", "noise σ", "per °C", "N", "B", "K", "R"
     );
     for (ax, c) in ["x", "y", "z"].iter().zip(axes) {
         let t = &c.terms;
@@ -157,7 +157,7 @@ fn print_sensor(name: &str, unit: &str, axes: &[AxisCalibration; 3]) {
             }
         });
         println!(
-            "  {ax} {:>+19.4e} {:>9.1e} {:>+11.3e} {:>9.1e} {:>10.3e} {:>11} {:>10} {:>10} {:>10}",
+            "  {ax} {:>+19.4e} {:>9.1e} {:>+11.3e} {:>9.1e} {:>10.3e} {:>11} {:>10} {:>10} {:>10} {:>10}",
             c.fit.bias,
             c.fit.bias_se,
             c.fit.drift,
@@ -168,6 +168,7 @@ fn print_sensor(name: &str, unit: &str, axes: &[AxisCalibration; 3]) {
             opt(t.white.map(|w| w.value)),
             b.unwrap_or_else(|| "—".into()),
             opt(t.random_walk.map(|w| w.value)),
+            opt(t.ramp.map(|w| w.value)),
         );
     }
 }
@@ -288,7 +289,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ),
         None => println!("  no temperature in the samples"),
     }
-    println!("  mean/drift: least squares (mean at mid-stretch); N at τ = 1 s, B = flat minimum / 0.664, K at τ = 3 s");
+    println!("  mean/drift: least squares (mean at mid-stretch); N at τ = 1 s (slope −½), B = flat minimum / 0.664,");
+    println!("  K at τ = 3 s (slope +½), R = rate ramp (slope +1; a deterministic drift such as warm-up); — = not seen");
     print_sensor("gyro", "rad/s", &cal.gyro);
     print_sensor("accel", "m/s²", &cal.accel);
     let noise = cal.filter_noise();

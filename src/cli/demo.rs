@@ -256,7 +256,7 @@ fn thermometers(seed: u64, out: &Path) -> anyhow::Result<()> {
     let mean_sigma =
         |v: &[f64]| (v[from..].iter().map(|s| s * s).sum::<f64>() / (v.len() - from) as f64).sqrt();
     println!(
-        "  after {:.0} s: bias RMS error {:.3} (filter σ {:.3}); temperature RMS error {:.3} (σ {:.3}) vs raw A {:.3}, raw B {:.3}; mean NIS {:.2} (2 expected)",
+        "  after {:.0} s: bias RMS error {:.3} (filter σ {:.3}); temperature RMS error {:.3} (σ {:.3}) vs raw A {:.3}, raw B {:.3}; mean NIS {:.2} (2 for a matched model: lower, as the temperature random walk is tuned for the steps and over-states the smooth changes)",
         dy.t_s[from],
         rms_diff(&dy.est_bias, &dy.true_bias, from),
         mean_sigma(&dy.est_bias_sigma),

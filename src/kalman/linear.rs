@@ -7,10 +7,10 @@
 //!
 //! Two equivalent forms:
 //! - [`PredictorKf`], the notes' one-step predictor: it carries x̂_{k|k−1} and P_{k|k−1} and, with
-//!   the measurement y_k of x_k,
-//!     K_k       = A P Cᵀ (C P Cᵀ + Sz)⁻¹
-//!     x̂_{k+1|k} = (A x̂ + B u_k) + K_k (y_k − C x̂)
-//!     P_{k+1|k} = A P Aᵀ + Sw − A P Cᵀ (C P Cᵀ + Sz)⁻¹ C P Aᵀ
+//!   the measurement y_k of x_k:
+//!   K_k = A P Cᵀ (C P Cᵀ + Sz)⁻¹;
+//!   x̂_{k+1|k} = (A x̂ + B u_k) + K_k (y_k − C x̂);
+//!   P_{k+1|k} = A P Aᵀ + Sw − A P Cᵀ (C P Cᵀ + Sz)⁻¹ C P Aᵀ
 //!   (the notes index the innovation y_{k+1} − C x̂_k; the measurement that pairs with the prior
 //!   x̂_{k|k−1} is y_k, as in Simon's code).
 //! - [`FilterKf`], the filter form: predict x̂ ← A x̂ + B u, P ← A P Aᵀ + Sw, then the gated

@@ -59,7 +59,11 @@ impl SimonParams {
 
     /// Number of samples k = 0 … n−1 with t_k = k T ≤ duration.
     pub fn steps(&self) -> usize {
-        if !(self.dt_s > 0.0) || !(self.duration_s >= 0.0) {
+        if self.dt_s.is_nan()
+            || self.dt_s <= 0.0
+            || self.duration_s.is_nan()
+            || self.duration_s < 0.0
+        {
             return 0;
         }
         (self.duration_s / self.dt_s + 1e-9).floor() as usize + 1

@@ -13,6 +13,7 @@
 
 use std::path::Path;
 
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use thiserror::Error;
@@ -95,6 +96,9 @@ pub struct Figure {
     pub size: (u32, u32),
 }
 
+/// ((x min, x max), (y min, y max)) of a figure.
+type Ranges = ((f64, f64), (f64, f64));
+
 const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
@@ -147,7 +151,7 @@ impl Figure {
             .collect()
     }
 
-    fn ranges(&self) -> Result<((f64, f64), (f64, f64)), PlotError> {
+    fn ranges(&self) -> Result<Ranges, PlotError> {
         let (mut x0, mut x1, mut y0, mut y1) = (
             f64::INFINITY,
             f64::NEG_INFINITY,
@@ -212,38 +216,64 @@ impl Figure {
         let draw_err =
             |e: &dyn std::fmt::Display| PlotError::Draw(self.title.clone(), e.to_string());
         root.fill(&WHITE).map_err(|e| draw_err(&e))?;
+        let ((x0, x1), (y0, y1)) = ranges;
         match self.axes {
-            Axes::Linear => self.draw_linear(&root, ranges),
-            Axes::LogLog => self.draw_log_log(&root, ranges),
+            Axes::Linear => self.draw_on(&root, x0..x1, y0..y1),
+            Axes::LogLog => self.draw_on(&root, (x0..x1).log_scale(), (y0..y1).log_scale()),
         }
         .map_err(|e| PlotError::Draw(self.title.clone(), e))?;
         root.present().map_err(|e| draw_err(&e))?;
         Ok(())
     }
 
-    fn draw_linear(
+    /// Axes, series (with ±3σ bands on linear axes) and legend on any f64 coordinates.
+    fn draw_on<X, Y>(
         &self,
         root: &DrawingArea<SVGBackend, Shift>,
-        ((x0, x1), (y0, y1)): ((f64, f64), (f64, f64)),
-    ) -> Result<(), String> {
+        xc: X,
+        yc: Y,
+    ) -> Result<(), String>
+    where
+        X: AsRangedCoord<Value = f64>,
+        Y: AsRangedCoord<Value = f64>,
+        X::CoordDescType: Ranged<ValueType = f64> + ValueFormatter<f64>,
+        Y::CoordDescType: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    {
+        let log = self.axes == Axes::LogLog;
+        let err = |e: &dyn std::fmt::Display| e.to_string();
         let mut chart = ChartBuilder::on(root)
             .caption(&self.title, ("sans-serif", 22))
             .margin(12)
             .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| e.to_string())?;
+            .y_label_area_size(80)
+            .build_cartesian_2d(xc, yc)
+            .map_err(|e| err(&e))?;
+        let fmt_x = |v: &f64| {
+            if log {
+                format!("{v:.3}")
+            } else {
+                tidy(*v)
+            }
+        };
+        let fmt_y = |v: &f64| {
+            if log {
+                format!("{v:.1e}")
+            } else {
+                tidy(*v)
+            }
+        };
         chart
             .configure_mesh()
             .x_desc(self.x_label.as_str())
             .y_desc(self.y_label.as_str())
-            .light_line_style(WHITE.mix(0.0))
+            .x_label_formatter(&fmt_x)
+            .y_label_formatter(&fmt_y)
             .draw()
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| err(&e))?;
         for (i, s) in self.series.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
-            let pts = self.usable(s, true);
-            if s.band_sigma.is_some() && pts.len() > 1 {
+            let pts = self.usable(s, !log);
+            if !log && s.band_sigma.is_some() && pts.len() > 1 {
                 let mut poly: Vec<(f64, f64)> =
                     pts.iter().map(|(x, y, sg)| (*x, y + 3.0 * sg)).collect();
                 poly.extend(pts.iter().rev().map(|(x, y, sg)| (*x, y - 3.0 * sg)));
@@ -252,57 +282,38 @@ impl Figure {
                         poly,
                         color.mix(0.18).filled(),
                     )))
-                    .map_err(|e| e.to_string())?;
+                    .map_err(|e| err(&e))?;
             }
             let xy: Vec<(f64, f64)> = pts.iter().map(|(x, y, _)| (*x, *y)).collect();
             draw_marked(&mut chart, s, &xy, color)?;
         }
         chart
             .configure_series_labels()
+            .position(if log {
+                SeriesLabelPosition::UpperMiddle
+            } else {
+                SeriesLabelPosition::UpperRight
+            })
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
             .draw()
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| err(&e))?;
         Ok(())
     }
+}
 
-    fn draw_log_log(
-        &self,
-        root: &DrawingArea<SVGBackend, Shift>,
-        ((x0, x1), (y0, y1)): ((f64, f64), (f64, f64)),
-    ) -> Result<(), String> {
-        let mut chart = ChartBuilder::on(root)
-            .caption(&self.title, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(80)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc(self.x_label.as_str())
-            .y_desc(self.y_label.as_str())
-            .y_label_formatter(&|v| format!("{v:.1e}"))
-            .x_label_formatter(&|v| format!("{v:.3}"))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        for (i, s) in self.series.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
-            let xy: Vec<(f64, f64)> = self
-                .usable(s, false)
-                .iter()
-                .map(|(x, y, _)| (*x, *y))
-                .collect();
-            draw_marked(&mut chart, s, &xy, color)?;
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| e.to_string())?;
-        Ok(())
+/// A tick label: up to 4 decimals, trailing zeros dropped; exponent form when tiny or huge.
+fn tidy(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && !(1e-3..1e6).contains(&a) {
+        return format!("{v:.2e}");
+    }
+    let s = format!("{v:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".to_string()
+    } else {
+        s.to_string()
     }
 }
 
