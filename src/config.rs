@@ -2,6 +2,7 @@
 //! a file need only name what it changes. `mavins config --print-default` prints the full,
 //! commented default (`config_default.toml`, checked against these defaults by a test).
 
+use crate::daemon::DaemonConfig;
 use crate::filter::FilterConfig;
 use crate::link::decode::DecodeConfig;
 use crate::output::OutputConfig;
@@ -17,6 +18,8 @@ pub struct Config {
     pub decode: DecodeConfig,
     /// The outgoing stream: message rates and our component id.
     pub output: OutputConfig,
+    /// The live daemon: stream requests, heartbeat, timeouts, status log, recording.
+    pub daemon: DaemonConfig,
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -21,6 +21,10 @@ enum Command {
     Demo(cli::demo::Args),
     /// Static IMU calibration: bias, drift, Allan deviation, the filter's noise parameters.
     Calibrate(cli::calibrate::Args),
+    /// The live daemon beside an autopilot: estimates to ground stations until SIGINT/SIGTERM.
+    Run(cli::run::Args),
+    /// Print the documented default configuration (--print-default) or check a file (--check).
+    Config(cli::config::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -30,5 +34,7 @@ fn main() -> anyhow::Result<()> {
         Command::Replay(a) => cli::replay::run(a),
         Command::Demo(a) => cli::demo::run(a),
         Command::Calibrate(a) => cli::calibrate::run(a),
+        Command::Run(a) => cli::run::run(a),
+        Command::Config(a) => cli::config::run(a),
     }
 }

@@ -38,6 +38,8 @@ pub struct OutputStream {
     next_status_us: u64,
     next_heartbeat_us: u64,
     statustext_id: u16,
+    /// Emit HEARTBEAT on the autopilot clock (off in the daemon, which sends its own on the wall clock).
+    heartbeat: bool,
 }
 
 fn period(hz: f64) -> u64 {
@@ -76,13 +78,21 @@ impl OutputStream {
             next_status_us: 0,
             next_heartbeat_us: 0,
             statustext_id: 0,
+            heartbeat: true,
         }
+    }
+
+    /// The same stream without the autopilot-clock HEARTBEAT (the live daemon sends HEARTBEAT at
+    /// 1 Hz on the wall clock, so it keeps coming while the autopilot is silent).
+    pub fn without_heartbeat(mut self) -> Self {
+        self.heartbeat = false;
+        self
     }
 
     /// The messages due for this estimate (often none).
     pub fn on_estimate(&mut self, est: &Estimate, out: &mut Vec<MavMessage>) {
         let t = est.t_us;
-        if t >= self.next_heartbeat_us {
+        if self.heartbeat && t >= self.next_heartbeat_us {
             out.push(MavMessage::HEARTBEAT(encode::heartbeat(&est.health)));
             self.next_heartbeat_us = next_slot(t, 1_000_000);
         }

@@ -8,6 +8,7 @@ SECTIONS = [
     ("src/filter/config.rs", "FilterConfig", "filter"),
     ("src/link/decode.rs", "DecodeConfig", "decode"),
     ("src/output.rs", "OutputConfig", "output"),
+    ("src/daemon/config.rs", "DaemonConfig", "daemon"),
 ]
 CONSTS = {"STANDARD_GRAVITY": 9.80665}
 

@@ -1,6 +1,8 @@
 //! Subcommand bodies: argument structs (clap) and the glue from the library to the terminal.
 pub mod calibrate;
+pub mod config;
 pub mod demo;
 pub mod inspect;
 pub mod logging;
 pub mod replay;
+pub mod run;

@@ -1,0 +1,74 @@
+//! `mavins run`: the live daemon beside an autopilot, until SIGINT/SIGTERM; then the session summary.
+
+use anyhow::Context;
+use mavins::daemon::{Endpoint, RunOptions};
+use mavins::filter::FilterKind;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The autopilot link: udpin:HOST:PORT, udpout:HOST:PORT, tcpin:HOST:PORT, tcpout:HOST:PORT or
+    /// serial:PORT:BAUD. Default: beside sim_vehicle.py (MAVProxy --out udp:127.0.0.1:14551);
+    /// PX4 SITL: udpin:0.0.0.0:14540.
+    #[arg(long, default_value = "udpin:0.0.0.0:14551")]
+    pub autopilot: Endpoint,
+    /// A ground station to stream the estimates to (repeatable).
+    #[arg(long, default_value = "udpout:127.0.0.1:14550")]
+    pub gcs: Vec<Endpoint>,
+    /// TOML configuration (see `mavins config --print-default`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Record every frame in and out to this .tlog.
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Aiding scheme, overriding the config: eskf (default), reset (Fig. 6.20), ins (unaided).
+    #[arg(long, value_enum)]
+    pub filter: Option<FilterKind>,
+}
+
+/// Resolves on SIGINT or SIGTERM.
+async fn stop_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = tokio::signal::ctrl_c() => {}
+                    _ = term.recv() => {}
+                }
+            }
+            Err(e) => {
+                tracing::warn!("cannot watch SIGTERM ({e}); SIGINT only");
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let cfg = super::replay::load_config(a.config.as_deref(), a.filter)?;
+    let opts = RunOptions {
+        autopilot: a.autopilot,
+        gcs: a.gcs,
+        record: a.record,
+    };
+    // One thread: the session is a single sequential loop, and this keeps latency low.
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")?;
+    let summary = rt.block_on(async {
+        let shutdown = async {
+            stop_signal().await;
+            tracing::info!("signal received");
+        };
+        mavins::daemon::run(cfg, opts, shutdown).await
+    })?;
+    print!("{summary}");
+    Ok(())
+}

@@ -1,0 +1,163 @@
+//! The live daemon (`mavins run`): beside an ArduPilot or PX4 autopilot, read its MAVLink stream,
+//! run the estimator on it and stream estimate + covariance to ground stations.
+//!
+//! - [`connection`]: connection strings (`udpin:`, `udpout:`, `tcpin:`, `tcpout:`, `serial:`) and
+//!   their transports; [`framing`]: frames out of datagrams and byte streams.
+//! - [`session`]: the receive → [`crate::pipeline::Pipeline`] → [`crate::output::OutputStream`] →
+//!   send loop (the same pipeline and output schedule as replay), HEARTBEAT at 1 Hz on the wall
+//!   clock, autopilot liveness, the periodic status line.
+//! - [`streams`]: SET_MESSAGE_INTERVAL requests, their COMMAND_ACKs, the rates actually received.
+//! - [`record`]: `--record` tlog of every frame in and out; [`summary`]: the end-of-session report;
+//!   [`config`]: `[daemon]` settings.
+//!
+//! Library use (tests, `mavins sim`): [`Daemon::bind`] opens the links (port 0 allowed; the bound
+//! addresses are in [`Daemon::local_addrs`]) and hands out a [`tokio::sync::watch`] receiver of the
+//! latest estimate; [`Daemon::run`] runs until the shutdown future resolves and returns the
+//! [`SessionSummary`]. [`run`] does both.
+
+pub mod config;
+pub mod connection;
+pub mod framing;
+pub mod record;
+mod session;
+pub mod streams;
+pub mod summary;
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use tokio::sync::{mpsc, watch};
+
+pub use config::DaemonConfig;
+pub use connection::{ConnectionError, Endpoint};
+pub use summary::SessionSummary;
+
+use crate::config::Config;
+use crate::estimate::Estimate;
+use crate::filter::Severity;
+
+/// Received chunks queued between the link readers and the session before readers wait
+/// (a flood is slowed at the socket, where the kernel drops what does not fit).
+const INBOUND_QUEUE: usize = 4096;
+
+/// What to connect to.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub autopilot: Endpoint,
+    /// Ground stations; each gets the whole output stream.
+    pub gcs: Vec<Endpoint>,
+    /// Write every frame in and out to this tlog.
+    pub record: Option<PathBuf>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    #[error(transparent)]
+    Connection(#[from] ConnectionError),
+    #[error("cannot create the recording {path}: {source}")]
+    Record {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// A daemon event (stream rates short, autopilot lost/back, …) or an estimator event, as logged
+/// and sent in STATUSTEXT.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DaemonEvent {
+    pub severity: Severity,
+    pub text: String,
+}
+
+impl DaemonEvent {
+    pub fn new(severity: Severity, text: String) -> Self {
+        Self { severity, text }
+    }
+}
+
+/// Bound addresses of the links, in `RunOptions` order.
+#[derive(Debug, Clone)]
+pub struct LocalAddrs {
+    /// The autopilot link's local address (UDP, TCP listener), `None` for serial/tcpout.
+    pub autopilot: Option<SocketAddr>,
+    pub gcs: Vec<Option<SocketAddr>>,
+}
+
+/// An opened but not yet running daemon.
+pub struct Daemon {
+    session: session::Session,
+    addrs: LocalAddrs,
+    estimates: watch::Receiver<Option<Estimate>>,
+}
+
+impl Daemon {
+    /// Open every link and the recording. Must be called inside a tokio runtime.
+    pub async fn bind(cfg: Config, opts: RunOptions) -> Result<Self, DaemonError> {
+        let (tx, rx) = mpsc::channel(INBOUND_QUEUE);
+        let mut links = Vec::with_capacity(1 + opts.gcs.len());
+        for (i, ep) in std::iter::once(&opts.autopilot)
+            .chain(&opts.gcs)
+            .enumerate()
+        {
+            let link = connection::open(ep, i, tx.clone()).await?;
+            tracing::info!(
+                "{} {ep}{}",
+                if i == 0 {
+                    "autopilot"
+                } else {
+                    "ground station"
+                },
+                link.local_addr
+                    .map_or(String::new(), |a| format!(" (bound to {a})"))
+            );
+            links.push(link);
+        }
+        drop(tx);
+        let record = match &opts.record {
+            Some(path) => Some(
+                record::Recorder::create(path, cfg.daemon.record_flush_s, Instant::now()).map_err(
+                    |source| DaemonError::Record {
+                        path: path.clone(),
+                        source,
+                    },
+                )?,
+            ),
+            None => None,
+        };
+        let addrs = LocalAddrs {
+            autopilot: links[0].local_addr,
+            gcs: links[1..].iter().map(|l| l.local_addr).collect(),
+        };
+        let (est_tx, est_rx) = watch::channel(None);
+        Ok(Self {
+            session: session::Session::new(cfg, links, rx, record, est_tx),
+            addrs,
+            estimates: est_rx,
+        })
+    }
+
+    pub fn local_addrs(&self) -> &LocalAddrs {
+        &self.addrs
+    }
+
+    /// The latest estimate on the output schedule (`None` until the estimator has aligned).
+    pub fn estimates(&self) -> watch::Receiver<Option<Estimate>> {
+        self.estimates.clone()
+    }
+
+    /// Run until `shutdown` resolves; flushes the recording and returns the summary.
+    pub async fn run(self, shutdown: impl Future<Output = ()>) -> SessionSummary {
+        self.session.run(shutdown).await
+    }
+}
+
+/// Open the links and run until `shutdown` resolves.
+pub async fn run(
+    cfg: Config,
+    opts: RunOptions,
+    shutdown: impl Future<Output = ()>,
+) -> Result<SessionSummary, DaemonError> {
+    Ok(Daemon::bind(cfg, opts).await?.run(shutdown).await)
+}

@@ -1,0 +1,147 @@
+//! The session summary printed when `mavins run` stops (and returned by [`super::run`]).
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::PathBuf;
+
+use super::framing::FramingStats;
+use super::streams::{RequestState, StreamReport};
+use super::DaemonEvent;
+use crate::estimate::{AidKind, AidStatus};
+use crate::filter::estimator::Counters;
+use crate::link::decode::{AutopilotInfo, DecodeStats};
+
+/// Per-message-name frame counts.
+pub type MessageCounts = BTreeMap<&'static str, u64>;
+
+/// What one live session did.
+#[derive(Debug, Clone, Default)]
+pub struct SessionSummary {
+    /// Wall-clock length of the session, s.
+    pub duration_s: f64,
+    pub autopilot: Option<AutopilotInfo>,
+    /// Valid frames received on every link, and their bytes.
+    pub frames_in: u64,
+    pub bytes_in: u64,
+    /// Frames sent (each frame counted once, however many links it went to).
+    pub frames_out: u64,
+    pub messages_in: MessageCounts,
+    pub messages_out: MessageCounts,
+    /// Framing errors summed over the links.
+    pub framing: FramingStats,
+    /// Frames a link could not take (socket buffer or queue full).
+    pub send_dropped: u64,
+    pub decode: DecodeStats,
+    pub counters: Counters,
+    /// Per-source fused/rejected counts, once the estimator has aligned.
+    pub aid: Option<[AidStatus; 10]>,
+    /// Estimates produced on the output schedule.
+    pub estimates: u64,
+    /// Estimator and daemon events, in order.
+    pub events: Vec<DaemonEvent>,
+    pub autopilot_losses: u64,
+    pub streams: Vec<StreamReport>,
+    /// The recording: path, frames written, the error that stopped it.
+    pub record: Option<(PathBuf, u64, Option<String>)>,
+}
+
+fn rate(n: u64, s: f64) -> f64 {
+    if s > 0.0 {
+        n as f64 / s
+    } else {
+        0.0
+    }
+}
+
+fn counts(f: &mut fmt::Formatter<'_>, title: &str, c: &MessageCounts, s: f64) -> fmt::Result {
+    writeln!(f, "{title}:")?;
+    for (name, n) in c {
+        writeln!(f, "  {name:<26} {n:>9} {:>9.1} /s", rate(*n, s))?;
+    }
+    Ok(())
+}
+
+impl fmt::Display for SessionSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let s = self.duration_s;
+        writeln!(f, "session: {s:.1} s")?;
+        match &self.autopilot {
+            Some(a) => writeln!(
+                f,
+                "autopilot: system {} component {} ({:?}, MAV_TYPE {:?}), lost {} times, {} reboots",
+                a.system_id, a.component_id, a.kind, a.vehicle_type, self.autopilot_losses, self.decode.reboots
+            )?,
+            None => writeln!(f, "autopilot: never seen (no HEARTBEAT from a vehicle)")?,
+        }
+        let fr = &self.framing;
+        writeln!(
+            f,
+            "frames in {} ({:.1} /s, {} bytes), out {} ({:.1} /s); bad bytes {}, CRC errors {}, unknown ids {}, undecodable {}, send drops {}",
+            self.frames_in,
+            rate(self.frames_in, s),
+            self.bytes_in,
+            self.frames_out,
+            rate(self.frames_out, s),
+            fr.bad_bytes,
+            fr.crc_errors,
+            fr.unknown_ids,
+            fr.undecodable,
+            self.send_dropped
+        )?;
+        counts(f, "messages in", &self.messages_in, s)?;
+        counts(f, "messages out", &self.messages_out, s)?;
+        writeln!(f, "stream requests:")?;
+        for r in &self.streams {
+            let state = match r.state {
+                RequestState::Refused(res) => format!("refused ({res:?})"),
+                other => format!("{other:?}"),
+            };
+            writeln!(
+                f,
+                "  {:<16} asked {:>6.1} Hz: {state}, {} requests, received {:.1} Hz",
+                r.name, r.asked_hz, r.requests, r.measured_hz
+            )?;
+        }
+        let c = &self.counters;
+        writeln!(
+            f,
+            "estimator: {} IMU steps, {} IMU rejected, {} IMU gaps, {} samples ignored, {} too old; {} estimates",
+            c.imu_steps, c.imu_rejected, c.imu_gaps, c.samples_ignored, c.samples_too_old, self.estimates
+        )?;
+        let d = &self.decode;
+        writeln!(
+            f,
+            "decoder: imu {} gps {} baro {} mag {} (foreign {}, before heartbeat {}, non-finite {}, out of order {}, time jumps {})",
+            d.imu, d.gps, d.baro, d.mag, d.foreign, d.before_heartbeat, d.non_finite, d.out_of_order, d.time_jumps
+        )?;
+        match &self.aid {
+            Some(aid) => {
+                writeln!(f, "fused / rejected per source:")?;
+                for k in AidKind::ALL {
+                    let a = &aid[k.index()];
+                    if a.fused_count + a.rejected_count > 0 {
+                        writeln!(
+                            f,
+                            "  {:<10} {:>8} fused {:>7} rejected",
+                            k.name(),
+                            a.fused_count,
+                            a.rejected_count
+                        )?;
+                    }
+                }
+            }
+            None => writeln!(f, "the estimator never aligned")?,
+        }
+        writeln!(f, "{} events:", self.events.len())?;
+        for e in self.events.iter().take(30) {
+            writeln!(f, "  [{:?}] {}", e.severity, e.text)?;
+        }
+        if let Some((path, frames, err)) = &self.record {
+            writeln!(f, "recorded {frames} frames to {}", path.display())?;
+            if let Some(e) = err {
+                writeln!(f, "  {e}")?;
+            }
+        }
+        Ok(())
+    }
+}
