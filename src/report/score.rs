@@ -85,6 +85,8 @@ pub struct Score {
     pub autopilot_whole: Rmse,
     pub consistency: Consistency,
     pub airborne_s: f64,
+    /// Largest airborne horizontal position error of mavins, m.
+    pub max_horiz_airborne_m: f64,
     pub clock: ClockFit,
 }
 
@@ -189,6 +191,11 @@ pub fn score(track: &Track) -> Option<Score> {
         }
     }
     let ap = autopilot_rows(track, &clock, ground_alt);
+    let max_horiz_airborne_m = rows
+        .iter()
+        .filter(|r| r.airborne)
+        .map(|r| r.horiz)
+        .fold(f64::NAN, f64::max);
     let frac = |k: usize| {
         if cons_n > 0 {
             k as f64 / cons_n as f64
@@ -215,6 +222,7 @@ pub fn score(track: &Track) -> Option<Score> {
             nees_below_975: [frac(nees_ok[0]), frac(nees_ok[1]), frac(nees_ok[2])],
         },
         airborne_s: airborne_samples as f64 * period_s,
+        max_horiz_airborne_m,
         clock,
     })
 }

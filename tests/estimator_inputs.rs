@@ -1,0 +1,125 @@
+//! The estimator core on bad input: NaN fields, time going backwards, IMU gaps, a GPS jump.
+//! Each is rejected (counted, logged, an event) without a panic and without losing the solution.
+
+use mavins::estimate::AidKind;
+use mavins::filter::{Estimator, FilterConfig};
+use mavins::sample::{Baro, Gps, GpsVelocity, Imu, Mag, Sample, SampleData, Source};
+use nalgebra::Vector3;
+
+const LAT: f64 = -0.617_200;
+const LON: f64 = 2.603_400;
+
+fn sample(t_us: u64, data: SampleData) -> Sample {
+    Sample::new(t_us, t_us, Source::default(), data)
+}
+
+fn imu(t_us: u64) -> Sample {
+    sample(
+        t_us,
+        SampleData::Imu(Imu {
+            gyro_rps: Vector3::zeros(),
+            accel_mps2: Vector3::new(0.0, 0.0, -mavins::ins::earth::normal_gravity(LAT, 584.0)),
+            temperature_c: None,
+        }),
+    )
+}
+
+fn gps(t_us: u64, north_offset_m: f64) -> Sample {
+    sample(
+        t_us,
+        SampleData::Gps(Gps {
+            fix_type: 3,
+            lat_rad: LAT + north_offset_m / 6_356_000.0,
+            lon_rad: LON,
+            alt_msl_m: 584.0,
+            velocity: GpsVelocity::SpeedCourse { speed_mps: 0.0, course_rad: 0.0 },
+            h_acc_m: Some(0.3),
+            v_acc_m: Some(0.5),
+            vel_acc_mps: Some(0.1),
+            satellites: Some(12),
+        }),
+    )
+}
+
+/// A still vehicle with GPS, baro and compass for `secs` seconds from `t0`.
+fn feed_still(est: &mut Estimator, t0: u64, secs: u64, north_offset_m: f64) -> u64 {
+    let mut t = t0;
+    while t < t0 + secs * 1_000_000 {
+        est.push(&imu(t));
+        if t % 50_000 == 0 {
+            est.push(&sample(t, SampleData::Baro(Baro { pressure_pa: 94_500.0, temperature_c: None })));
+            est.push(&sample(t, SampleData::Mag(Mag { field_gauss: Vector3::new(0.23, 0.05, -0.52) })));
+        }
+        if t % 200_000 == 0 {
+            est.push(&gps(t, north_offset_m));
+        }
+        t += 5_000;
+    }
+    t
+}
+
+#[test]
+fn aligns_on_still_synthetic_data() {
+    let mut est = Estimator::new(FilterConfig::default());
+    feed_still(&mut est, 1_000_000, 5, 0.0);
+    assert!(est.is_aligned());
+    let e = est.estimate().expect("estimate");
+    assert!(e.vel_ned_mps.norm() < 0.05, "{}", e.vel_ned_mps);
+    let (roll, pitch, _) = e.euler_rad();
+    assert!(roll.abs() < 1e-3 && pitch.abs() < 1e-3);
+}
+
+#[test]
+fn nan_and_backwards_imu_samples_are_rejected() {
+    let mut est = Estimator::new(FilterConfig::default());
+    let t = feed_still(&mut est, 1_000_000, 5, 0.0);
+    let before = est.counters();
+    let mut bad = imu(t);
+    if let SampleData::Imu(i) = &mut bad.data {
+        i.accel_mps2.x = f64::NAN;
+    }
+    assert!(!est.push(&bad));
+    assert!(!est.push(&imu(t - 100_000)), "older than the last IMU sample");
+    let after = est.counters();
+    assert_eq!(after.imu_rejected, before.imu_rejected + 2);
+    let e = est.estimate().expect("still aligned");
+    assert!(e.vel_ned_mps.iter().all(|v| v.is_finite()));
+    // NaN GPS is ignored too.
+    let mut g = gps(t + 5_000, 0.0);
+    if let SampleData::Gps(x) = &mut g.data {
+        x.lat_rad = f64::NAN;
+    }
+    est.push(&g);
+    assert!(est.estimate().expect("aligned").lat_rad.is_finite());
+}
+
+#[test]
+fn imu_gap_is_an_event_not_an_integration() {
+    let mut est = Estimator::new(FilterConfig::default());
+    let t = feed_still(&mut est, 1_000_000, 5, 0.0);
+    let sd_before = est.estimate().expect("aligned").sd()[0];
+    est.push(&imu(t + 3_000_000)); // 3 s jump forward
+    let events = est.drain_events();
+    assert!(events.iter().any(|e| e.text.contains("IMU gap")), "{events:?}");
+    assert_eq!(est.counters().imu_gaps, 1);
+    let sd_after = est.estimate().expect("aligned").sd()[0];
+    assert!(sd_after > sd_before, "covariance inflated over the gap");
+}
+
+#[test]
+fn gps_jump_is_rejected_and_flagged() {
+    let mut est = Estimator::new(FilterConfig::default());
+    let t = feed_still(&mut est, 1_000_000, 20, 0.0);
+    est.drain_events();
+    let p0 = est.estimate().expect("aligned").pos_ned_m;
+    let t = feed_still(&mut est, t, 10, 50.0); // the receiver jumps 50 m north
+    let e = est.estimate().expect("aligned");
+    assert!((e.pos_ned_m - p0).norm() < 1.0, "dragged to {}", e.pos_ned_m);
+    assert!(e.health.gps_glitch);
+    assert!(e.aid_status(AidKind::GpsPos).rejected_count >= 45);
+    assert!(est.drain_events().iter().any(|ev| ev.text.contains("GPS position rejected")));
+    // The receiver comes back: taken back.
+    feed_still(&mut est, t, 3, 0.0);
+    let e = est.estimate().expect("aligned");
+    assert!(!e.health.gps_glitch && e.aid_status(AidKind::GpsPos).fused);
+}
