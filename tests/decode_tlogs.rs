@@ -125,79 +125,53 @@ fn every_tlog_decodes_with_monotonic_streams_and_no_ground_station_samples() {
     }
 }
 
+/// How a rate is measured: over receive time, or from the median step in autopilot time.
+#[derive(Clone, Copy)]
+enum Rate {
+    Wall,
+    Median,
+}
+
+fn check_rates(name: &str, d: &Decoded, table: &[(&str, Rate, f64, f64)]) {
+    for &(kind, how, lo, hi) in table {
+        let r = match how {
+            Rate::Wall => rate_hz(&d.samples, kind),
+            Rate::Median => median_rate_hz(&d.samples, kind),
+        };
+        assert_between(&format!("{name} {kind} Hz"), r, lo, hi);
+    }
+}
+
 #[test]
 fn rates_match_the_readme() {
+    // ArduPilot: RAW_IMU ~198 Hz; GPS_RAW_INT ~9.9 Hz of which new fixes 5 Hz; SCALED_PRESSURE
+    // ~19.8 Hz; ATTITUDE ~49.7 Hz; SIM_STATE + SIMSTATE both ~49.7 Hz.
+    let ardupilot = [
+        ("imu", Rate::Wall, 190.0, 205.0),
+        ("gps", Rate::Median, 4.9, 5.1),
+        ("baro", Rate::Wall, 19.0, 20.5),
+        ("attitude", Rate::Wall, 48.0, 51.0),
+        ("truth", Rate::Wall, 95.0, 102.0),
+    ];
     for name in ["box.tlog", "static.tlog", "fig8.tlog"] {
         let d = decode(name);
-        // RAW_IMU ~198 Hz; GPS_RAW_INT ~9.9 Hz of which new fixes 5 Hz.
-        assert_between(
-            &format!("{name} imu Hz"),
-            rate_hz(&d.samples, "imu"),
-            190.0,
-            205.0,
-        );
-        assert_between(
-            &format!("{name} gps Hz"),
-            median_rate_hz(&d.samples, "gps"),
-            4.9,
-            5.1,
-        );
-        assert_between(
-            &format!("{name} baro Hz"),
-            rate_hz(&d.samples, "baro"),
-            19.0,
-            20.5,
-        );
-        assert_between(
-            &format!("{name} attitude Hz"),
-            rate_hz(&d.samples, "attitude"),
-            48.0,
-            51.0,
-        );
+        check_rates(name, &d, &ardupilot);
         // Each fix arrives about twice.
         let dup_ratio = d.stats.gps_duplicates as f64 / d.stats.gps as f64;
         assert_between(&format!("{name} GPS repeats per fix"), dup_ratio, 0.8, 1.2);
-        // SIM_STATE + SIMSTATE, both ~49.7 Hz.
-        assert_between(
-            &format!("{name} truth Hz"),
-            rate_hz(&d.samples, "truth"),
-            95.0,
-            102.0,
-        );
     }
+    // PX4: HIGHRES_IMU ~197 Hz, GPS_RAW_INT ~7.9 Hz (8 Hz receiver), SCALED_PRESSURE ~19.7 Hz,
+    // HIL_STATE_QUATERNION ~98.6 Hz.
+    let px4 = [
+        ("imu", Rate::Wall, 190.0, 202.0),
+        ("gps", Rate::Median, 7.9, 8.1),
+        ("gps", Rate::Wall, 7.5, 8.2),
+        ("baro", Rate::Wall, 19.0, 20.5),
+        ("truth", Rate::Wall, 95.0, 100.0),
+    ];
     for name in ["px4-box.tlog", "px4-static.tlog"] {
         let d = decode(name);
-        // HIGHRES_IMU ~197 Hz, GPS_RAW_INT ~7.9 Hz, SCALED_PRESSURE ~19.7 Hz, HIL_STATE_QUATERNION ~98.6 Hz.
-        assert_between(
-            &format!("{name} imu Hz"),
-            rate_hz(&d.samples, "imu"),
-            190.0,
-            202.0,
-        );
-        assert_between(
-            &format!("{name} gps Hz"),
-            median_rate_hz(&d.samples, "gps"),
-            7.9,
-            8.1,
-        );
-        assert_between(
-            &format!("{name} gps Hz (wall)"),
-            rate_hz(&d.samples, "gps"),
-            7.5,
-            8.2,
-        );
-        assert_between(
-            &format!("{name} baro Hz"),
-            rate_hz(&d.samples, "baro"),
-            19.0,
-            20.5,
-        );
-        assert_between(
-            &format!("{name} truth Hz"),
-            rate_hz(&d.samples, "truth"),
-            95.0,
-            100.0,
-        );
+        check_rates(name, &d, &px4);
         assert_eq!(d.stats.gps_duplicates, 0, "{name}: PX4 sends each fix once");
         assert_eq!(
             d.stats.odometry, 0,
@@ -354,4 +328,138 @@ fn sensor_frames_from_another_system_are_ignored() {
     assert_eq!(dec.stats().foreign, baro_frames);
     assert!(dec.stats().baro > 1000 && dec.stats().baro <= baro_frames);
     assert!(out.iter().all(|s| s.source.system == 1));
+}
+
+#[test]
+fn autopilot_reboot_keeps_one_monotonic_timeline() {
+    // static.tlog's first 60 s, then the whole flight again as if the autopilot had rebooted:
+    // the boot clock restarts while the receive clock carries on (1 s later).
+    let frames: Vec<_> = TlogReader::open(format!("{DATA}/static.tlog"))
+        .unwrap_or_else(|e| panic!("{e}"))
+        .collect();
+    let t0 = frames[0].rx_us;
+    let first: Vec<_> = frames
+        .iter()
+        .filter(|f| f.rx_us < t0 + 60_000_000)
+        .collect();
+    let shift = first[first.len() - 1].rx_us - t0 + 1_000_000;
+    let mut dec = Decoder::new(DecodeConfig::default());
+    let mut out = Vec::new();
+    for f in &first {
+        dec.decode_into(f.rx_us, &f.header, &f.msg, &mut out);
+    }
+    let before = out.len();
+    for f in &frames {
+        dec.decode_into(f.rx_us + shift, &f.header, &f.msg, &mut out);
+    }
+    assert_eq!(dec.stats().reboots, 1);
+    let imu: Vec<u64> = out
+        .iter()
+        .filter(|s| matches!(s.data, SampleData::Imu(_)))
+        .map(|s| s.t_us)
+        .collect();
+    assert!(
+        imu.windows(2).all(|w| w[1] > w[0]),
+        "IMU timeline not monotonic"
+    );
+    // After the reboot the timeline advances like the new boot clock, and the GPS (deduplicated
+    // again from scratch) is on the same timeline, monotonic.
+    let gps: Vec<u64> = out[before..]
+        .iter()
+        .filter(|s| matches!(s.data, SampleData::Gps(_)))
+        .map(|s| s.t_us)
+        .collect();
+    assert!(gps.len() > 800, "post-reboot fixes: {}", gps.len());
+    assert!(gps.windows(2).all(|w| w[1] > w[0]));
+    let last_before = out[..before]
+        .iter()
+        .filter(|s| matches!(s.data, SampleData::Imu(_)))
+        .map(|s| s.t_us)
+        .max()
+        .expect("IMU before the reboot");
+    assert!(gps[0] > last_before);
+    // Across the reboot the timeline steps by the receive-time gap (1 s plus the log's lead-in).
+    let first_after = out[before..]
+        .iter()
+        .find(|s| matches!(s.data, SampleData::Imu(_)))
+        .map(|s| s.t_us)
+        .expect("IMU after the reboot");
+    let step_s = (first_after - last_before) as f64 * 1e-6;
+    assert!(
+        (1.0..4.0).contains(&step_s),
+        "timeline step across the reboot {step_s} s"
+    );
+    // Only the few samples between the reboot and the first post-reboot IMU sample are dropped.
+    assert!(
+        dec.stats().time_jumps < 20,
+        "{} dropped",
+        dec.stats().time_jumps
+    );
+}
+
+mod fuzz {
+    use super::*;
+    use mavlink::dialects::ardupilotmega::{
+        MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
+    };
+    use mavlink::{MavHeader, MavlinkVersion, Message};
+    use proptest::prelude::*;
+
+    /// Every message id the decoder handles.
+    const HANDLED: [u32; 18] = [
+        27, 26, 116, 129, 105, 24, 232, 30, 33, 29, 102, 331, 106, 132, 9000, 108, 164, 115,
+    ];
+
+    fn primed(autopilot: MavAutopilot) -> Decoder {
+        let mut d = Decoder::new(DecodeConfig::default());
+        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
+        d.decode(
+            0,
+            &MavHeader {
+                system_id: 1,
+                component_id: 1,
+                sequence: 0,
+            },
+            &hb,
+        );
+        d
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 2000, failure_persistence: None, ..ProptestConfig::default() })]
+
+        /// Arbitrary payloads of every handled message never panic the decoder, and nothing
+        /// non-finite reaches the output (truth may say NaN for "unknown altitude/velocity").
+        #[test]
+        fn random_payloads_decode_safely(
+            which in 0..HANDLED.len(),
+            payload in proptest::collection::vec(any::<u8>(), 0..255),
+            px4 in any::<bool>(),
+            component in prop_oneof![Just(1_u8), Just(197_u8)],
+        ) {
+            let id = HANDLED[which];
+            let Ok(msg) = MavMessage::parse(MavlinkVersion::V2, id, &payload) else {
+                return Ok(());
+            };
+            prop_assert_eq!(msg.message_id(), id);
+            let ap = if px4 { MavAutopilot::MAV_AUTOPILOT_PX4 } else { MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA };
+            let mut dec = primed(ap);
+            let header = MavHeader { system_id: 1, component_id: component, sequence: 0 };
+            for rx in [1_u64, 2] {
+                for s in dec.decode(rx, &header, &msg) {
+                    if !s.is_truth() {
+                        let text = format!("{:?}", s.data);
+                        prop_assert!(!text.contains("NaN") && !text.contains("inf"), "{}", text);
+                    }
+                }
+            }
+        }
+    }
 }

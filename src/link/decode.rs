@@ -56,6 +56,18 @@ use crate::sample::{
     Sample, SampleData, Source, Truth, VisionPosition, WheelSpeed,
 };
 
+/// SCALED_IMU, SCALED_IMU2 and SCALED_IMU3 share one field layout: convert any of them.
+macro_rules! scaled_imu {
+    ($d:expr) => {
+        scaled_imu(
+            [$d.xacc, $d.yacc, $d.zacc],
+            [$d.xgyro, $d.ygyro, $d.zgyro],
+            [$d.xmag, $d.ymag, $d.zmag],
+            $d.temperature,
+        )
+    };
+}
+
 /// Standard gravity, m/s² per g (CGPM 1901; the MAVLink "mG" unit).
 pub const STANDARD_GRAVITY: f64 = 9.80665;
 /// A `time_usec` above this is Unix time, not time since boot (2001-09-09 in Unix µs).
@@ -629,65 +641,22 @@ impl Ctx<'_> {
                 );
             }
             M::SCALED_IMU(d) => {
-                let (imu, mag) = scaled_imu(
-                    d.xacc,
-                    d.yacc,
-                    d.zacc,
-                    d.xgyro,
-                    d.ygyro,
-                    d.zgyro,
-                    [d.xmag, d.ymag, d.zmag],
-                    d.temperature,
-                );
-                self.imu(
-                    ImuStream::ScaledImu,
-                    26,
-                    0,
-                    u64::from(d.time_boot_ms) * 1000,
-                    imu,
-                    mag,
-                );
+                self.scaled(ImuStream::ScaledImu, 26, 0, d.time_boot_ms, scaled_imu!(d))
             }
-            M::SCALED_IMU2(d) => {
-                let (imu, mag) = scaled_imu(
-                    d.xacc,
-                    d.yacc,
-                    d.zacc,
-                    d.xgyro,
-                    d.ygyro,
-                    d.zgyro,
-                    [d.xmag, d.ymag, d.zmag],
-                    d.temperature,
-                );
-                self.imu(
-                    ImuStream::ScaledImu2,
-                    116,
-                    1,
-                    u64::from(d.time_boot_ms) * 1000,
-                    imu,
-                    mag,
-                );
-            }
-            M::SCALED_IMU3(d) => {
-                let (imu, mag) = scaled_imu(
-                    d.xacc,
-                    d.yacc,
-                    d.zacc,
-                    d.xgyro,
-                    d.ygyro,
-                    d.zgyro,
-                    [d.xmag, d.ymag, d.zmag],
-                    d.temperature,
-                );
-                self.imu(
-                    ImuStream::ScaledImu3,
-                    129,
-                    2,
-                    u64::from(d.time_boot_ms) * 1000,
-                    imu,
-                    mag,
-                );
-            }
+            M::SCALED_IMU2(d) => self.scaled(
+                ImuStream::ScaledImu2,
+                116,
+                1,
+                d.time_boot_ms,
+                scaled_imu!(d),
+            ),
+            M::SCALED_IMU3(d) => self.scaled(
+                ImuStream::ScaledImu3,
+                129,
+                2,
+                d.time_boot_ms,
+                scaled_imu!(d),
+            ),
             M::HIGHRES_IMU(d) => {
                 let imu = Imu {
                     accel_mps2: v3(d.xacc, d.yacc, d.zacc),
@@ -874,6 +843,25 @@ impl Ctx<'_> {
         }
     }
 
+    /// A SCALED_IMU* sample (`time_boot_ms` stamp).
+    fn scaled(
+        &mut self,
+        stream: ImuStream,
+        msg_id: u32,
+        instance: u8,
+        time_boot_ms: u32,
+        m: (Imu, Option<Mag>),
+    ) {
+        self.imu(
+            stream,
+            msg_id,
+            instance,
+            u64::from(time_boot_ms) * 1000,
+            m.0,
+            m.1,
+        );
+    }
+
     fn truth(&mut self, stamp_us: Option<u64>, mut truth: Truth) {
         if !self.dec.cfg.emit_truth {
             return;
@@ -1056,20 +1044,10 @@ fn diagonal_sigma(packed: &[f32], n: usize) -> Option<Vector3<f64>> {
 }
 
 /// SCALED_IMU* (mG, mrad/s, mGauss, cdegC per the spec) → SI.
-#[allow(clippy::too_many_arguments)]
-fn scaled_imu(
-    xa: i16,
-    ya: i16,
-    za: i16,
-    xg: i16,
-    yg: i16,
-    zg: i16,
-    mag: [i16; 3],
-    temp: i16,
-) -> (Imu, Option<Mag>) {
+fn scaled_imu(acc: [i16; 3], gyro: [i16; 3], mag: [i16; 3], temp: i16) -> (Imu, Option<Mag>) {
     let imu = Imu {
-        accel_mps2: v3(xa, ya, za) * (STANDARD_GRAVITY * 1e-3),
-        gyro_rps: v3(xg, yg, zg) * 1e-3,
+        accel_mps2: v3(acc[0], acc[1], acc[2]) * (STANDARD_GRAVITY * 1e-3),
+        gyro_rps: v3(gyro[0], gyro[1], gyro[2]) * 1e-3,
         temperature_c: temperature_cdeg(temp),
     };
     (imu, mag_counts(mag, 1e-3))

@@ -7,7 +7,8 @@
 //! Rules:
 //! - A reboot is detected on the primary IMU stream when its time goes back by more than
 //!   `reboot_threshold_us` (default 2 s). The new offset places the first post-reboot sample one
-//!   receive-time gap after the last pre-reboot sample, so the timeline stays close to elapsed time.
+//!   receive-time gap after the last pre-reboot sample (so the timeline stays close to elapsed
+//!   time), and at least its own boot time after it (so the new epoch starts after the old one).
 //! - IMU samples that repeat or go back by less than the threshold are out of order: rejected.
 //! - Other streams pass through untouched when slightly older than the IMU (GPS `time_usec` is the
 //!   fix time, ~100 ms before arrival). A stream whose own time goes back by more than the threshold
@@ -78,9 +79,11 @@ impl Timeline {
         self.latest_us = Some(self.latest_us.map_or(t_us, |l| l.max(t_us)));
     }
 
-    /// Start a new epoch so that `raw_us` lands `gap_us` after `last_mapped_us`.
+    /// Start a new epoch so that `raw_us` lands `gap_us` after `last_mapped_us`, but never so that
+    /// the new boot (raw time 0) falls before `last_mapped_us`: every sample of the new epoch,
+    /// whatever its stream, is then later than every sample of the old one.
     fn new_epoch(&mut self, raw_us: u64, last_mapped_us: u64, gap_us: u64) -> u64 {
-        let t = last_mapped_us.saturating_add(gap_us.max(1));
+        let t = last_mapped_us.saturating_add(gap_us.max(raw_us.saturating_add(1)));
         self.offset_us = t.saturating_sub(raw_us);
         self.epoch += 1;
         self.reboots += 1;
@@ -173,6 +176,19 @@ mod tests {
             tl.place_imu(S + 5000, rx0 + 10 * S + 5000),
             Placed::At(110 * S + 5000)
         );
+    }
+
+    #[test]
+    fn the_new_epoch_starts_after_the_old_one_ends() {
+        // The first IMU message after the reboot says 5 s since boot but arrives only 1 s after the
+        // last one before it: boot time 0 must still land after the old epoch.
+        let mut tl = Timeline::new(2 * S);
+        tl.place_imu(100 * S, 0);
+        let Placed::AfterReboot(t) = tl.place_imu(5 * S, S) else {
+            panic!("reboot not detected")
+        };
+        assert_eq!(t, 105 * S + 1);
+        assert_eq!(tl.place((24, 0), 0), Placed::At(100 * S + 1));
     }
 
     #[test]
