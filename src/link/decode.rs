@@ -310,21 +310,23 @@ impl Decoder {
             out,
         };
         ctx.message(msg);
-        let produced: Vec<Sample> = out.drain(start..).collect();
-        for s in produced {
-            if sample_is_finite(&s.data) {
-                self.count(&s.data);
-                out.push(s);
-            } else {
-                self.stats.non_finite += 1;
-                if self.stats.non_finite.is_power_of_two() {
-                    tracing::warn!(
-                        "rejected {} sample with a NaN/infinite field from {} ({} so far)",
-                        kind_name(&s.data),
-                        msg_name(msg),
-                        self.stats.non_finite
-                    );
-                }
+        // Keep the finite samples in place (a rejection is rare: remove it where it is).
+        let mut i = start;
+        while i < out.len() {
+            if sample_is_finite(&out[i].data) {
+                self.count(&out[i].data);
+                i += 1;
+                continue;
+            }
+            let s = out.remove(i);
+            self.stats.non_finite += 1;
+            if self.stats.non_finite.is_power_of_two() {
+                tracing::warn!(
+                    "rejected {} sample with a NaN/infinite field from {} ({} so far)",
+                    kind_name(&s.data),
+                    msg_name(msg),
+                    self.stats.non_finite
+                );
             }
         }
     }
