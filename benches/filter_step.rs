@@ -25,7 +25,10 @@ fn load() -> (Vec<u8>, Vec<Sample>) {
 
 fn bench(c: &mut Criterion) {
     let (bytes, samples) = load();
-    let imu_steps = samples.iter().filter(|s| matches!(s.data, SampleData::Imu(_))).count() as u64;
+    let imu_steps = samples
+        .iter()
+        .filter(|s| matches!(s.data, SampleData::Imu(_)))
+        .count() as u64;
     let cfg = Config::default();
 
     // One timed pass first so the figures are printed whatever criterion decides to report.
@@ -36,8 +39,13 @@ fn bench(c: &mut Criterion) {
     }
     let filter_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let res = replay_reader(TlogReader::new(std::io::Cursor::new(bytes.clone())), 0, &cfg, &ReplayOptions::default())
-        .expect("replay");
+    let res = replay_reader(
+        TlogReader::new(std::io::Cursor::new(bytes.clone())),
+        0,
+        &cfg,
+        &ReplayOptions::default(),
+    )
+    .expect("replay");
     let replay_s = t1.elapsed().as_secs_f64();
     println!(
         "box.tlog: {} IMU steps; estimator alone {:.3} us/step ({:.0} steps/s); replay end to end {:.3} us/step ({:.0} steps/s); replay/filter = {:.2}",
@@ -63,8 +71,13 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("tlog_replay_end_to_end", |b| {
         b.iter(|| {
-            replay_reader(TlogReader::new(std::io::Cursor::new(bytes.clone())), 0, &cfg, &ReplayOptions::default())
-                .expect("replay")
+            replay_reader(
+                TlogReader::new(std::io::Cursor::new(bytes.clone())),
+                0,
+                &cfg,
+                &ReplayOptions::default(),
+            )
+            .expect("replay")
         })
     });
     g.finish();

@@ -5,7 +5,11 @@ mod cli;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "mavins", version, about = "Strapdown INS + Kalman aiding filter beside a MAVLink autopilot")]
+#[command(
+    name = "mavins",
+    version,
+    about = "Strapdown INS + Kalman aiding filter beside a MAVLink autopilot"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

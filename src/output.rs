@@ -50,7 +50,13 @@ fn period(hz: f64) -> u64 {
     }
 }
 
-/// Next multiple of `period` after `t` (schedules independent of where a session started).
+/// Next multiple of `period` after `t`, or 0 (always due) for a zero period: schedules on the
+/// autopilot clock that do not depend on where a replay or a live session started.
+pub fn next_multiple(t: u64, period: u64) -> u64 {
+    t.checked_div(period).map_or(0, |q| (q + 1) * period)
+}
+
+/// `next_multiple` with `u64::MAX` meaning never.
 fn next_slot(t: u64, period: u64) -> u64 {
     if period == u64::MAX {
         u64::MAX

@@ -63,7 +63,8 @@ impl Pipeline {
         sink: &mut dyn FnMut(Emitted<'_>),
     ) {
         self.samples.clear();
-        self.decoder.decode_into(rx_us, header, msg, &mut self.samples);
+        self.decoder
+            .decode_into(rx_us, header, msg, &mut self.samples);
         for s in &self.samples {
             sink(Emitted::Sample(s));
             let stepped = self.estimator.push(s);
@@ -74,13 +75,7 @@ impl Pipeline {
                 if let Some(est) = self.estimator.estimate() {
                     sink(Emitted::Estimate(&est));
                 }
-                self.next_out_us = if self.period_us == 0 {
-                    0
-                } else {
-                    // Aligned to multiples of the period, so the schedule does not depend on
-                    // where a replay or a live session started.
-                    (s.t_us / self.period_us + 1) * self.period_us
-                };
+                self.next_out_us = crate::output::next_multiple(s.t_us, self.period_us);
             }
         }
     }

@@ -56,7 +56,11 @@ fn write_err(path: &Path) -> impl FnOnce(std::io::Error) -> ReplayError + '_ {
 }
 
 /// Replay a tlog file.
-pub fn replay_file(path: &Path, cfg: &Config, opts: &ReplayOptions) -> Result<ReplayResult, ReplayError> {
+pub fn replay_file(
+    path: &Path,
+    cfg: &Config,
+    opts: &ReplayOptions,
+) -> Result<ReplayResult, ReplayError> {
     let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     let reader = TlogReader::open(path)?;
     replay_reader(reader, size, cfg, opts)
@@ -82,11 +86,16 @@ pub fn replay_reader<R: Read>(
         0
     };
     let mut csv = match &opts.csv {
-        Some(p) => Some(CsvWriter::new(BufWriter::new(File::create(p).map_err(write_err(p))?)).map_err(write_err(p))?),
+        Some(p) => Some(
+            CsvWriter::new(BufWriter::new(File::create(p).map_err(write_err(p))?))
+                .map_err(write_err(p))?,
+        ),
         None => None,
     };
     let mut out_tlog = match &opts.out_tlog {
-        Some(p) => Some(TlogWriter::new(BufWriter::new(File::create(p).map_err(write_err(p))?))),
+        Some(p) => Some(TlogWriter::new(BufWriter::new(
+            File::create(p).map_err(write_err(p))?,
+        ))),
         None => None,
     };
     let mut outputs = OutputStream::new(&cfg.output);
@@ -120,11 +129,7 @@ pub fn replay_reader<R: Read>(
                         }
                     }
                     estimates_written += 1;
-                    next_csv_us = if csv_period_us == 0 {
-                        0
-                    } else {
-                        (est.t_us / csv_period_us + 1) * csv_period_us
-                    };
+                    next_csv_us = crate::output::next_multiple(est.t_us, csv_period_us);
                 }
                 outputs.on_estimate(est, &mut msgs);
             }

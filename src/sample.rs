@@ -65,7 +65,10 @@ pub enum GpsVelocity {
     Ned(Vector3<f64>),
     /// Ground speed (m/s) and course over ground (rad, clockwise from true north), as
     /// GPS_RAW_INT gives them; no vertical component.
-    SpeedCourse { speed_mps: f64, course_rad: f64 },
+    SpeedCourse {
+        speed_mps: f64,
+        course_rad: f64,
+    },
     None,
 }
 

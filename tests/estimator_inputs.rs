@@ -32,7 +32,10 @@ fn gps(t_us: u64, north_offset_m: f64) -> Sample {
             lat_rad: LAT + north_offset_m / 6_356_000.0,
             lon_rad: LON,
             alt_msl_m: 584.0,
-            velocity: GpsVelocity::SpeedCourse { speed_mps: 0.0, course_rad: 0.0 },
+            velocity: GpsVelocity::SpeedCourse {
+                speed_mps: 0.0,
+                course_rad: 0.0,
+            },
             h_acc_m: Some(0.3),
             v_acc_m: Some(0.5),
             vel_acc_mps: Some(0.1),
@@ -47,8 +50,19 @@ fn feed_still(est: &mut Estimator, t0: u64, secs: u64, north_offset_m: f64) -> u
     while t < t0 + secs * 1_000_000 {
         est.push(&imu(t));
         if t % 50_000 == 0 {
-            est.push(&sample(t, SampleData::Baro(Baro { pressure_pa: 94_500.0, temperature_c: None })));
-            est.push(&sample(t, SampleData::Mag(Mag { field_gauss: Vector3::new(0.23, 0.05, -0.52) })));
+            est.push(&sample(
+                t,
+                SampleData::Baro(Baro {
+                    pressure_pa: 94_500.0,
+                    temperature_c: None,
+                }),
+            ));
+            est.push(&sample(
+                t,
+                SampleData::Mag(Mag {
+                    field_gauss: Vector3::new(0.23, 0.05, -0.52),
+                }),
+            ));
         }
         if t % 200_000 == 0 {
             est.push(&gps(t, north_offset_m));
@@ -79,7 +93,10 @@ fn nan_and_backwards_imu_samples_are_rejected() {
         i.accel_mps2.x = f64::NAN;
     }
     assert!(!est.push(&bad));
-    assert!(!est.push(&imu(t - 100_000)), "older than the last IMU sample");
+    assert!(
+        !est.push(&imu(t - 100_000)),
+        "older than the last IMU sample"
+    );
     let after = est.counters();
     assert_eq!(after.imu_rejected, before.imu_rejected + 2);
     let e = est.estimate().expect("still aligned");
@@ -100,7 +117,10 @@ fn imu_gap_is_an_event_not_an_integration() {
     let sd_before = est.estimate().expect("aligned").sd()[0];
     est.push(&imu(t + 3_000_000)); // 3 s jump forward
     let events = est.drain_events();
-    assert!(events.iter().any(|e| e.text.contains("IMU gap")), "{events:?}");
+    assert!(
+        events.iter().any(|e| e.text.contains("IMU gap")),
+        "{events:?}"
+    );
     assert_eq!(est.counters().imu_gaps, 1);
     let sd_after = est.estimate().expect("aligned").sd()[0];
     assert!(sd_after > sd_before, "covariance inflated over the gap");
@@ -114,10 +134,17 @@ fn gps_jump_is_rejected_and_flagged() {
     let p0 = est.estimate().expect("aligned").pos_ned_m;
     let t = feed_still(&mut est, t, 10, 50.0); // the receiver jumps 50 m north
     let e = est.estimate().expect("aligned");
-    assert!((e.pos_ned_m - p0).norm() < 1.0, "dragged to {}", e.pos_ned_m);
+    assert!(
+        (e.pos_ned_m - p0).norm() < 1.0,
+        "dragged to {}",
+        e.pos_ned_m
+    );
     assert!(e.health.gps_glitch);
     assert!(e.aid_status(AidKind::GpsPos).rejected_count >= 45);
-    assert!(est.drain_events().iter().any(|ev| ev.text.contains("GPS position rejected")));
+    assert!(est
+        .drain_events()
+        .iter()
+        .any(|ev| ev.text.contains("GPS position rejected")));
     // The receiver comes back: taken back.
     feed_still(&mut est, t, 3, 0.0);
     let e = est.estimate().expect("aligned");

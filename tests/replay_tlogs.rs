@@ -9,12 +9,21 @@ use mavins::report::score::{score, Score};
 use std::path::PathBuf;
 
 fn data(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
 }
 
 fn run(name: &str) -> (ReplayResult, Score) {
-    let res = replay_file(&data(name), &Config::default(), &ReplayOptions { csv_rate_hz: 50.0, ..Default::default() })
-        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    let res = replay_file(
+        &data(name),
+        &Config::default(),
+        &ReplayOptions {
+            csv_rate_hz: 50.0,
+            ..Default::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("{name}: {e}"));
     let s = score(&res.track).unwrap_or_else(|| panic!("{name}: no truth"));
     println!("{name}\n{}", s.table());
     (res, s)
@@ -30,21 +39,52 @@ const VEL_H: usize = 5;
 fn check_against_autopilot(name: &str, s: &Score) {
     let m = s.mavins_airborne.values;
     let a = s.autopilot_airborne.values;
-    assert!(s.airborne_s > 30.0, "{name}: only {} s airborne", s.airborne_s);
-    assert!(m[HORIZ] <= a[HORIZ], "{name}: horizontal {} > autopilot {}", m[HORIZ], a[HORIZ]);
+    assert!(
+        s.airborne_s > 30.0,
+        "{name}: only {} s airborne",
+        s.airborne_s
+    );
+    assert!(
+        m[HORIZ] <= a[HORIZ],
+        "{name}: horizontal {} > autopilot {}",
+        m[HORIZ],
+        a[HORIZ]
+    );
     // At or below the autopilot on every log but gpsglitch (0.031 vs 0.030 m/s, README).
-    assert!(m[VEL_H] <= a[VEL_H] * 1.1, "{name}: horizontal velocity {} > 1.1 x autopilot {}", m[VEL_H], a[VEL_H]);
-    assert!(m[YAW] <= 1.5 * a[YAW], "{name}: yaw {} > 1.5 x autopilot {}", m[YAW], a[YAW]);
+    assert!(
+        m[VEL_H] <= a[VEL_H] * 1.1,
+        "{name}: horizontal velocity {} > 1.1 x autopilot {}",
+        m[VEL_H],
+        a[VEL_H]
+    );
+    assert!(
+        m[YAW] <= 1.5 * a[YAW],
+        "{name}: yaw {} > 1.5 x autopilot {}",
+        m[YAW],
+        a[YAW]
+    );
     // The 1.5x tilt target is met on box and gpsglitch but not quite on fig8 (README); this
     // guards against regressions beyond 2x.
     for c in [ROLL, PITCH] {
-        assert!(m[c] <= 2.0 * a[c], "{name}: column {c}: {} > 2 x autopilot {}", m[c], a[c]);
+        assert!(
+            m[c] <= 2.0 * a[c],
+            "{name}: column {c}: {} > 2 x autopilot {}",
+            m[c],
+            a[c]
+        );
     }
 }
 
 fn check_covariance_honest(name: &str, s: &Score) {
-    for (g, frac) in ["position", "velocity", "attitude"].iter().zip(s.consistency.within_3sigma) {
-        assert!(frac >= 0.95, "{name}: truth inside 3-sigma only {:.1} % of the airborne time for {g}", 100.0 * frac);
+    for (g, frac) in ["position", "velocity", "attitude"]
+        .iter()
+        .zip(s.consistency.within_3sigma)
+    {
+        assert!(
+            frac >= 0.95,
+            "{name}: truth inside 3-sigma only {:.1} % of the airborne time for {g}",
+            100.0 * frac
+        );
     }
 }
 
@@ -54,7 +94,10 @@ fn box_beats_ekf3_with_honest_covariance() {
     check_against_autopilot("box", &s);
     check_covariance_honest("box", &s);
     let aid = res.aid.expect("aligned");
-    assert!(aid[AidKind::GpsPos.index()].rejected_count == 0, "clean GPS rejected");
+    assert!(
+        aid[AidKind::GpsPos.index()].rejected_count == 0,
+        "clean GPS rejected"
+    );
 }
 
 #[test]
@@ -69,15 +112,31 @@ fn gps_glitches_are_rejected_and_gps_taken_back() {
     let (res, s) = run("gpsglitch.tlog");
     check_against_autopilot("gpsglitch", &s);
     check_covariance_honest("gpsglitch", &s);
-    assert!(s.max_horiz_airborne_m < 3.0, "horizontal error reached {} m", s.max_horiz_airborne_m);
+    assert!(
+        s.max_horiz_airborne_m < 3.0,
+        "horizontal error reached {} m",
+        s.max_horiz_airborne_m
+    );
     // EKF3 resets onto the glitched fix: its RMSE over the flight is metres.
     assert!(s.autopilot_airborne.values[HORIZ] > 5.0);
     let aid = res.aid.expect("aligned");
     let gps = aid[AidKind::GpsPos.index()];
     // Two glitches of ~20 s at 5 Hz: ~200 fixes rejected, the rest fused.
-    assert!((150..=260).contains(&gps.rejected_count), "rejected {}", gps.rejected_count);
-    let warned = res.events.iter().filter(|e| e.text.contains("GPS position rejected")).count();
-    let back = res.events.iter().filter(|e| e.text.contains("accepted again")).count();
+    assert!(
+        (150..=260).contains(&gps.rejected_count),
+        "rejected {}",
+        gps.rejected_count
+    );
+    let warned = res
+        .events
+        .iter()
+        .filter(|e| e.text.contains("GPS position rejected"))
+        .count();
+    let back = res
+        .events
+        .iter()
+        .filter(|e| e.text.contains("accepted again"))
+        .count();
     assert_eq!((warned, back), (2, 2), "{:?}", res.events);
     assert!(gps.fused, "GPS taken back at the end");
 }
@@ -102,11 +161,21 @@ fn replay_is_byte_identical_twice() {
     for k in 0..2 {
         let csv = dir.join(format!("run{k}.csv"));
         let tlog = dir.join(format!("run{k}.tlog"));
-        let opts = ReplayOptions { csv_rate_hz: 0.0, csv: Some(csv.clone()), out_tlog: Some(tlog.clone()) };
+        let opts = ReplayOptions {
+            csv_rate_hz: 0.0,
+            csv: Some(csv.clone()),
+            out_tlog: Some(tlog.clone()),
+        };
         replay_file(&data("box.tlog"), &Config::default(), &opts).expect("replay");
-        outs.push((std::fs::read(&csv).expect("csv"), std::fs::read(&tlog).expect("tlog")));
+        outs.push((
+            std::fs::read(&csv).expect("csv"),
+            std::fs::read(&tlog).expect("tlog"),
+        ));
     }
-    assert!(outs[0].0.len() > 1_000_000, "CSV at every IMU step is large");
+    assert!(
+        outs[0].0.len() > 1_000_000,
+        "CSV at every IMU step is large"
+    );
     assert!(outs[0].0 == outs[1].0, "CSV differs between runs");
     assert!(outs[0].1 == outs[1].1, "output tlog differs between runs");
     let _ = std::fs::remove_dir_all(&dir);
@@ -120,10 +189,21 @@ fn damaged_tlog_replays_without_panic_and_counts_the_damage() {
         bytes[i] ^= 0x5A; // corrupt a byte every 50 kB
     }
     let reader = mavins::link::tlog::TlogReader::new(std::io::Cursor::new(bytes));
-    let res = mavins::replay::replay_reader(reader, 0, &Config::default(), &ReplayOptions { csv_rate_hz: 50.0, ..Default::default() })
-        .expect("replay");
+    let res = mavins::replay::replay_reader(
+        reader,
+        0,
+        &Config::default(),
+        &ReplayOptions {
+            csv_rate_hz: 50.0,
+            ..Default::default()
+        },
+    )
+    .expect("replay");
     assert!(res.read.truncated_tail);
     assert!(res.read.skipped_bytes > 0 && res.read.crc_errors > 0);
-    assert!(res.counters.imu_steps > 10_000, "the undamaged records are all used");
+    assert!(
+        res.counters.imu_steps > 10_000,
+        "the undamaged records are all used"
+    );
     assert!(score(&res.track).is_some());
 }

@@ -30,7 +30,10 @@ pub struct Args {
     pub filter: Option<FilterKind>,
 }
 
-pub fn load_config(path: Option<&std::path::Path>, kind: Option<FilterKind>) -> anyhow::Result<Config> {
+pub fn load_config(
+    path: Option<&std::path::Path>,
+    kind: Option<FilterKind>,
+) -> anyhow::Result<Config> {
     let mut cfg = Config::load_or_default(path)?;
     if let Some(k) = kind {
         cfg.filter.kind = k;
@@ -46,7 +49,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         out_tlog: a.out_tlog.clone(),
     };
     let started = std::time::Instant::now();
-    let res = replay_file(&a.tlog, &cfg, &opts).with_context(|| format!("replaying {}", a.tlog.display()))?;
+    let res = replay_file(&a.tlog, &cfg, &opts)
+        .with_context(|| format!("replaying {}", a.tlog.display()))?;
     let wall = started.elapsed().as_secs_f64();
     print_summary(&a, &cfg, &res, wall);
     Ok(())
@@ -75,14 +79,23 @@ fn print_summary(a: &Args, cfg: &Config, res: &ReplayResult, wall_s: f64) {
         println!("csv: {} ({} rows)", p.display(), res.estimates_written);
     }
     if let Some(p) = &a.out_tlog {
-        println!("output tlog: {} ({} mavins messages added)", p.display(), res.messages_out);
+        println!(
+            "output tlog: {} ({} mavins messages added)",
+            p.display(),
+            res.messages_out
+        );
     }
     if let Some(aid) = &res.aid {
         println!("measurements fused / rejected per source:");
         for k in AidKind::ALL {
             let s = &aid[k.index()];
             if s.fused_count + s.rejected_count > 0 {
-                println!("  {:<10} {:>7} fused {:>6} rejected", k.name(), s.fused_count, s.rejected_count);
+                println!(
+                    "  {:<10} {:>7} fused {:>6} rejected",
+                    k.name(),
+                    s.fused_count,
+                    s.rejected_count
+                );
             }
         }
     } else {

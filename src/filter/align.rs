@@ -7,6 +7,10 @@
 //! Heading: the magnetometer rotated to the local level frame by (φ, θ) gives the magnetic
 //! heading ψ_m = atan2(−m_y', m_x'); true heading ψ = ψ_m + D (declination).
 
+use super::estimator::Estimator;
+use super::events::Severity;
+use crate::estimate::GeoOrigin;
+use crate::ins::rotation::quat_from_euler;
 use crate::sample::Imu;
 use nalgebra::Vector3;
 
@@ -106,43 +110,6 @@ pub fn magnetic_heading(m_b: &Vector3<f64>, roll: f64, pitch: f64) -> f64 {
     (-yh).atan2(xh)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::ins::rotation::quat_from_euler;
-
-    #[test]
-    fn level_and_heading_recover_attitude() {
-        let (r, p, y) = (0.1, -0.2, 0.7);
-        let q = quat_from_euler(r, p, y);
-        // At rest the accelerometer reads −g rotated into the body.
-        let f_b = q.inverse() * Vector3::new(0.0, 0.0, -9.8);
-        let mut lv = Leveller::new(0.5);
-        for k in 0..200u64 {
-            lv.push(
-                k * 5000,
-                &Imu {
-                    gyro_rps: Vector3::zeros(),
-                    accel_mps2: f_b,
-                    temperature_c: None,
-                },
-            );
-        }
-        let st = lv.last.expect("window");
-        assert!(st.is_static(0.1, 0.01));
-        let (r2, p2) = st.level();
-        assert!((r2 - r).abs() < 1e-9 && (p2 - p).abs() < 1e-9);
-        // Field with 0.2 G north and 0.5 G down, no declination.
-        let m_b = q.inverse() * Vector3::new(0.2, 0.0, 0.5);
-        assert!((magnetic_heading(&m_b, r2, p2) - y).abs() < 1e-9);
-    }
-}
-
-use super::estimator::Estimator;
-use super::events::Severity;
-use crate::estimate::GeoOrigin;
-use crate::ins::rotation::quat_from_euler;
-
 impl Estimator {
     /// White noise of variance σ² per sample at interval Δt has density σ √Δt (per √Hz); take
     /// the larger of that and the configured density, per sensor (the worst axis).
@@ -169,7 +136,8 @@ impl Estimator {
             && g.lat_rad.is_finite()
             && g.lon_rad.is_finite()
             && g.alt_msl_m.is_finite()
-            && g.h_acc_m.is_none_or(|h| h <= self.cfg.gps_origin_max_hacc_m)
+            && g.h_acc_m
+                .is_none_or(|h| h <= self.cfg.gps_origin_max_hacc_m)
     }
 
     /// Align when the vehicle is still (or after the timeout) and GPS/mag are present.
@@ -186,7 +154,7 @@ impl Estimator {
             .map(|(_, g)| g);
         let mag = self.last_mag.map(|(_, m)| m).filter(|_| self.cfg.use_mag);
         let mag_ready = mag.is_some() || !self.cfg.use_mag;
-        if !((is_static || timed_out) && ((gps.is_some() && mag_ready) || timed_out)) {
+        if !(timed_out || is_static && gps.is_some() && mag_ready) {
             return;
         }
         let (roll, pitch) = stats.level();
@@ -256,16 +224,57 @@ impl Estimator {
             Severity::Info,
             format!(
                 "aligned{}: roll {:.1} pitch {:.1} yaw {:.1} deg (declination {:.1}), origin {}",
-                if timed_out && !is_static { " (moving, timeout)" } else { "" },
+                if timed_out && !is_static {
+                    " (moving, timeout)"
+                } else {
+                    ""
+                },
                 roll.to_degrees(),
                 pitch.to_degrees(),
                 crate::ins::rotation::wrap_pi(yaw).to_degrees(),
                 decl.to_degrees(),
                 match gps {
-                    Some(g) => format!("{:.7} {:.7} {:.1} m MSL", g.lat_rad.to_degrees(), g.lon_rad.to_degrees(), g.alt_msl_m),
+                    Some(g) => format!(
+                        "{:.7} {:.7} {:.1} m MSL",
+                        g.lat_rad.to_degrees(),
+                        g.lon_rad.to_degrees(),
+                        g.alt_msl_m
+                    ),
                     None => "none (no GPS)".to_string(),
                 }
             ),
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ins::rotation::quat_from_euler;
+
+    #[test]
+    fn level_and_heading_recover_attitude() {
+        let (r, p, y) = (0.1, -0.2, 0.7);
+        let q = quat_from_euler(r, p, y);
+        // At rest the accelerometer reads −g rotated into the body.
+        let f_b = q.inverse() * Vector3::new(0.0, 0.0, -9.8);
+        let mut lv = Leveller::new(0.5);
+        for k in 0..200u64 {
+            lv.push(
+                k * 5000,
+                &Imu {
+                    gyro_rps: Vector3::zeros(),
+                    accel_mps2: f_b,
+                    temperature_c: None,
+                },
+            );
+        }
+        let st = lv.last.expect("window");
+        assert!(st.is_static(0.1, 0.01));
+        let (r2, p2) = st.level();
+        assert!((r2 - r).abs() < 1e-9 && (p2 - p).abs() < 1e-9);
+        // Field with 0.2 G north and 0.5 G down, no declination.
+        let m_b = q.inverse() * Vector3::new(0.2, 0.0, 0.5);
+        assert!((magnetic_heading(&m_b, r2, p2) - y).abs() < 1e-9);
     }
 }

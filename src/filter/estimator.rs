@@ -161,7 +161,9 @@ impl Estimator {
 
     pub(crate) fn event(&mut self, t_us: u64, severity: Severity, text: String) {
         match severity {
-            Severity::Critical | Severity::Error => tracing::error!(t_s = t_us as f64 * 1e-6, "{text}"),
+            Severity::Critical | Severity::Error => {
+                tracing::error!(t_s = t_us as f64 * 1e-6, "{text}")
+            }
             Severity::Warning => tracing::warn!(t_s = t_us as f64 * 1e-6, "{text}"),
             _ => tracing::info!(t_s = t_us as f64 * 1e-6, "{text}"),
         }
@@ -218,7 +220,13 @@ impl Estimator {
                 // Grow the uncertainty as the process noise would have over the gap.
                 self.flush_cov();
                 let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
-                propagate_cov(&mut self.p, &c_nb, &Vector3::zeros(), dt.min(10.0), &self.noise);
+                propagate_cov(
+                    &mut self.p,
+                    &c_nb,
+                    &Vector3::zeros(),
+                    dt.min(10.0),
+                    &self.noise,
+                );
             }
             return false;
         }
@@ -313,7 +321,12 @@ impl Estimator {
         let (t_us, imu) = self.last_imu?;
         let nav = &self.nominal.nav;
         let pos_ned_m = match self.origin {
-            Some(o) => earth::ned_offset((o.lat_rad, o.lon_rad, o.alt_msl_m), nav.lat_rad, nav.lon_rad, nav.h_m),
+            Some(o) => earth::ned_offset(
+                (o.lat_rad, o.lon_rad, o.alt_msl_m),
+                nav.lat_rad,
+                nav.lon_rad,
+                nav.h_m,
+            ),
             None => Vector3::zeros(),
         };
         let mut cov = crate::estimate::NavCovariance::zeros();
@@ -365,8 +378,14 @@ impl Estimator {
     /// Baro bias (m) and declination (rad) with their 1-σ, for reports.
     pub fn extra_states(&self) -> [(f64, f64); 2] {
         [
-            (self.nominal.baro_bias_m, self.p[(BARO, BARO)].max(0.0).sqrt()),
-            (self.nominal.declination_rad, self.p[(DECL, DECL)].max(0.0).sqrt()),
+            (
+                self.nominal.baro_bias_m,
+                self.p[(BARO, BARO)].max(0.0).sqrt(),
+            ),
+            (
+                self.nominal.declination_rad,
+                self.p[(DECL, DECL)].max(0.0).sqrt(),
+            ),
         ]
     }
 

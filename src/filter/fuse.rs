@@ -33,7 +33,11 @@ impl Estimator {
         st.dof = M as u8;
         for i in 0..3 {
             let (o, v, s) = if i < M {
-                (observation[i], res.innovation[i], res.innovation_cov[(i, i)])
+                (
+                    observation[i],
+                    res.innovation[i],
+                    res.innovation_cov[(i, i)],
+                )
             } else {
                 (f64::NAN, f64::NAN, f64::NAN)
             };

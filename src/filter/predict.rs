@@ -54,7 +54,13 @@ fn f_times(m: &Cov, c_nb: &Matrix3<f64>, fx: &Matrix3<f64>) -> Cov {
 
 /// Propagate `p` over `dt` seconds with attitude `c_nb` (body → NED DCM) and mean specific
 /// force `f_n` (NED, m/s²) over the interval.
-pub fn propagate_cov(p: &mut Cov, c_nb: &Matrix3<f64>, f_n: &Vector3<f64>, dt: f64, q: &ProcessNoise) {
+pub fn propagate_cov(
+    p: &mut Cov,
+    c_nb: &Matrix3<f64>,
+    f_n: &Vector3<f64>,
+    dt: f64,
+    q: &ProcessNoise,
+) {
     let fx = skew(f_n);
     let fp = f_times(p, c_nb, &fx);
     let fpft = f_times(&fp.transpose(), c_nb, &fx);
@@ -112,6 +118,10 @@ mod tests {
         propagate_cov(&mut p, &c, &f, dt, &zero);
         let phi = transition(&c, &f, dt);
         let dense = phi * p0 * phi.transpose();
-        assert!((p - dense).norm() < 1e-10 * dense.norm(), "{}", (p - dense).norm());
+        assert!(
+            (p - dense).norm() < 1e-10 * dense.norm(),
+            "{}",
+            (p - dense).norm()
+        );
     }
 }

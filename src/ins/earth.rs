@@ -67,12 +67,7 @@ pub fn metres_per_radian(lat_rad: f64, h_m: f64) -> (f64, f64) {
 
 /// NED offset (m) of (lat, lon, h) from an origin, on the local tangent plane at the origin
 /// (small-offset approximation, adequate to centimetres within a few km).
-pub fn ned_offset(
-    origin: (f64, f64, f64),
-    lat_rad: f64,
-    lon_rad: f64,
-    h_m: f64,
-) -> Vector3<f64> {
+pub fn ned_offset(origin: (f64, f64, f64), lat_rad: f64, lon_rad: f64, h_m: f64) -> Vector3<f64> {
     let (mn, me) = metres_per_radian(origin.0, origin.2);
     Vector3::new(
         (lat_rad - origin.0) * mn,

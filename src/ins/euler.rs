@@ -106,7 +106,12 @@ mod tests {
             euler: Vector3::zeros(),
             pos: Vector3::zeros(),
         };
-        let d = derivative(&s, &Vector3::new(0.0, 0.0, 0.1), &Vector3::new(0.0, 1.0, -9.8), 9.8);
+        let d = derivative(
+            &s,
+            &Vector3::new(0.0, 0.0, 0.1),
+            &Vector3::new(0.0, 1.0, -9.8),
+            9.8,
+        );
         // Centripetal: v̇ = a_y − r u = 1 − 0.1·10 = 0 keeps a steady turn.
         assert!(d.uvw.norm() < 1e-12);
         assert!((d.euler.z - 0.1).abs() < 1e-12);

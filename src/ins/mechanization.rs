@@ -197,14 +197,28 @@ mod tests {
             s = propagate(&s, &inc, &flat());
         }
         let qe = quat_from_euler(e.euler.x, e.euler.y, e.euler.z);
-        assert!(qe.angle_to(&s.q_nb) < 1e-5, "attitude {}", qe.angle_to(&s.q_nb));
+        assert!(
+            qe.angle_to(&s.q_nb) < 1e-5,
+            "attitude {}",
+            qe.angle_to(&s.q_nb)
+        );
         let v_euler = qe * e.uvw;
-        assert!((v_euler - s.v_ned).norm() < 1e-3, "{} vs {}", v_euler, s.v_ned);
+        assert!(
+            (v_euler - s.v_ned).norm() < 1e-3,
+            "{} vs {}",
+            v_euler,
+            s.v_ned
+        );
         let (mn, me) = earth::metres_per_radian(0.0, 0.0);
         let p = Vector3::new(s.lat_rad * mn, s.lon_rad * me, -s.h_m);
         // The mechanization moves over the ellipsoid, the notes' reference over a flat earth:
         // over ~1.5 km and 800 m of climb they agree to 1e-4 of the distance.
-        assert!((p - e.pos).norm() < 1e-4 * e.pos.norm(), "{} vs {}", p, e.pos);
+        assert!(
+            (p - e.pos).norm() < 1e-4 * e.pos.norm(),
+            "{} vs {}",
+            p,
+            e.pos
+        );
     }
 
     #[test]
@@ -219,7 +233,13 @@ mod tests {
         let sub = 200;
         for k in 0..500 {
             let (t0, t1) = (k as f64 * dt, (k + 1) as f64 * dt);
-            let inc = increments(&rate(t0), &Vector3::zeros(), &rate(t1), &Vector3::zeros(), dt);
+            let inc = increments(
+                &rate(t0),
+                &Vector3::zeros(),
+                &rate(t1),
+                &Vector3::zeros(),
+                dt,
+            );
             q_c *= quat_from_rotvec(&inc.phi);
             q_p *= quat_from_rotvec(&((rate(t0) + rate(t1)) * (0.5 * dt)));
             for j in 0..sub {

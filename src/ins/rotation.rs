@@ -14,7 +14,12 @@ pub fn quat_from_rotvec(phi: &Vector3<f64>) -> UnitQuaternion<f64> {
     let angle = phi.norm();
     if angle < 1e-9 {
         // Second-order series keeps small rotations accurate without dividing by ~0.
-        let q = Quaternion::new(1.0 - angle * angle / 8.0, 0.5 * phi.x, 0.5 * phi.y, 0.5 * phi.z);
+        let q = Quaternion::new(
+            1.0 - angle * angle / 8.0,
+            0.5 * phi.x,
+            0.5 * phi.y,
+            0.5 * phi.z,
+        );
         UnitQuaternion::new_normalize(q)
     } else {
         let half = 0.5 * angle;

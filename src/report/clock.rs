@@ -61,7 +61,10 @@ mod tests {
             .map(|k| {
                 let t = k * 5_000;
                 let jitter = (k * 7919 % 13) * 100;
-                (t, 1_700_000_000_000_000 + (t as f64 * 1.014) as u64 + 40_000 + jitter)
+                (
+                    t,
+                    1_700_000_000_000_000 + (t as f64 * 1.014) as u64 + 40_000 + jitter,
+                )
             })
             .collect();
         let f = ClockFit::fit(&pairs).expect("fit");

@@ -155,7 +155,12 @@ pub fn score(track: &Track) -> Option<Score> {
             continue;
         };
         let air = airborne(&t, ground_alt);
-        let dp = ned_offset((t.lat_rad, t.lon_rad, t.alt_msl_m), e.lat_rad, e.lon_rad, e.alt_msl_m);
+        let dp = ned_offset(
+            (t.lat_rad, t.lon_rad, t.alt_msl_m),
+            e.lat_rad,
+            e.lon_rad,
+            e.alt_msl_m,
+        );
         let dv = e.vel_ned - t.vel_ned;
         let dth = rotvec_from_quat(&(t.q_nb * e.q_nb.inverse()));
         let (roll, pitch, yaw) = euler_errors(&e.q_nb, &t.q_nb);
@@ -218,7 +223,13 @@ pub fn score(track: &Track) -> Option<Score> {
         consistency: Consistency {
             n: cons_n,
             within_3sigma: [frac(within[0]), frac(within[1]), frac(within[2])],
-            mean_nees: [0, 1, 2].map(|i| if cons_n > 0 { nees_sum[i] / cons_n as f64 } else { f64::NAN }),
+            mean_nees: [0, 1, 2].map(|i| {
+                if cons_n > 0 {
+                    nees_sum[i] / cons_n as f64
+                } else {
+                    f64::NAN
+                }
+            }),
             nees_below_975: [frac(nees_ok[0]), frac(nees_ok[1]), frac(nees_ok[2])],
         },
         airborne_s: airborne_samples as f64 * period_s,
@@ -252,7 +263,12 @@ fn autopilot_rows(track: &Track, clock: &ClockFit, ground_alt: f64) -> Vec<ErrRo
             continue;
         }
         if let Some(t) = truth_at(&track.truth, clock.rx_of(p.t_us)) {
-            let dp = ned_offset((t.lat_rad, t.lon_rad, t.alt_msl_m), p.lat_rad, p.lon_rad, p.alt_msl_m);
+            let dp = ned_offset(
+                (t.lat_rad, t.lon_rad, t.alt_msl_m),
+                p.lat_rad,
+                p.lon_rad,
+                p.alt_msl_m,
+            );
             let dv = p.vel_ned - t.vel_ned;
             rows.push(ErrRow {
                 airborne: airborne(&t, ground_alt),

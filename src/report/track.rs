@@ -63,17 +63,19 @@ impl Track {
         match &s.data {
             SampleData::Imu(_) => self.clock_pairs.push((s.t_us, s.rx_us)),
             // Truth without altitude (SIMSTATE) is skipped: SIM_STATE carries the same instant in full.
-            SampleData::Truth(t) if t.alt_msl_m.is_finite() && t.vel_ned_mps.iter().all(|v| v.is_finite()) => {
-                if self.truth.last().is_none_or(|l| l.rx_us <= s.rx_us) {
-                    self.truth.push(TruthRow {
-                        rx_us: s.rx_us,
-                        lat_rad: t.lat_rad,
-                        lon_rad: t.lon_rad,
-                        alt_msl_m: t.alt_msl_m,
-                        vel_ned: t.vel_ned_mps,
-                        q_nb: t.q_nb,
-                    });
-                }
+            SampleData::Truth(t)
+                if t.alt_msl_m.is_finite()
+                    && t.vel_ned_mps.iter().all(|v| v.is_finite())
+                    && self.truth.last().is_none_or(|l| l.rx_us <= s.rx_us) =>
+            {
+                self.truth.push(TruthRow {
+                    rx_us: s.rx_us,
+                    lat_rad: t.lat_rad,
+                    lon_rad: t.lon_rad,
+                    alt_msl_m: t.alt_msl_m,
+                    vel_ned: t.vel_ned_mps,
+                    q_nb: t.q_nb,
+                });
             }
             SampleData::Attitude(a) => self.autopilot_attitude.push((s.t_us, a.q_nb)),
             SampleData::AutopilotPosition(p) => self.autopilot_position.push(AutopilotPos {

@@ -28,7 +28,8 @@ impl Estimator {
         };
         let innov: SVector<f64, 3> = rotvec_from_quat(&(a.q_nb * nav.q_nb.inverse()));
         let mut h = Hmat::<3>::zeros();
-        h.fixed_view_mut::<3, 3>(0, ATT).copy_from(&Matrix3::identity());
+        h.fixed_view_mut::<3, 3>(0, ATT)
+            .copy_from(&Matrix3::identity());
         let r = Matrix3::identity() * self.cfg.attitude_sd_deg.to_radians().powi(2);
         let (roll, pitch, yaw) = a.q_nb.euler_angles();
         let gate = self.gates.attitude;

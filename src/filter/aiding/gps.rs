@@ -50,8 +50,21 @@ impl Estimator {
         // Receiver accuracy (floored), plus the motion over the delay's uncertainty (m).
         let dt_sd = self.cfg.delay_sd_ms * 1e-3;
         let v = nav.v_ned * dt_sd;
-        let sd_h = (g.h_acc_m.unwrap_or(0.0).max(self.cfg.gps_pos_sd_min_m).powi(2) + v.x * v.x + v.y * v.y).sqrt();
-        let sd_v = (g.v_acc_m.unwrap_or(0.0).max(self.cfg.gps_alt_sd_min_m).powi(2) + v.z * v.z).sqrt();
+        let sd_h = (g
+            .h_acc_m
+            .unwrap_or(0.0)
+            .max(self.cfg.gps_pos_sd_min_m)
+            .powi(2)
+            + v.x * v.x
+            + v.y * v.y)
+            .sqrt();
+        let sd_v = (g
+            .v_acc_m
+            .unwrap_or(0.0)
+            .max(self.cfg.gps_alt_sd_min_m)
+            .powi(2)
+            + v.z * v.z)
+            .sqrt();
         // Correlated errors (first-order Markov, time constant τ) average out like white ones
         // sampled every 2τ, not every fix: inflate the variance by 2τ/Δt_fix.
         let fix_dt = (t_us.saturating_sub(prev_fix_us) as f64 * 1e-6).clamp(0.02, 2.0);
@@ -103,7 +116,13 @@ impl Estimator {
         let accel_n = self.nominal.nav.q_nb * self.body_accel()
             + crate::ins::mechanization::gravity(&self.nominal.nav, &self.mech);
         let timing = accel_n.norm() * self.cfg.delay_sd_ms * 1e-3;
-        let sd = (g.vel_acc_mps.unwrap_or(0.0).max(self.cfg.gps_vel_sd_min_mps).powi(2) + timing * timing).sqrt();
+        let sd = (g
+            .vel_acc_mps
+            .unwrap_or(0.0)
+            .max(self.cfg.gps_vel_sd_min_mps)
+            .powi(2)
+            + timing * timing)
+            .sqrt();
         match g.velocity {
             GpsVelocity::SpeedCourse {
                 speed_mps,
@@ -186,7 +205,9 @@ impl Estimator {
             self.event(
                 t_us,
                 Severity::Warning,
-                format!("GPS position reset after {rejected_s:.1} s of rejection (gps_reset_after_s)"),
+                format!(
+                    "GPS position reset after {rejected_s:.1} s of rejection (gps_reset_after_s)"
+                ),
             );
             self.reset_position(t_us, innov, sd_h, sd_v);
             self.gps_pos_rejected_since = None;

@@ -52,7 +52,9 @@ impl Estimator {
         // Heading noise plus the heading change over the delay's uncertainty (rad).
         let yaw_rate = (nav.q_nb * self.body_rate()).z;
         let timing = yaw_rate * self.cfg.delay_sd_ms * 1e-3;
-        let r = SMatrix::<f64, 1, 1>::new(self.cfg.mag_heading_sd_deg.to_radians().powi(2) + timing * timing);
+        let r = SMatrix::<f64, 1, 1>::new(
+            self.cfg.mag_heading_sd_deg.to_radians().powi(2) + timing * timing,
+        );
         let innov = wrap_pi(alpha - self.nominal.declination_rad);
         let gate = self.gates.mag;
         let res = self.fuse(
