@@ -257,3 +257,38 @@ fn short_csv_end_to_end_and_bad_csv_error() {
     let (ok, _, stderr) = run_calibrate(&[bad.to_str().unwrap()]);
     assert!(!ok && stderr.contains("line 2"), "{stderr}");
 }
+
+#[test]
+fn px4_static_noisy_gyro_is_found_still() {
+    // PX4 SIH's HIGHRES_IMU at rest is noisy (gyro x σ 0.100 rad/s by pymavlink over the whole
+    // log): above the absolute stillness threshold, found by the relative one.
+    let toml_path = tmp("px4.toml");
+    let (ok, stdout, stderr) = run_calibrate(&[
+        concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/px4-static.tlog"),
+        "--config-out",
+        toml_path.to_str().unwrap(),
+        "--out",
+        tmp("px4-plots").to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    println!("{stdout}");
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("after the first"))
+        .unwrap();
+    let used: f64 = line
+        .split(" … ")
+        .nth(1)
+        .unwrap()
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(used > 110.0, "still stretch ends at {used} s: {line}");
+    let cfg: toml::Value = toml::from_str(&std::fs::read_to_string(&toml_path).unwrap()).unwrap();
+    // White noise: N = σ √τ₀ per axis, RMS over axes, with pymavlink's σ = (0.10005, 0.04927,
+    // 0.02133) rad/s at τ₀ = 5 ms → 4.635e-3 rad/s/√Hz.
+    let n = cfg["filter"]["gyro_noise_rps"].as_float().unwrap();
+    assert!(rel(n, 4.635e-3).abs() < 0.05, "gyro N {n}");
+}

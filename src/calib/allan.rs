@@ -17,8 +17,8 @@
 //! - rate (acceleration) random walk K, slope +1/2: σ = K √(τ / 3), read at τ = 3 s;
 //! - rate ramp R, slope +1: σ = R τ / √2.
 //!
-//! [`identify`] finds each term on the curve: the first run of points whose local log-log slope is
-//! within ±0.2 of −1/2 gives N (an average of σ √τ over the run, weighted by cluster count), the
+//! [`identify`] finds each term on the curve: the first run of two or more points whose local
+//! log-log slope is within ±0.2 of −1/2 gives N (an average of σ √τ over the run, weighted by cluster count), the
 //! last run near +1/2 gives K, the lowest point between them B, and likewise −1 and +1 for Q, R.
 //! Points with fewer than [`MIN_CLUSTERS`] independent clusters are drawn but not used.
 
@@ -158,7 +158,8 @@ fn local_slopes(pts: &[AllanPoint]) -> Vec<f64> {
         .collect()
 }
 
-/// Index ranges of consecutive points whose slope is within SLOPE_TOL of `target`.
+/// Index ranges of at least two consecutive points whose slope is within SLOPE_TOL of `target`
+/// (a single point is only the bend between two other slopes).
 fn runs(slopes: &[f64], target: f64) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
     let mut start = None;
@@ -176,6 +177,7 @@ fn runs(slopes: &[f64], target: f64) -> Vec<(usize, usize)> {
     if let Some(s0) = start {
         out.push((s0, slopes.len()));
     }
+    out.retain(|(a, b)| b - a >= 2);
     out
 }
 

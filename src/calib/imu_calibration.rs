@@ -147,6 +147,8 @@ impl ImuCalibration {
             accel_bias_rw_mps3: rms(&self.accel, &rw),
             gyro_bias_instability_rps: rms(&self.gyro, &bi),
             accel_bias_instability_mps2: rms(&self.accel, &bi),
+            gyro_bias_instability_is_bound: any_bound(&self.gyro),
+            accel_bias_instability_is_bound: any_bound(&self.accel),
         }
     }
 }
@@ -160,42 +162,59 @@ pub struct FilterNoise {
     pub accel_bias_rw_mps3: Option<f64>,
     pub gyro_bias_instability_rps: Option<f64>,
     pub accel_bias_instability_mps2: Option<f64>,
+    /// On some axis the curve had not turned up by its last usable point: B is an upper bound.
+    pub gyro_bias_instability_is_bound: bool,
+    pub accel_bias_instability_is_bound: bool,
+}
+
+fn any_bound(axes: &[AxisCalibration; 3]) -> bool {
+    axes.iter()
+        .any(|a| a.terms.bias_instability.is_some_and(|b| b.upper_bound))
 }
 
 impl FilterNoise {
     /// A TOML snippet with a `[filter]` table; terms that were not identified are left out
     /// with a comment saying so (the filter keeps its defaults for them).
     pub fn to_toml(&self, source: &str) -> String {
-        let rows: [(&str, Option<f64>, &str); 6] = [
+        let bound = |b: bool| {
+            if b {
+                " (upper bound: the curve had not turned up yet)"
+            } else {
+                ""
+            }
+        };
+        let gb = bound(self.gyro_bias_instability_is_bound);
+        let ab = bound(self.accel_bias_instability_is_bound);
+        let rows: [(&str, Option<f64>, String); 6] = [
             (
                 "gyro_noise_rps",
                 self.gyro_noise_rps,
-                "gyro white noise N, rad/s/√Hz (angle random walk)",
+                "gyro white noise N, rad/s/√Hz (angle random walk)".into(),
             ),
             (
                 "accel_noise_mps2",
                 self.accel_noise_mps2,
-                "accel white noise N, m/s²/√Hz (velocity random walk)",
+                "accel white noise N, m/s²/√Hz (velocity random walk)".into(),
             ),
             (
                 "gyro_bias_rw_rps2",
                 self.gyro_bias_rw_rps2,
-                "gyro rate random walk K, rad/s²/√Hz",
+                "gyro rate random walk K, rad/s²/√Hz".into(),
             ),
             (
                 "accel_bias_rw_mps3",
                 self.accel_bias_rw_mps3,
-                "accel bias random walk K, m/s³/√Hz",
+                "accel bias random walk K, m/s³/√Hz".into(),
             ),
             (
                 "gyro_bias_instability_rps",
                 self.gyro_bias_instability_rps,
-                "gyro bias instability B, rad/s",
+                format!("gyro bias instability B, rad/s{gb}"),
             ),
             (
                 "accel_bias_instability_mps2",
                 self.accel_bias_instability_mps2,
-                "accel bias instability B, m/s²",
+                format!("accel bias instability B, m/s²{ab}"),
             ),
         ];
         let mut out = format!(

@@ -1,17 +1,25 @@
 //! Finding the longest stationary stretch of an IMU record: the record is cut into windows of
-//! `window_s`; a window is still when every gyro axis's standard deviation is below
-//! `gyro_std_max` (rad/s) and every accelerometer axis's below `accel_std_max` (m/s²); the longest
-//! run of consecutive still windows is the stretch (the usual variance-threshold zero-velocity
-//! detector, e.g. Skog et al., "Zero-velocity detection — an algorithm evaluation",
-//! *IEEE Trans. Biomed. Eng.* 57(11), 2010, §II-A).
+//! `window_s`; a window is still when its largest per-axis gyro standard deviation is below the
+//! gyro threshold and its largest per-axis accelerometer standard deviation below the accel
+//! threshold; the longest run of consecutive still windows is the stretch (the usual
+//! variance-threshold zero-velocity detector, e.g. Skog et al., "Zero-velocity detection — an
+//! algorithm evaluation", *IEEE Trans. Biomed. Eng.* 57(11), 2010, §II-A).
+//!
+//! Each threshold is the larger of an absolute value and `noise_factor` × the quietest window's
+//! standard deviation, so that a noisy sensor (PX4's SIH gyro has σ ≈ 0.1 rad/s at rest) is still
+//! found still while motion, which stands well above the sensor's own noise, is not.
 
 use crate::calib::series::ImuSeries;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StillnessThresholds {
     pub window_s: f64,
+    /// Absolute gyro threshold, rad/s (per-axis standard deviation in a window).
     pub gyro_std_max: f64,
+    /// Absolute accelerometer threshold, m/s².
     pub accel_std_max: f64,
+    /// Relative threshold: this many times the quietest window's standard deviation.
+    pub noise_factor: f64,
 }
 
 impl Default for StillnessThresholds {
@@ -20,6 +28,7 @@ impl Default for StillnessThresholds {
             window_s: 2.0,
             gyro_std_max: 0.05,
             accel_std_max: 0.5,
+            noise_factor: 3.0,
         }
     }
 }
@@ -30,37 +39,51 @@ fn std_dev(v: &[f64]) -> f64 {
     (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt()
 }
 
+/// Per window: (largest gyro axis σ, largest accel axis σ).
+fn window_sigmas(series: &ImuSeries, w: usize) -> Vec<(f64, f64)> {
+    let worst = |axes: &[Vec<f64>; 3], a: usize, b: usize| {
+        axes.iter().map(|v| std_dev(&v[a..b])).fold(0.0, f64::max)
+    };
+    (0..series.len() / w)
+        .map(|i| {
+            let (a, b) = (i * w, (i + 1) * w);
+            (
+                worst(&series.gyro_rps, a, b),
+                worst(&series.accel_mps2, a, b),
+            )
+        })
+        .collect()
+}
+
 /// Sample index range `a..b` of the longest still stretch, or `None` when no window is still.
 pub fn longest_still(series: &ImuSeries, th: &StillnessThresholds) -> Option<(usize, usize)> {
     let dt = series.median_dt_s()?;
     let w = ((th.window_s / dt).round() as usize).max(2);
+    let sig = window_sigmas(series, w);
+    let quietest =
+        |pick: fn(&(f64, f64)) -> f64| sig.iter().map(pick).fold(f64::INFINITY, f64::min);
+    let gyro_max = th.gyro_std_max.max(th.noise_factor * quietest(|s| s.0));
+    let accel_max = th.accel_std_max.max(th.noise_factor * quietest(|s| s.1));
     let mut best: Option<(usize, usize)> = None;
     let mut run_start: Option<usize> = None;
-    let mut start = 0;
-    while start + w <= series.len() {
-        let end = start + w;
-        let still = (0..3).all(|i| {
-            std_dev(&series.gyro_rps[i][start..end]) <= th.gyro_std_max
-                && std_dev(&series.accel_mps2[i][start..end]) <= th.accel_std_max
-        });
+    for (i, (g, a)) in sig
+        .iter()
+        .chain(std::iter::once(&(f64::INFINITY, f64::INFINITY)))
+        .enumerate()
+    {
+        let still = *g <= gyro_max && *a <= accel_max;
         match (still, run_start) {
-            (true, None) => run_start = Some(start),
+            (true, None) => run_start = Some(i),
             (false, Some(s)) => {
-                if best.is_none_or(|(a, b)| start - s > b - a) {
-                    best = Some((s, start));
+                if best.is_none_or(|(a, b)| i - s > b - a) {
+                    best = Some((s, i));
                 }
                 run_start = None;
             }
             _ => {}
         }
-        start = end;
     }
-    if let Some(s) = run_start {
-        if best.is_none_or(|(a, b)| start - s > b - a) {
-            best = Some((s, start));
-        }
-    }
-    best
+    best.map(|(a, b)| (a * w, b * w))
 }
 
 #[cfg(test)]
@@ -90,5 +113,33 @@ mod tests {
             "{ta}..{tb}"
         );
         assert!(b - a >= 2600);
+    }
+
+    #[test]
+    fn a_noisy_sensor_at_rest_is_still() {
+        // σ 0.1 rad/s of pseudo-noise everywhere, above the absolute threshold: still by the
+        // relative one; a 2 rad/s swing in the middle is not.
+        let mut s = ImuSeries::default();
+        for k in 0..6000 {
+            let t = k as f64 * 0.01;
+            let noise = 0.1 * 2f64.sqrt() * (k as f64 * 2.39).sin();
+            let swing = if (20.0..25.0).contains(&t) {
+                2.0 * (t * 3.0).sin()
+            } else {
+                0.0
+            };
+            s.t_s.push(t);
+            for i in 0..3 {
+                s.gyro_rps[i].push(noise + swing);
+                s.accel_mps2[i].push(noise);
+            }
+        }
+        let (a, b) = longest_still(&s, &StillnessThresholds::default()).unwrap();
+        assert!(
+            s.t_s[a] >= 24.0 && b == 6000,
+            "{}..{}",
+            s.t_s[a],
+            s.t_s[b - 1]
+        );
     }
 }

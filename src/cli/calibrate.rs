@@ -64,6 +64,9 @@ pub struct Args {
     /// Largest per-axis accelerometer standard deviation in a still window, m/s².
     #[arg(long, default_value_t = 0.5)]
     pub accel_std_max: f64,
+    /// Relative stillness threshold: this many times the quietest window's σ (whichever is larger).
+    #[arg(long, default_value_t = 3.0)]
+    pub noise_factor: f64,
     /// Write the `[filter]` TOML snippet to this file too.
     #[arg(long)]
     pub config_out: Option<PathBuf>,
@@ -124,12 +127,13 @@ fn choose_stretch(a: &Args, all: &ImuSeries) -> anyhow::Result<(ImuSeries, Strin
         window_s: a.window,
         gyro_std_max: a.gyro_std_max,
         accel_std_max: a.accel_std_max,
+        noise_factor: a.noise_factor,
     };
     anyhow::ensure!(th.window_s > 0.0, "--window must be positive");
     let (i, j) = longest_still(all, &th).with_context(|| {
         format!(
-            "no still window of {} s (gyro σ ≤ {} rad/s, accel σ ≤ {} m/s²): use --from/--to or raise the thresholds",
-            th.window_s, th.gyro_std_max, th.accel_std_max
+            "no still window of {} s (gyro σ ≤ {} rad/s, accel σ ≤ {} m/s², or {} × the quietest window): use --from/--to or raise the thresholds",
+            th.window_s, th.gyro_std_max, th.accel_std_max, th.noise_factor
         )
     })?;
     Ok((
@@ -169,6 +173,26 @@ fn print_sensor(name: &str, unit: &str, axes: &[AxisCalibration; 3]) {
             b.unwrap_or_else(|| "—".into()),
             opt(t.random_walk.map(|w| w.value)),
             opt(t.ramp.map(|w| w.value)),
+        );
+    }
+}
+
+/// When the curve ends in a rate ramp instead of a random walk, say what random walk would
+/// cover that drift over the stretch (σ of a random walk after T: K √T = R T ⇒ K = R √T).
+fn ramp_hint(name: &str, unit: &str, axes: &[AxisCalibration; 3], duration_s: f64) {
+    let no_rw = axes.iter().all(|a| a.terms.random_walk.is_none());
+    let ramps: Vec<f64> = axes
+        .iter()
+        .filter_map(|a| a.terms.ramp.map(|r| r.value))
+        .collect();
+    if no_rw && !ramps.is_empty() {
+        let r = ramps.iter().fold(0.0f64, |m, v| m.max(*v));
+        println!(
+            "# note: the {name} shows no +½ slope but a rate ramp R up to {r:.3e} {unit} (a drift such as warm-up);"
+        );
+        println!(
+            "#   a random walk K ≈ R √T = {:.3e} {unit}/√Hz would cover it over this T = {duration_s:.0} s stretch",
+            r * duration_s.sqrt()
         );
     }
 }
@@ -297,6 +321,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let toml = noise.to_toml(&a.input.display().to_string());
     println!();
     print!("{toml}");
+    for (name, unit, axes) in [("gyro", "rad/s²", &cal.gyro), ("accel", "m/s³", &cal.accel)] {
+        ramp_hint(name, unit, axes, cal.t_to_s - cal.t_from_s);
+    }
     if let Some(path) = &a.config_out {
         std::fs::write(path, &toml).with_context(|| format!("writing {}", path.display()))?;
         println!("wrote {}", path.display());
