@@ -94,11 +94,12 @@ fn load(a: &Args) -> anyhow::Result<ImuSeries> {
         ..DecodeConfig::default()
     });
     let mut samples = Vec::new();
+    let mut batch = Vec::new();
     for frame in reader.by_ref() {
-        decoder.decode_into(frame.rx_us, &frame.header, &frame.msg, &mut samples);
-        samples.retain(|s| {
+        decoder.decode_into(frame.rx_us, &frame.header, &frame.msg, &mut batch);
+        samples.extend(batch.drain(..).filter(|s| {
             s.source.instance == a.imu && matches!(s.data, mavins::sample::SampleData::Imu(_))
-        });
+        }));
     }
     if let Some(e) = reader.io_error() {
         anyhow::bail!("reading {}: {e}", a.input.display());
