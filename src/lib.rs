@@ -25,3 +25,4 @@ pub mod pipeline;
 pub mod replay;
 pub mod report;
 pub mod sample;
+pub mod simrun;

@@ -6,3 +6,4 @@ pub mod inspect;
 pub mod logging;
 pub mod replay;
 pub mod run;
+pub mod sim;

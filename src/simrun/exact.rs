@@ -1,0 +1,148 @@
+//! Errors of mavins' estimates against the simulated vehicle's exact truth.
+//!
+//! The simulator's boot time is the autopilot clock of every message it sends, so an estimate
+//! valid at `t_us` is compared with `Simulator::truth_at(t_us · 1e-6)` directly: no receipt-time
+//! mapping and no interpolation of a 50 Hz truth stream.
+//!
+//! Sign convention (the filter's error state, DESIGN.md): error = truth − estimate; position and
+//! velocity NED (m, m/s), attitude δθ = rotvec(q_true ⊗ q̂⁻¹) about NED axes (rad).
+
+use crate::estimate::{Estimate, NavCovariance};
+use crate::ins::earth::ned_offset;
+use crate::ins::rotation::rotvec_from_quat;
+use crate::report::track::{Track, TruthRow};
+use mavins_sitl::{SimConfig, Simulator, SitlError, Truth};
+use nalgebra::{Matrix3, Vector3};
+
+/// The three 3-dof groups of the navigation error: position, velocity, attitude.
+pub const GROUPS: [&str; 3] = ["position", "velocity", "attitude"];
+
+/// Exact truth of one simulated flight.
+pub struct ExactTruth {
+    sim: Simulator,
+}
+
+/// Errors of one estimate against truth, with the filter's covariance for them.
+#[derive(Debug, Clone, Copy)]
+pub struct NavErrors {
+    /// Time of validity, s (autopilot boot = sim time).
+    pub t_s: f64,
+    /// [position NED (m), velocity NED (m/s), attitude about NED (rad)], truth − estimate.
+    pub groups: [Vector3<f64>; 3],
+    pub cov: NavCovariance,
+}
+
+impl ExactTruth {
+    /// Truth of the flight `cfg` describes (the same closed-form paths the vehicle flies).
+    pub fn new(cfg: &SimConfig) -> Result<Self, SitlError> {
+        Ok(Self {
+            sim: Simulator::new(cfg.clone())?,
+        })
+    }
+
+    pub fn at_us(&self, t_us: u64) -> Truth {
+        self.sim.truth_at(t_us as f64 * 1e-6)
+    }
+
+    pub fn errors(&self, est: &Estimate) -> NavErrors {
+        let t = self.at_us(est.t_us);
+        // NED offset of the estimate from truth on the tangent plane at truth (m).
+        let dp = ned_offset(
+            (t.lat_rad, t.lon_rad, t.alt_msl_m),
+            est.lat_rad,
+            est.lon_rad,
+            est.alt_msl_m,
+        );
+        NavErrors {
+            t_s: est.t_us as f64 * 1e-6,
+            groups: [
+                -dp,
+                t.vel_ned_mps - est.vel_ned_mps,
+                rotvec_from_quat(&(t.q_nb * est.q_nb.inverse())),
+            ],
+            cov: est.cov,
+        }
+    }
+
+    /// Truth as a track row stamped on the autopilot clock (receipt time := boot time).
+    fn row(&self, t_us: u64) -> TruthRow {
+        let t = self.at_us(t_us);
+        TruthRow {
+            rx_us: t_us,
+            lat_rad: t.lat_rad,
+            lon_rad: t.lon_rad,
+            alt_msl_m: t.alt_msl_m,
+            vel_ned: t.vel_ned_mps,
+            q_nb: t.q_nb,
+        }
+    }
+
+    /// Add an estimate and the exact truth at its time to `track` (with an identity clock pair),
+    /// so that `report::score::score` scores it against exact truth. Estimates must come in
+    /// time order; repeats of the same time are skipped.
+    pub fn add_to_track(&self, track: &mut Track, est: &Estimate) {
+        if track.estimates.last().is_some_and(|l| l.t_us >= est.t_us) {
+            return;
+        }
+        track.add_estimate(est);
+        track.truth.push(self.row(est.t_us));
+        track.clock_pairs.push((est.t_us, est.t_us));
+    }
+
+    /// Close the track: one truth row after the last estimate, so that it is bracketed too.
+    pub fn close_track(&self, track: &mut Track) {
+        if let Some(last) = track.estimates.last().map(|e| e.t_us) {
+            track.truth.push(self.row(last + 1_000));
+        }
+    }
+}
+
+impl NavErrors {
+    fn block(&self, group: usize) -> Matrix3<f64> {
+        self.cov
+            .fixed_view::<3, 3>(3 * group, 3 * group)
+            .into_owned()
+    }
+
+    pub fn horizontal_m(&self) -> f64 {
+        self.groups[0].xy().norm()
+    }
+
+    /// Down error, truth − estimate (m).
+    pub fn vertical_m(&self) -> f64 {
+        self.groups[0].z
+    }
+
+    pub fn attitude_deg(&self) -> f64 {
+        self.groups[2].norm().to_degrees()
+    }
+
+    /// 3 · √(σ_N² + σ_E²): three times the filter's RMS horizontal radial error (m).
+    pub fn horizontal_3sd_m(&self) -> f64 {
+        3.0 * (self.cov[(0, 0)] + self.cov[(1, 1)]).max(0.0).sqrt()
+    }
+
+    pub fn vertical_3sd_m(&self) -> f64 {
+        3.0 * self.cov[(2, 2)].max(0.0).sqrt()
+    }
+
+    /// 3 · √(σ²_θN + σ²_θE + σ²_θD): three times the filter's RMS attitude error angle (deg).
+    pub fn attitude_3sd_deg(&self) -> f64 {
+        3.0 * (self.cov[(6, 6)] + self.cov[(7, 7)] + self.cov[(8, 8)])
+            .max(0.0)
+            .sqrt()
+            .to_degrees()
+    }
+
+    /// Normalised estimation error squared of one group, eᵀ P⁻¹ e (Bar-Shalom et al. §5.4.2;
+    /// χ²₃ if the filter is consistent). `None` for a singular covariance block or a non-finite error.
+    pub fn nees(&self, group: usize) -> Option<f64> {
+        let e = self.groups.get(group)?;
+        if !e.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let inv = self.block(group).try_inverse()?;
+        let v = (e.transpose() * inv * e)[(0, 0)];
+        v.is_finite().then_some(v)
+    }
+}
