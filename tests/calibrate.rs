@@ -159,6 +159,15 @@ fn run_calibrate(args: &[&str]) -> (bool, String, String) {
     )
 }
 
+/// The number that follows the first `sep` in `line`.
+fn number_after(line: &str, sep: &str) -> f64 {
+    line.split(sep)
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no number after '{sep}' in '{line}'"))
+}
+
 fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("mavins-calib-test-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -240,15 +249,7 @@ fn short_csv_end_to_end_and_bad_csv_error() {
         .lines()
         .find(|l| l.starts_with("gyro_noise_rps"))
         .unwrap();
-    let n: f64 = n_line
-        .split('=')
-        .nth(1)
-        .unwrap()
-        .split_whitespace()
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
+    let n = number_after(n_line, "=");
     // 1e-3 rad/s per 100 Hz sample → N = 1e-4 rad/s/√Hz.
     assert!(rel(n, 1e-4).abs() < 0.1, "{n}");
     // A broken line is reported with its number, no panic.
@@ -276,15 +277,7 @@ fn px4_static_noisy_gyro_is_found_still() {
         .lines()
         .find(|l| l.contains("after the first"))
         .unwrap();
-    let used: f64 = line
-        .split(" … ")
-        .nth(1)
-        .unwrap()
-        .split_whitespace()
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
+    let used = number_after(line, " … ");
     assert!(used > 110.0, "still stretch ends at {used} s: {line}");
     let cfg: toml::Value = toml::from_str(&std::fs::read_to_string(&toml_path).unwrap()).unwrap();
     // White noise: N = σ √τ₀ per axis, RMS over axes, with pymavlink's σ = (0.10005, 0.04927,
