@@ -26,7 +26,8 @@ impl Estimator {
         let res = gated_update(&mut dx, &mut self.p, innov, h, r, gate);
         if res.fused() {
             self.nominal.inject(&dx);
-            self.history.correct(&dx);
+            let (lat, h) = (self.nominal.nav.lat_rad, self.nominal.nav.h_m);
+            self.history.correct(&dx, lat, h);
         }
         let st = &mut self.aid[kind.index()];
         st.t_us = t_us;

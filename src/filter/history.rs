@@ -1,15 +1,45 @@
 //! A short history of the navigation state, so that a delayed measurement (a GPS fix is
 //! ~0.1–0.2 s old when it arrives) is compared with the state at its own time of validity.
-//! Corrections are applied to the whole history, so later delayed measurements see them.
+//! Corrections apply to the whole history, so later delayed measurements see them: rather
+//! than rewriting every stored state (O(n) per update), the history keeps the running sum of
+//! all corrections and each entry remembers the sum at its time; a query adds the difference.
+//! Position and velocity corrections add; attitude corrections compose on the left
+//! (q ← exp(δθ) ⊗ q), so an entry's attitude is q_total ⊗ q_entry_total⁻¹ ⊗ q_entry.
 
-use super::nominal::correct_nav;
-use super::state::ErrVec;
+use super::state::{ErrVec, ATT, POS, VEL};
+use crate::ins::earth;
 use crate::ins::mechanization::NavState;
+use crate::ins::rotation::quat_from_rotvec;
+use nalgebra::{UnitQuaternion, Vector3};
 use std::collections::VecDeque;
+
+/// The running sum of corrections: latitude/longitude (rad), height (m), velocity (NED, m/s),
+/// attitude (body → NED left factor).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Correction {
+    lat: f64,
+    lon: f64,
+    h: f64,
+    v: Vector3<f64>,
+    q: UnitQuaternion<f64>,
+}
+
+impl Correction {
+    fn identity() -> Self {
+        Self {
+            lat: 0.0,
+            lon: 0.0,
+            h: 0.0,
+            v: Vector3::zeros(),
+            q: UnitQuaternion::identity(),
+        }
+    }
+}
 
 #[derive(Debug, Clone)]
 pub struct History {
-    entries: VecDeque<(u64, NavState)>,
+    entries: VecDeque<(u64, NavState, Correction)>,
+    total: Correction,
     span_us: u64,
 }
 
@@ -18,18 +48,32 @@ impl History {
         let span_us = (span_s.max(0.05) * 1e6) as u64;
         Self {
             entries: VecDeque::with_capacity(512),
+            total: Correction::identity(),
             span_us,
         }
     }
 
     pub fn clear(&mut self) {
         self.entries.clear();
+        self.total = Correction::identity();
+    }
+
+    /// An entry with every correction made since it was stored.
+    fn corrected(&self, nav: &NavState, at: &Correction) -> NavState {
+        let t = &self.total;
+        NavState {
+            lat_rad: nav.lat_rad + (t.lat - at.lat),
+            lon_rad: nav.lon_rad + (t.lon - at.lon),
+            h_m: nav.h_m + (t.h - at.h),
+            v_ned: nav.v_ned + (t.v - at.v),
+            q_nb: t.q * at.q.inverse() * nav.q_nb,
+        }
     }
 
     /// Append the state at `t_us` (non-decreasing) and drop entries older than the span.
     pub fn push(&mut self, t_us: u64, nav: NavState) {
-        self.entries.push_back((t_us, nav));
-        while let Some(&(t0, _)) = self.entries.front() {
+        self.entries.push_back((t_us, nav, self.total));
+        while let Some(&(t0, _, _)) = self.entries.front() {
             if t_us.saturating_sub(t0) > self.span_us && self.entries.len() > 2 {
                 self.entries.pop_front();
             } else {
@@ -42,18 +86,19 @@ impl History {
     /// (attitude by slerp). `None` if `t_us` is older than the history; the newest state if
     /// `t_us` is at or after it.
     pub fn at(&self, t_us: u64) -> Option<NavState> {
-        let (t_last, last) = *self.entries.back()?;
+        let (t_last, last, c_last) = *self.entries.back()?;
         if t_us >= t_last {
-            return Some(last);
+            return Some(self.corrected(&last, &c_last));
         }
-        let (t_first, _) = *self.entries.front()?;
+        let (t_first, _, _) = *self.entries.front()?;
         if t_us < t_first {
             return None;
         }
         // Binary search for the first entry with time > t_us.
-        let idx = self.entries.partition_point(|(t, _)| *t <= t_us);
-        let (ta, a) = self.entries[idx - 1];
-        let (tb, b) = self.entries[idx];
+        let idx = self.entries.partition_point(|(t, _, _)| *t <= t_us);
+        let (ta, a, ca) = self.entries[idx - 1];
+        let (tb, b, cb) = self.entries[idx];
+        let (a, b) = (self.corrected(&a, &ca), self.corrected(&b, &cb));
         let w = if tb > ta {
             (t_us - ta) as f64 / (tb - ta) as f64
         } else {
@@ -68,18 +113,24 @@ impl History {
         })
     }
 
-    /// Apply the same error correction to every stored state.
-    pub fn correct(&mut self, dx: &ErrVec) {
-        for (_, nav) in self.entries.iter_mut() {
-            correct_nav(nav, dx);
-        }
+    /// Apply the same error correction (as `nominal::correct_nav` does to the current state,
+    /// with the radii of curvature at `lat_rad`, `h_m`) to every stored state, in O(1).
+    pub fn correct(&mut self, dx: &ErrVec, lat_rad: f64, h_m: f64) {
+        let (mn, me) = earth::metres_per_radian(lat_rad, h_m);
+        let t = &mut self.total;
+        t.lat += dx[POS] / mn;
+        t.lon += dx[POS + 1] / me;
+        t.h -= dx[POS + 2];
+        t.v += dx.fixed_rows::<3>(VEL);
+        let dth: Vector3<f64> = dx.fixed_rows::<3>(ATT).into_owned();
+        t.q = quat_from_rotvec(&dth) * t.q;
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{UnitQuaternion, Vector3};
+    use crate::filter::nominal::correct_nav;
 
     fn nav(h: f64) -> NavState {
         NavState {
@@ -102,5 +153,37 @@ mod tests {
         let s = h.at(2_492_500).expect("inside");
         assert!((s.h_m - 498.5).abs() < 1e-9);
         assert_eq!(h.at(9_999_999).map(|s| s.h_m), Some(499.0));
+    }
+
+    #[test]
+    fn lazy_correction_equals_rewriting_every_entry() {
+        let mut lazy = History::new(1.0);
+        let mut eager: Vec<(u64, NavState)> = Vec::new();
+        let mut dx = ErrVec::zeros();
+        for k in 0..100u64 {
+            let mut n = nav(k as f64);
+            n.q_nb = UnitQuaternion::from_euler_angles(0.01 * k as f64, 0.2, -0.3);
+            lazy.push(k * 5_000, n);
+            eager.push((k * 5_000, n));
+            if k % 10 == 9 {
+                dx[POS] = 0.3;
+                dx[POS + 2] = -0.1;
+                dx[VEL + 1] = 0.05;
+                dx[ATT] = 0.01;
+                dx[ATT + 2] = -0.02;
+                lazy.correct(&dx, 0.1, 50.0);
+                for (_, e) in eager.iter_mut() {
+                    correct_nav(e, &dx);
+                }
+            }
+        }
+        for (t, e) in &eager {
+            let l = lazy.at(*t).expect("inside");
+            // The lazy sum uses one radius of curvature for the window (here 50 m away in
+            // height from some entries): sub-millimetre, 1e-10 rad.
+            assert!((l.lat_rad - e.lat_rad).abs() < 1e-10 && (l.h_m - e.h_m).abs() < 1e-9);
+            assert!((l.v_ned - e.v_ned).norm() < 1e-12);
+            assert!(l.q_nb.angle_to(&e.q_nb) < 1e-12);
+        }
     }
 }

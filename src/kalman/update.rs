@@ -9,6 +9,9 @@
 //!   x̂ ← x̂ + K ν
 //!   P ← (I − K C) P (I − K C)ᵀ + K R Kᵀ   Joseph form (Bucy & Joseph 1968; Simon,
 //!                                          *Optimal State Estimation* 2006, eq. 5.19)
+//! The Joseph product is evaluated expanded, P − K (P Cᵀ)ᵀ − (P Cᵀ) Kᵀ + K S Kᵀ, which is the
+//! same matrix for any gain K (not only the optimal one) at O(N² M) instead of O(N³) cost,
+//! then symmetrised.
 //! A measurement whose d² exceeds the gate threshold (a χ² quantile) is rejected and leaves
 //! x̂ and P untouched.
 
@@ -83,8 +86,9 @@ pub fn gated_update<const N: usize, const M: usize>(
     // K = P Cᵀ S⁻¹, computed as (S⁻¹ (P Cᵀ)ᵀ)ᵀ since S is symmetric.
     let k: SMatrix<f64, N, M> = chol.solve(&pct.transpose()).transpose();
     *x += k * innov;
-    let a = SMatrix::<f64, N, N>::identity() - k * c;
-    let mut pn = a * *p * a.transpose() + k * r * k.transpose();
+    // (I − K C) P (I − K C)ᵀ + K R Kᵀ = P − K (P Cᵀ)ᵀ − (P Cᵀ) Kᵀ + K (C P Cᵀ + R) Kᵀ.
+    let kpct = k * pct.transpose();
+    let mut pn = *p - kpct - kpct.transpose() + k * s * k.transpose();
     symmetrize(&mut pn);
     *p = pn;
     UpdateResult {
@@ -148,6 +152,22 @@ mod tests {
         let res = gated_update(&mut x, &mut p, &Vector1::new(f64::NAN), &c, &r, 9.0);
         assert_eq!(res.outcome, Outcome::Invalid);
         assert_eq!(p, Matrix2::identity());
+    }
+
+    #[test]
+    fn expanded_joseph_equals_product_form_for_a_suboptimal_gain() {
+        // The identity behind the implementation, checked numerically for an arbitrary K.
+        let p = Matrix2::new(2.0, 0.3, 0.3, 1.0);
+        let c = SMatrix::<f64, 1, 2>::new(1.0, 0.5);
+        let r = SMatrix::<f64, 1, 1>::new(0.7);
+        let k = SMatrix::<f64, 2, 1>::new(0.4, -0.2);
+        let a = Matrix2::identity() - k * c;
+        let product = a * p * a.transpose() + k * r * k.transpose();
+        let pct = p * c.transpose();
+        let s = c * pct + r;
+        let kpct = k * pct.transpose();
+        let expanded = p - kpct - kpct.transpose() + k * s * k.transpose();
+        assert!((product - expanded).norm() < 1e-14);
     }
 
     #[test]

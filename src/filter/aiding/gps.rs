@@ -220,7 +220,8 @@ impl Estimator {
         let mut dx = ErrVec::zeros();
         dx.fixed_rows_mut::<3>(POS).copy_from(shift);
         self.nominal.inject(&dx);
-        self.history.correct(&dx);
+        let (lat, h) = (self.nominal.nav.lat_rad, self.nominal.nav.h_m);
+        self.history.correct(&dx, lat, h);
         self.reset_block(POS, 2, sd_h * sd_h);
         self.reset_block(POS + 2, 1, sd_v * sd_v);
         self.last_pos_fused_us = t_us;
