@@ -434,6 +434,48 @@ mod tests {
         assert_eq!(r.stats().resyncs, 1);
     }
 
+    /// A source that hands out `data` in small pieces, is interrupted once, then fails.
+    struct Flaky {
+        data: Vec<u8>,
+        pos: usize,
+        interrupted: bool,
+    }
+
+    impl Read for Flaky {
+        fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+            if !self.interrupted {
+                self.interrupted = true;
+                return Err(io::Error::from(io::ErrorKind::Interrupted));
+            }
+            if self.pos >= self.data.len() {
+                return Err(io::Error::other("device gone"));
+            }
+            let n = buf.len().min(7).min(self.data.len() - self.pos);
+            buf[..n].copy_from_slice(&self.data[self.pos..self.pos + n]);
+            self.pos += n;
+            Ok(n)
+        }
+    }
+
+    #[test]
+    fn io_error_ends_reading_after_the_data_it_delivered() {
+        let mut r = TlogReader::new(Flaky {
+            data: sample_log(10),
+            pos: 0,
+            interrupted: false,
+        });
+        assert_eq!(
+            r.by_ref().count(),
+            10,
+            "interruption retried, short reads reassembled"
+        );
+        assert_eq!(
+            r.io_error().map(|e| e.to_string()),
+            Some("device gone".to_owned())
+        );
+        assert_eq!(r.stats().skipped_bytes, 0);
+    }
+
     #[test]
     fn truncated_last_record_is_flagged() {
         let bytes = sample_log(3);
