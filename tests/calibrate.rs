@@ -193,6 +193,12 @@ fn static_tlog_end_to_end() {
     assert!(stdout.contains("9008 IMU samples"), "{stdout}");
     let cfg: toml::Value = toml::from_str(&std::fs::read_to_string(&toml_path).unwrap()).unwrap();
     let f = &cfg["filter"];
+    // The snippet is a valid mavins config: the filter takes the keys as they are.
+    let loaded = mavins::config::Config::load(&toml_path).unwrap();
+    assert_eq!(
+        Some(loaded.filter.gyro_noise_rps),
+        f["gyro_noise_rps"].as_float()
+    );
     // HIGHRES_IMU gyro noise σ per 50 Hz sample is 4.2e-5 rad/s (pymavlink, whole log):
     // N ≈ σ √τ₀ = 6.0e-6 rad/s/√Hz.
     let n = f["gyro_noise_rps"].as_float().unwrap();
