@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use clap::ValueEnum;
 
-use mavins::calib::allan::{AllanPoint, NoiseTerms};
 use mavins::calib::imu_calibration::{AxisCalibration, ImuCalibration};
 use mavins::calib::series::ImuSeries;
 use mavins::calib::stationary::{longest_still, StillnessThresholds};
@@ -198,18 +197,16 @@ fn ramp_hint(name: &str, unit: &str, axes: &[AxisCalibration; 3], duration_s: f6
     }
 }
 
-/// Reference line of slope `k` through the fitted term, over the curve's τ range.
-fn reference(name: &str, curve: &[AllanPoint], at: impl Fn(f64) -> f64) -> Series {
-    let taus: Vec<f64> = curve.iter().map(|p| p.tau_s).collect();
-    let ys = taus.iter().map(|t| at(*t)).collect();
-    Series::new(name, taus, ys, Mark::Dashed)
-}
+/// σ(τ) of one noise term with coefficient v: (v, τ) → σ.
+type SigmaOfTau = fn(f64, f64) -> f64;
 
+/// The axes' Allan deviation curves with reference lines for the axis-RMS N, B, K (the values
+/// written to the TOML) and the rate ramp R.
 fn allan_figure(
     title: &str,
     unit: &str,
     axes: &[AxisCalibration; 3],
-    terms: &NoiseTerms,
+    (n, b, k): (Option<f64>, Option<f64>, Option<f64>),
 ) -> Figure {
     let mut fig = Figure::new(
         title,
@@ -222,50 +219,28 @@ fn allan_figure(
         let devs = c.adev.iter().map(|p| p.adev).collect();
         fig = fig.with(Series::new(ax, taus, devs, Mark::LinePoints));
     }
-    let curve = &axes[0].adev;
-    if let Some(n) = terms.white {
-        fig = fig.with(reference(
-            &format!("N = {:.2e} (slope −½)", n.value),
-            curve,
-            |t| n.value / t.sqrt(),
-        ));
-    }
-    if let Some(k) = terms.random_walk {
-        fig = fig.with(reference(
-            &format!("K = {:.2e} (slope +½)", k.value),
-            curve,
-            |t| k.value * (t / 3.0).sqrt(),
-        ));
-    }
-    if let Some(b) = terms.bias_instability {
-        fig = fig.with(reference(
-            &format!("0.664 B, B = {:.2e}", b.value),
-            curve,
-            |_| 0.664 * b.value,
-        ));
+    let ramps: Vec<f64> = axes
+        .iter()
+        .filter_map(|a| a.terms.ramp.map(|r| r.value))
+        .collect();
+    let r = (!ramps.is_empty())
+        .then(|| (ramps.iter().map(|v| v * v).sum::<f64>() / ramps.len() as f64).sqrt());
+    // IEEE 952 Table C.2: σ = N/√τ, K √(τ/3), 0.664 B, R τ/√2.
+    let lines: [(Option<f64>, &str, SigmaOfTau); 4] = [
+        (n, "N = {v} (slope −½)", |v, t| v / t.sqrt()),
+        (k, "K = {v} (slope +½)", |v, t| v * (t / 3.0).sqrt()),
+        (b, "0.664 B, B = {v}", |v, _| 0.664 * v),
+        (r, "R = {v} (slope +1)", |v, t| v * t / 2f64.sqrt()),
+    ];
+    let taus: Vec<f64> = axes[0].adev.iter().map(|p| p.tau_s).collect();
+    for (value, label, sigma) in lines {
+        if let Some(v) = value {
+            let name = label.replace("{v}", &format!("{v:.2e}"));
+            let ys = taus.iter().map(|t| sigma(v, *t)).collect();
+            fig = fig.with(Series::new(&name, taus.clone(), ys, Mark::Dashed));
+        }
     }
     fig
-}
-
-/// The axis-RMS terms as one `NoiseTerms` for the plot's reference lines.
-fn combined(n: Option<f64>, b: Option<f64>, k: Option<f64>) -> NoiseTerms {
-    use mavins::calib::allan::{FlatTerm, LineTerm};
-    let line = |v: f64| LineTerm {
-        value: v,
-        tau_from_s: f64::NAN,
-        tau_to_s: f64::NAN,
-        points: 0,
-    };
-    NoiseTerms {
-        white: n.map(line),
-        random_walk: k.map(line),
-        bias_instability: b.map(|v| FlatTerm {
-            value: v,
-            tau_s: f64::NAN,
-            upper_bound: false,
-        }),
-        ..NoiseTerms::default()
-    }
 }
 
 fn write_plot(fig: Figure, path: &Path) {
@@ -329,18 +304,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         std::fs::write(path, &toml).with_context(|| format!("writing {}", path.display()))?;
         println!("wrote {}", path.display());
     }
-    let gyro_terms = combined(
-        noise.gyro_noise_rps,
-        noise.gyro_bias_instability_rps,
-        noise.gyro_bias_rw_rps2,
-    );
-    let accel_terms = combined(
-        noise.accel_noise_mps2,
-        noise.accel_bias_instability_mps2,
-        noise.accel_bias_rw_mps3,
-    );
     write_plot(
-        allan_figure("Gyro Allan deviation", "rad/s", &cal.gyro, &gyro_terms),
+        allan_figure(
+            "Gyro Allan deviation",
+            "rad/s",
+            &cal.gyro,
+            (
+                noise.gyro_noise_rps,
+                noise.gyro_bias_instability_rps,
+                noise.gyro_bias_rw_rps2,
+            ),
+        ),
         &a.out.join("allan-gyro.svg"),
     );
     write_plot(
@@ -348,7 +322,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "Accelerometer Allan deviation",
             "m/s²",
             &cal.accel,
-            &accel_terms,
+            (
+                noise.accel_noise_mps2,
+                noise.accel_bias_instability_mps2,
+                noise.accel_bias_rw_mps3,
+            ),
         ),
         &a.out.join("allan-accel.svg"),
     );
