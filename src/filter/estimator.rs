@@ -71,8 +71,9 @@ pub struct Estimator {
     pub(crate) events: Vec<Event>,
 }
 
-/// Covariance prediction interval, s (the filter's rate; the mechanization runs every IMU step).
-const COV_INTERVAL_S: f64 = 0.01;
+/// Covariance prediction interval, s: the filter runs at 50 Hz, the mechanization every IMU
+/// step (as PX4 EKF2 runs its filter at a lower rate than its IMU; no accuracy lost on the logs).
+const COV_INTERVAL_S: f64 = 0.02;
 /// No accepted absolute position for this long (µs) means dead reckoning.
 const DEAD_RECKONING_US: u64 = 2_000_000;
 

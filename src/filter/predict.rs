@@ -14,7 +14,7 @@
 use super::config::FilterConfig;
 use super::state::{Cov, ATT, BA, BARO, BG, DECL, N, POS, VEL};
 use crate::ins::rotation::skew;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, SMatrix, Vector3};
 
 /// Process-noise densities squared (per second), from the configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,20 +40,29 @@ impl ProcessNoise {
     }
 }
 
-/// F M for the sparse F of this module (rows POS, VEL, ATT nonzero).
-fn f_times(m: &Cov, c_nb: &Matrix3<f64>, fx: &Matrix3<f64>) -> Cov {
-    let mut out = Cov::zeros();
-    out.fixed_view_mut::<3, N>(POS, 0)
-        .copy_from(&m.fixed_view::<3, N>(VEL, 0));
-    let vel_rows = -(fx * m.fixed_view::<3, N>(ATT, 0)) - c_nb * m.fixed_view::<3, N>(BA, 0);
-    out.fixed_view_mut::<3, N>(VEL, 0).copy_from(&vel_rows);
-    let att_rows = -(c_nb * m.fixed_view::<3, N>(BG, 0));
-    out.fixed_view_mut::<3, N>(ATT, 0).copy_from(&att_rows);
+// The block-sparse code below relies on the navigation errors filling rows 0..9.
+const _: () = assert!(POS == 0 && VEL == 3 && ATT == 6);
+
+/// Rows POS..ATT+3 of F·M for the sparse F of this module (F is zero in every other row):
+/// rows POS = M[VEL], rows VEL = −[f×] M[ATT] − C M[BA], rows ATT = −C M[BG].
+fn f_rows<const C: usize>(
+    m: &SMatrix<f64, N, C>,
+    c_nb: &Matrix3<f64>,
+    fx: &Matrix3<f64>,
+) -> SMatrix<f64, 9, C> {
+    let mut out = SMatrix::<f64, 9, C>::zeros();
+    out.fixed_view_mut::<3, C>(POS, 0)
+        .copy_from(&m.fixed_view::<3, C>(VEL, 0));
+    let vel_rows = -(fx * m.fixed_view::<3, C>(ATT, 0)) - c_nb * m.fixed_view::<3, C>(BA, 0);
+    out.fixed_view_mut::<3, C>(VEL, 0).copy_from(&vel_rows);
+    let att_rows = -(c_nb * m.fixed_view::<3, C>(BG, 0));
+    out.fixed_view_mut::<3, C>(ATT, 0).copy_from(&att_rows);
     out
 }
 
 /// Propagate `p` over `dt` seconds with attitude `c_nb` (body → NED DCM) and mean specific
-/// force `f_n` (NED, m/s²) over the interval.
+/// force `f_n` (NED, m/s²) over the interval. Only the blocks F touches are computed:
+/// F P lives in rows 0..9 and F P Fᵀ in the top-left 9×9 block.
 pub fn propagate_cov(
     p: &mut Cov,
     c_nb: &Matrix3<f64>,
@@ -61,20 +70,29 @@ pub fn propagate_cov(
     dt: f64,
     q: &ProcessNoise,
 ) {
+    const K: usize = 9;
     let fx = skew(f_n);
-    let fp = f_times(p, c_nb, &fx);
-    let fpft = f_times(&fp.transpose(), c_nb, &fx);
-    let mut pn = *p + (fp + fp.transpose()) * dt + fpft * (dt * dt);
+    let fp: SMatrix<f64, K, N> = f_rows(p, c_nb, &fx);
+    let fpt: SMatrix<f64, N, K> = fp.transpose();
+    let fpft: SMatrix<f64, K, K> = f_rows(&fpt, c_nb, &fx);
+    // Top-left block: P + T (F P + P Fᵀ) + T² F P Fᵀ.
+    let fp_tl = fp.fixed_view::<K, K>(0, 0);
+    let tl = p.fixed_view::<K, K>(0, 0) + (fp_tl + fp_tl.transpose()) * dt + fpft * (dt * dt);
+    p.fixed_view_mut::<K, K>(0, 0).copy_from(&tl);
+    // Off-diagonal blocks: P + T F P (and its transpose); the sensor-error block is untouched.
+    let tr = p.fixed_view::<K, { N - K }>(0, K) + fp.fixed_view::<K, { N - K }>(0, K) * dt;
+    p.fixed_view_mut::<K, { N - K }>(0, K).copy_from(&tr);
+    p.fixed_view_mut::<{ N - K }, K>(K, 0)
+        .copy_from(&tr.transpose());
     for i in 0..3 {
-        pn[(VEL + i, VEL + i)] += q.accel * dt;
-        pn[(ATT + i, ATT + i)] += q.gyro * dt;
-        pn[(BG + i, BG + i)] += q.gyro_bias * dt;
-        pn[(BA + i, BA + i)] += q.accel_bias * dt;
+        p[(VEL + i, VEL + i)] += q.accel * dt;
+        p[(ATT + i, ATT + i)] += q.gyro * dt;
+        p[(BG + i, BG + i)] += q.gyro_bias * dt;
+        p[(BA + i, BA + i)] += q.accel_bias * dt;
     }
-    pn[(BARO, BARO)] += q.baro_bias * dt;
-    pn[(DECL, DECL)] += q.declination * dt;
-    crate::kalman::update::symmetrize(&mut pn);
-    *p = pn;
+    p[(BARO, BARO)] += q.baro_bias * dt;
+    p[(DECL, DECL)] += q.declination * dt;
+    crate::kalman::update::symmetrize(p);
 }
 
 /// The dense transition matrix Φ = I + F T (for tests and documentation).
@@ -92,7 +110,7 @@ pub fn transition(c_nb: &Matrix3<f64>, f_n: &Vector3<f64>, dt: f64) -> Cov {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Rotation3, SMatrix};
+    use nalgebra::Rotation3;
 
     #[test]
     fn sparse_matches_dense() {
