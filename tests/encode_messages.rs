@@ -77,6 +77,7 @@ fn estimate() -> Estimate {
 
 fn all_messages(est: &Estimate) -> Vec<MavMessage> {
     let mut msgs = encode::estimate_messages(est);
+    msgs.push(MavMessage::ESTIMATOR_STATUS(encode::estimator_status(est)));
     msgs.push(MavMessage::HEARTBEAT(encode::heartbeat(&est.health)));
     let long = "mavins: GPS position rejected for 5.0 s, test ratio 3.2 (gate 1.0); dead reckoning";
     for t in encode::statustext(MavSeverity::MAV_SEVERITY_WARNING, long, 9) {

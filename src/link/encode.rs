@@ -344,8 +344,10 @@ pub fn statustext(severity: MavSeverity, text: &str, id: u16) -> Vec<STATUSTEXT_
     out
 }
 
-/// The estimate messages of one output cycle, in send order (GLOBAL_POSITION_INT_COV only once an
-/// origin exists).
+/// The state messages of one output cycle, in send order: ATTITUDE_QUATERNION_COV,
+/// LOCAL_POSITION_NED_COV, GLOBAL_POSITION_INT_COV (only once an origin exists), ODOMETRY.
+/// ESTIMATOR_STATUS ([`estimator_status`]) and HEARTBEAT ([`heartbeat`]) usually go at their own,
+/// lower rates.
 pub fn estimate_messages(est: &Estimate) -> Vec<MavMessage> {
     let mut out = vec![
         MavMessage::ATTITUDE_QUATERNION_COV(attitude_quaternion_cov(est)),
@@ -355,7 +357,6 @@ pub fn estimate_messages(est: &Estimate) -> Vec<MavMessage> {
         out.push(MavMessage::GLOBAL_POSITION_INT_COV(g));
     }
     out.push(MavMessage::ODOMETRY(odometry(est)));
-    out.push(MavMessage::ESTIMATOR_STATUS(estimator_status(est)));
     out
 }
 

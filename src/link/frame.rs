@@ -268,11 +268,19 @@ impl Iterator for FramesIn<'_> {
                 self.pos = self.buf.len();
                 Some(Err(e))
             }
-            Err(
-                e @ (FrameError::UnknownId { frame_len, .. }
-                | FrameError::Payload { frame_len, .. }),
-            ) => {
-                // A well-formed frame we cannot (or need not) decode: step over it whole.
+            Err(e @ FrameError::Payload { frame_len, .. }) => {
+                // Valid checksum, payload not decodable: step over the frame whole.
+                self.pos += frame_len;
+                Some(Err(e))
+            }
+            Err(e @ FrameError::UnknownId { frame_len, .. })
+                if rest
+                    .get(frame_len)
+                    .is_none_or(|&b| b == MAGIC_V1 || b == MAGIC_V2)
+                    && frame_len <= rest.len() =>
+            {
+                // No CRC_EXTRA to check it with: believe the length only when the datagram ends
+                // there or another frame starts there.
                 self.pos += frame_len;
                 Some(Err(e))
             }
@@ -379,6 +387,24 @@ mod tests {
         dgram.extend_from_slice(&a);
         let good = frames_in(&dgram).filter(Result::is_ok).count();
         assert_eq!(good, 2);
+    }
+
+    #[test]
+    fn garbage_that_looks_like_an_unknown_frame_does_not_swallow_the_next_frame() {
+        let mut good = Vec::new();
+        let header = MavHeader {
+            sequence: 5,
+            ..MavHeader::default()
+        };
+        encode_v2(&header, &heartbeat(), &mut good);
+        // 0xFD, length 9: read as a frame, its 21 bytes would cover the start of `good`, and its
+        // message id (bytes 7..10 = good's flags and sequence: 0x050000) is in no dialect.
+        assert_eq!(crc_extra(0x05_0000), None);
+        let mut dgram = vec![MAGIC_V2, 0x09, 0x00, 0x55, 0xAA];
+        dgram.extend_from_slice(&good);
+        let ok: Vec<_> = frames_in(&dgram).filter_map(Result::ok).collect();
+        assert_eq!(ok.len(), 1);
+        assert_eq!(ok[0].msg, heartbeat());
     }
 
     #[test]
