@@ -142,7 +142,7 @@ pub fn replay_reader<R: Read>(
             };
             for m in &msgs {
                 messages_out += 1;
-                if let Err(e) = w.write_message(frame.rx_us, &header, m) {
+                if let Err(e) = w.write_numbered(frame.rx_us, &header, m) {
                     io_err.get_or_insert((opts.out_tlog.clone().unwrap_or_default(), e));
                 }
             }
