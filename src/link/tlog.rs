@@ -187,6 +187,33 @@ impl<R: Read> TlogReader<R> {
         }
     }
 
+    /// A stamp more than a day from the previous one is believed (a log appended across sessions)
+    /// when its record and the one after it both have valid checksums and stamps within a day of
+    /// each other.
+    fn new_session_at(&self, at: usize) -> bool {
+        let valid_record = |at: usize| -> Option<(u64, usize)> {
+            let b = self.buf.get(at..)?;
+            let stamp = read_stamp(b.get(..STAMP_LEN)?);
+            if !(MIN_PLAUSIBLE_US..MAX_PLAUSIBLE_US).contains(&stamp) {
+                return None;
+            }
+            let raw = frame::split_frame(&b[STAMP_LEN..]).ok()?;
+            Some((stamp, STAMP_LEN + raw.bytes.len()))
+        };
+        let Some((stamp, len)) = valid_record(at) else {
+            return false;
+        };
+        let confirmed = valid_record(at + len)
+            .is_some_and(|(next, _)| next.abs_diff(stamp) <= MAX_STAMP_STEP_US);
+        if confirmed {
+            tracing::info!(
+                "tlog: receive time jumps from {:?} to {stamp} µs: new recording session",
+                self.prev_rx_us
+            );
+        }
+        confirmed
+    }
+
     /// Does a record plausibly start at `at` (stamp + magic), or does the data end exactly there?
     fn record_or_end_at(&self, at: usize) -> bool {
         let rest = self.buf.len().saturating_sub(at);
@@ -252,7 +279,7 @@ impl<R: Read> Iterator for TlogReader<R> {
                 return None;
             }
             let stamp = read_stamp(&self.buf[self.pos..]);
-            if !self.plausible_stamp(stamp) {
+            if !self.plausible_stamp(stamp) && !self.new_session_at(self.pos) {
                 self.skip_byte(false);
                 continue;
             }
@@ -474,6 +501,33 @@ mod tests {
             Some("device gone".to_owned())
         );
         assert_eq!(r.stats().skipped_bytes, 0);
+    }
+
+    #[test]
+    fn a_log_appended_days_later_is_read_through() {
+        let mut bytes = sample_log(30);
+        let later: Vec<u8> = {
+            let mut w = TlogWriter::new(Vec::new());
+            for f in TlogReader::new(bytes.as_slice()) {
+                w.write_raw(f.rx_us + 10 * 86_400_000_000, &f.raw)
+                    .expect("vec write");
+            }
+            w.into_inner()
+        };
+        bytes.extend_from_slice(&later);
+        let mut r = TlogReader::new(bytes.as_slice());
+        assert_eq!(r.by_ref().count(), 60);
+        assert_eq!(r.stats().skipped_bytes, 0);
+        // A lone record with a stamp flipped days away is still refused.
+        let mut flipped = sample_log(30);
+        let lens: Vec<usize> = TlogReader::new(flipped.as_slice())
+            .map(|f| STAMP_LEN + f.raw.len())
+            .collect();
+        let start_10: usize = lens[..10].iter().sum();
+        flipped[start_10 + 2] ^= 0x01; // bit 40 of record 10's stamp: +12.7 days
+        let mut r = TlogReader::new(flipped.as_slice());
+        assert_eq!(r.by_ref().count(), 29);
+        assert_eq!(r.stats().skipped_bytes, lens[10] as u64);
     }
 
     #[test]
