@@ -7,11 +7,13 @@
 //! Guarantees of [`TlogReader`]:
 //! - never panics, whatever the bytes;
 //! - every frame it yields had a valid magic, length, CRC (with CRC_EXTRA) and a plausible timestamp
-//!   (between 2000 and 2100, and within a day of the previous record);
+//!   (between 2000 and 2100, and within a day of the previous record unless that record and the
+//!   next both check out — a log appended across recording sessions);
 //! - after corrupt or truncated data it scans forward byte by byte to the next plausible
 //!   timestamp + magic + valid CRC and carries on; what it skipped is counted in [`ReadStats`];
-//! - frames with a message id outside the `ardupilotmega` dialect (PX4 sends 8, 380, 410, 411, 436)
-//!   are stepped over whole when the record after them also looks right, and counted per id;
+//! - frames with a message id outside the `ardupilotmega` dialect are stepped over whole when the
+//!   record after them also looks right, and counted per id (PX4's ids 8, 380, 410, 411, 436, unknown
+//!   to pymavlink, are in this crate's newer dialect and decode);
 //! - an I/O error other than end-of-file ends the iteration and is kept for [`TlogReader::io_error`].
 
 use std::collections::BTreeMap;
