@@ -180,13 +180,9 @@ fn rates_match_the_readme() {
     }
 }
 
-#[test]
-fn static_means_match_gravity_earth_field_and_site_pressure() {
-    let d = decode("static.tlog");
-    let mean = |xs: Vec<f64>| xs.iter().sum::<f64>() / xs.len() as f64;
-    let mut acc = Vec::new();
-    let mut mag = Vec::new();
-    let mut baro = Vec::new();
+/// Norms of accel (m/s²) and magnetic field (gauss), and pressures (Pa), in sample order.
+fn static_series(d: &Decoded) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let (mut acc, mut mag, mut baro) = (Vec::new(), Vec::new(), Vec::new());
     for s in &d.samples {
         match &s.data {
             SampleData::Imu(i) => acc.push(i.accel_mps2.norm()),
@@ -195,37 +191,33 @@ fn static_means_match_gravity_earth_field_and_site_pressure() {
             _ => {}
         }
     }
-    // README: z ≈ −1001 mG at rest → 9.816 m/s²; |B| ≈ 573 mGauss; press_abs 945.03 hPa.
-    assert_between("static |accel| m/s²", mean(acc), 9.78, 9.83);
-    assert_between("static |B| gauss", mean(mag), 0.56, 0.59);
-    assert_between("static baro Pa", mean(baro), 94_300.0, 94_700.0);
+    (acc, mag, baro)
+}
 
-    let d = decode("px4-static.tlog");
-    let acc: Vec<f64> = d
-        .samples
-        .iter()
-        .filter_map(|s| match &s.data {
-            SampleData::Imu(i) => Some(i.accel_mps2.norm()),
-            _ => None,
-        })
-        .collect();
-    assert_between("px4-static |accel| m/s²", mean(acc), 9.6, 10.0);
-    let mag: Vec<f64> = d
-        .samples
-        .iter()
-        .filter_map(|s| match &s.data {
-            SampleData::Mag(m) => Some(m.field_gauss.norm()),
-            _ => None,
-        })
-        .collect();
-    // HIGHRES_IMU mag in gauss, emitted only when its fields_updated bits say so (~14 Hz, not 197).
-    assert_between("px4-static |B| gauss", mean(mag.clone()), 0.45, 0.65);
+fn mean(xs: &[f64]) -> f64 {
+    xs.iter().sum::<f64>() / xs.len() as f64
+}
+
+#[test]
+fn static_means_match_gravity_earth_field_and_site_pressure() {
+    // README: z ≈ −1001 mG at rest → 9.816 m/s²; |B| ≈ 573 mGauss; press_abs 945.03 hPa.
+    let (acc, mag, baro) = static_series(&decode("static.tlog"));
+    assert_between("static |accel| m/s²", mean(&acc), 9.78, 9.83);
+    assert_between("static |B| gauss", mean(&mag), 0.56, 0.59);
+    assert_between("static baro Pa", mean(&baro), 94_300.0, 94_700.0);
+
+    // PX4 SIH: accel with its EKF2 bias removed; HIGHRES_IMU mag in gauss, emitted only when its
+    // fields_updated bits say so (~14 Hz, not 197); site near Montreal at 32 m.
+    let (acc, mag, baro) = static_series(&decode("px4-static.tlog"));
+    assert_between("px4-static |accel| m/s²", mean(&acc), 9.6, 10.0);
+    assert_between("px4-static |B| gauss", mean(&mag), 0.45, 0.65);
     assert!(
-        mag.len() < d.stats.imu as usize / 5,
+        mag.len() < acc.len() / 5,
         "{} mag of {} imu",
         mag.len(),
-        d.stats.imu
+        acc.len()
     );
+    assert_between("px4-static baro Pa", mean(&baro), 100_500.0, 101_300.0);
 }
 
 /// Horizontal distance between two lat/lon points (rad), m, on a sphere of the WGS-84 mean radius.

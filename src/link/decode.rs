@@ -78,7 +78,7 @@ const U16_UNKNOWN: u16 = u16::MAX;
 const HIGHRES_MAG_BITS: u16 = 0x1C0;
 
 /// Which IMU message is the primary inertial stream.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum ImuStream {
     /// RAW_IMU for ArduPilot and unknown autopilots, HIGHRES_IMU for PX4.
@@ -572,21 +572,8 @@ impl Ctx<'_> {
         if raw_us >= UNIX_TIME_US {
             return Some(self.dec.timeline.latest_us().unwrap_or(0));
         }
-        match self.dec.timeline.place(key, raw_us) {
-            Placed::At(t) => Some(t),
-            Placed::AfterReboot(t) => {
-                self.dec.stats.reboots += 1;
-                Some(t)
-            }
-            Placed::OutOfOrder => {
-                self.dec.stats.out_of_order += 1;
-                None
-            }
-            Placed::Jumped => {
-                self.dec.stats.time_jumps += 1;
-                None
-            }
-        }
+        let placed = self.dec.timeline.place(key, raw_us);
+        self.settle(placed)
     }
 
     /// Place an IMU stamp: the primary stream defines reboots; secondaries are ordinary streams.
@@ -594,20 +581,28 @@ impl Ctx<'_> {
         if stream != self.dec.primary_imu() {
             return self.place(key, raw_us);
         }
-        match self.dec.timeline.place_imu(raw_us, self.rx_us) {
+        let placed = self.dec.timeline.place_imu(raw_us, self.rx_us);
+        self.settle(placed)
+    }
+
+    /// Count what the timeline said; after a reboot the per-epoch memory (GPS repeats, wheel
+    /// distances) starts again.
+    fn settle(&mut self, placed: Placed) -> Option<u64> {
+        let stats = &mut self.dec.stats;
+        match placed {
             Placed::At(t) => Some(t),
             Placed::AfterReboot(t) => {
-                self.dec.stats.reboots += 1;
+                stats.reboots += 1;
                 self.dec.last_gps_fix_us.clear();
                 self.dec.last_wheels = None;
                 Some(t)
             }
             Placed::OutOfOrder => {
-                self.dec.stats.out_of_order += 1;
+                stats.out_of_order += 1;
                 None
             }
             Placed::Jumped => {
-                self.dec.stats.time_jumps += 1;
+                stats.time_jumps += 1;
                 None
             }
         }
