@@ -31,7 +31,7 @@ enum Command {
     Config(cli::config::Args),
     /// The built-in simulated vehicle and mavins together over loopback UDP, scored against truth
     /// (--tlog FILE: fast mode; --compare: the scenario × filter RMSE table).
-    Sim(cli::sim::Args),
+    Sim(Box<cli::sim::Args>),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -43,6 +43,6 @@ fn main() -> anyhow::Result<()> {
         Command::Calibrate(a) => cli::calibrate::run(a),
         Command::Run(a) => cli::run::run(a),
         Command::Config(a) => cli::config::run(a),
-        Command::Sim(a) => cli::sim::run(a),
+        Command::Sim(a) => cli::sim::run(*a),
     }
 }
