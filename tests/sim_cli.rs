@@ -10,7 +10,7 @@ use mavins_sitl::{NoiseProfile, Scenario, SimConfig, Simulator};
 use nalgebra::{Quaternion, UnitQuaternion};
 use std::collections::HashMap;
 use std::net::UdpSocket;
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 const LISTENER: &str = r#"
@@ -52,6 +52,19 @@ fn free_udp_port() -> u16 {
         .port()
 }
 
+/// `mavins sim ARGS --gcs udpout:127.0.0.1:PORT` with its output captured.
+fn spawn_sim(args: &[&str], gcs_port: u16) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_mavins"))
+        .arg("sim")
+        .args(args)
+        .args(["--gcs", &format!("udpout:127.0.0.1:{gcs_port}")])
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("mavins runs")
+}
+
 fn numbers(fields: &[&str]) -> Vec<f64> {
     fields
         .iter()
@@ -83,15 +96,20 @@ fn sim_streams_estimates_that_pymavlink_decodes_and_truth_confirms() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let _ = std::fs::remove_file(&ready);
-    let child = Command::new(env!("CARGO_BIN_EXE_mavins"))
-        .args(["sim", "--scenario", "box", "--seed", "5", "--speedup", "20"])
-        .args(["--duration", &duration_s.to_string()])
-        .args(["--gcs", &format!("udpout:127.0.0.1:{port}")])
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("mavins runs");
+    let duration = duration_s.to_string();
+    let child = spawn_sim(
+        &[
+            "--scenario",
+            "box",
+            "--seed",
+            "5",
+            "--speedup",
+            "20",
+            "--duration",
+            &duration,
+        ],
+        port,
+    );
     let heard = listener.join().expect("listener thread");
     let out = child.wait_with_output().expect("mavins exits");
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -206,14 +224,7 @@ fn sim_streams_estimates_that_pymavlink_decodes_and_truth_confirms() {
 #[test]
 fn ctrl_c_stops_the_flight_cleanly() {
     let port = free_udp_port();
-    let child = Command::new(env!("CARGO_BIN_EXE_mavins"))
-        .args(["sim", "--scenario", "fig8", "--speedup", "2"])
-        .args(["--gcs", &format!("udpout:127.0.0.1:{port}")])
-        .env("RUST_LOG", "warn")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("mavins runs");
+    let child = spawn_sim(&["--scenario", "fig8", "--speedup", "2"], port);
     std::thread::sleep(Duration::from_secs(3));
     let killed = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
