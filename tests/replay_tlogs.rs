@@ -142,9 +142,13 @@ fn gps_glitches_are_rejected_and_gps_taken_back() {
 }
 
 #[test]
-fn noisy_box_beats_ekf3_horizontally() {
+fn noisy_box_beats_ekf3_with_honest_covariance() {
+    // ~1 m of time-correlated GPS error, 0.4 m baro noise, noisy IMU, wind.
     let (_, s) = run("noisy-box.tlog");
     check_against_autopilot("noisy-box", &s);
+    check_covariance_honest("noisy-box", &s);
+    let (m, a) = (s.mavins_airborne.values, s.autopilot_airborne.values);
+    assert!(m[4] <= a[4], "vertical {} > autopilot {}", m[4], a[4]);
 }
 
 #[test]

@@ -138,7 +138,7 @@ impl Default for FilterConfig {
             gps_pos_sd_min_m: 0.5,
             gps_alt_sd_min_m: 3.0,
             gps_vel_sd_min_mps: 0.2,
-            gps_error_corr_s: 1.0,
+            gps_error_corr_s: 2.0,
             gps_delay_ms: 80.0,
             gps_min_fix: 3,
             gps_origin_max_hacc_m: 5.0,
