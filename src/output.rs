@@ -103,11 +103,7 @@ impl OutputStream {
             self.next_heartbeat_us = next_slot(t, 1_000_000);
         }
         if t >= self.next_estimate_us {
-            for m in encode::estimate_messages(est) {
-                if !matches!(m, MavMessage::ESTIMATOR_STATUS(_)) {
-                    out.push(m);
-                }
-            }
+            out.extend(encode::estimate_messages(est));
             self.next_estimate_us = next_slot(t, self.estimate_period_us);
         }
         if t >= self.next_status_us {

@@ -49,7 +49,7 @@ fn feed_still(est: &mut Estimator, t0: u64, secs: u64, north_offset_m: f64) -> u
     let mut t = t0;
     while t < t0 + secs * 1_000_000 {
         est.push(&imu(t));
-        if t % 50_000 == 0 {
+        if t.is_multiple_of(50_000) {
             est.push(&sample(
                 t,
                 SampleData::Baro(Baro {
@@ -64,7 +64,7 @@ fn feed_still(est: &mut Estimator, t0: u64, secs: u64, north_offset_m: f64) -> u
                 }),
             ));
         }
-        if t % 200_000 == 0 {
+        if t.is_multiple_of(200_000) {
             est.push(&gps(t, north_offset_m));
         }
         t += 5_000;
