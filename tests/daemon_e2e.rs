@@ -384,14 +384,14 @@ fn ground_station_decodes_every_output_type_with_sane_values() {
     let v50 = percentile(v_err, 0.5);
     eprintln!("against SIM_STATE: attitude {att50:.2}° median {att95:.2}° p95; horizontal {h50:.2} m median {h95:.2} m p95; vertical {v50:.2} m median");
     assert!(
-        att50 < 2.0 && att95 < 6.0,
+        att50 < 1.0 && att95 < 3.0,
         "attitude error {att50:.2}° / {att95:.2}°"
     );
     assert!(
-        h50 < 2.0 && h95 < 6.0,
+        h50 < 0.5 && h95 < 1.5,
         "horizontal error {h50:.2} m / {h95:.2} m"
     );
-    assert!(v50 < 2.0, "vertical error {v50:.2} m");
+    assert!(v50 < 0.5, "vertical error {v50:.2} m");
 }
 
 /// Debug text of every estimate-stream message from our component, with multiplicity.
@@ -558,9 +558,12 @@ fn library_run_binds_port_zero_and_publishes_estimates() {
             .expect("gcs socket");
         let opts = mavins::daemon::RunOptions {
             autopilot: "udpin:127.0.0.1:0".parse().expect("endpoint"),
-            gcs: vec![format!("udpout:{}", gcs.local_addr().expect("addr"))
-                .parse()
-                .expect("endpoint")],
+            gcs: vec![
+                format!("udpout:{}", gcs.local_addr().expect("addr"))
+                    .parse()
+                    .expect("endpoint"),
+                "tcpin:127.0.0.1:0".parse().expect("endpoint"),
+            ],
             record: None,
         };
         let daemon = mavins::daemon::Daemon::bind(mavins::config::Config::default(), opts)
@@ -568,6 +571,17 @@ fn library_run_binds_port_zero_and_publishes_estimates() {
             .expect("bind");
         let ap = daemon.local_addrs().autopilot.expect("bound address");
         assert_ne!(ap.port(), 0, "port 0 resolved");
+        // A TCP ground station: reads the byte stream until the daemon closes it.
+        let tcp_at = daemon.local_addrs().gcs[1].expect("tcpin bound");
+        let tcp_gcs = tokio::spawn(async move {
+            use tokio::io::AsyncReadExt;
+            let mut stream = tokio::net::TcpStream::connect(tcp_at)
+                .await
+                .expect("connect");
+            let mut bytes = Vec::new();
+            let _ = stream.read_to_end(&mut bytes).await;
+            bytes
+        });
         let mut estimates = daemon.estimates();
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let task = tokio::spawn(daemon.run(async {
@@ -617,6 +631,17 @@ fn library_run_binds_port_zero_and_publishes_estimates() {
             "{est:?}"
         );
         assert!((est.q_nb.angle_to(&t.q)).to_degrees() < 3.0);
+        let tcp_bytes = tcp_gcs.await.expect("tcp ground station");
+        let mut framer = mavins::daemon::framing::Framer::default();
+        let mut tcp_estimates = 0;
+        framer.push(&tcp_bytes, false, &mut |_, m| {
+            tcp_estimates += usize::from(matches!(m, MavMessage::ATTITUDE_QUATERNION_COV(_)));
+        });
+        assert!(
+            tcp_estimates > 1000,
+            "{tcp_estimates} ATTITUDE_QUATERNION_COV over tcpin"
+        );
+        assert_eq!(framer.stats().bad_bytes, 0, "the TCP stream frames cleanly");
         let mut buf = [0_u8; 512];
         let n = tokio::time::timeout(Duration::from_secs(1), gcs.recv(&mut buf)).await;
         assert!(n.is_ok(), "nothing reached the ground station socket");

@@ -16,6 +16,8 @@
 //! 2. Load at 200 Hz: the next 30 s of the simulation paced in real time; CPU share from
 //!    /proc/PID/stat (utime + stime over wall time), RSS from /proc/PID/status (VmRSS, VmHWM),
 //!    and the same latency measure without lock-step.
+//! 3. The daemon's own figure for the whole run (its session summary): reader task got the
+//!    datagram → last output frame handed to the socket.
 
 use std::collections::HashMap;
 use std::net::UdpSocket;
@@ -82,14 +84,28 @@ fn output_time(buf: &[u8]) -> Option<u64> {
     })
 }
 
-struct Daemon(Child);
+/// The daemon process; stopped with SIGINT (also when the benchmark bails out early).
+struct Daemon(Option<Child>);
+
+impl Daemon {
+    /// SIGINT, wait, and return what it printed (the session summary).
+    fn stop(&mut self) -> String {
+        let Some(child) = self.0.take() else {
+            return String::new();
+        };
+        let _ = Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status();
+        child
+            .wait_with_output()
+            .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
+            .unwrap_or_default()
+    }
+}
 
 impl Drop for Daemon {
     fn drop(&mut self) {
-        let _ = Command::new("kill")
-            .args(["-INT", &self.0.id().to_string()])
-            .status();
-        let _ = self.0.wait();
+        self.stop();
     }
 }
 
@@ -133,10 +149,10 @@ fn main() -> anyhow::Result<()> {
         .arg("--config")
         .arg(&config)
         .env("RUST_LOG", "warn")
-        .stdout(Stdio::null())
+        .stdout(Stdio::piped())
         .spawn()?;
     let pid = child.id();
-    let _daemon = Daemon(child);
+    let mut daemon = Daemon(Some(child));
     std::thread::sleep(Duration::from_millis(300));
     let sock = UdpSocket::bind("127.0.0.1:0")?;
     sock.connect(("127.0.0.1", ap_port))?;
@@ -239,6 +255,13 @@ fn main() -> anyhow::Result<()> {
         "paced latency, IMU datagram sent → its output datagram received: {}",
         percentiles(lat)
     );
+    let summary = daemon.stop();
+    for line in summary
+        .lines()
+        .filter(|l| l.contains("latency") || l.starts_with("frames in"))
+    {
+        println!("daemon summary: {line}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())
 }

@@ -80,7 +80,14 @@ impl Framer {
                     }
                     pos += len;
                 }
-                Err(FrameError::UnknownId { frame_len, .. }) => {
+                // A frame of a message outside the dialect (PX4 sends some) is stepped over whole
+                // when it ends where the data ends or where another frame starts; otherwise the
+                // "header" was noise, and is skipped like any corruption.
+                Err(FrameError::UnknownId { frame_len, .. })
+                    if rest
+                        .get(frame_len)
+                        .is_none_or(|&b| b == MAGIC_V1 || b == MAGIC_V2) =>
+                {
                     self.stats.unknown_ids += 1;
                     pos += frame_len.max(1);
                 }

@@ -8,7 +8,7 @@
 //!   clock, autopilot liveness, the periodic status line.
 //! - [`streams`]: SET_MESSAGE_INTERVAL requests, their COMMAND_ACKs, the rates actually received.
 //! - [`record`]: `--record` tlog of every frame in and out; [`summary`]: the end-of-session report;
-//!   [`config`]: `[daemon]` settings.
+//!   [`config`]: `[daemon]` settings; [`latency`]: receive-to-send latency histogram.
 //!
 //! Library use (tests, `mavins sim`): [`Daemon::bind`] opens the links (port 0 allowed; the bound
 //! addresses are in [`Daemon::local_addrs`]) and hands out a [`tokio::sync::watch`] receiver of the
@@ -18,6 +18,7 @@
 pub mod config;
 pub mod connection;
 pub mod framing;
+pub mod latency;
 pub mod record;
 mod session;
 pub mod streams;

@@ -12,6 +12,7 @@ use tokio::sync::{mpsc, watch};
 
 use super::connection::{Inbound, Link, SendOutcome};
 use super::framing::{Framer, FramingStats};
+use super::latency::LatencyHistogram;
 use super::record::Recorder;
 use super::streams::StreamRequester;
 use super::summary::{MessageCounts, SessionSummary};
@@ -94,6 +95,7 @@ pub(super) struct Session {
     bytes_in: u64,
     send_dropped: u64,
     estimates_out: u64,
+    latency: LatencyHistogram,
     started: Instant,
     next_heartbeat: Instant,
     next_status: Instant,
@@ -153,6 +155,7 @@ impl Session {
             bytes_in: 0,
             send_dropped: 0,
             estimates_out: 0,
+            latency: LatencyHistogram::default(),
             started: now,
             next_heartbeat: now,
             next_status: now + status,
@@ -195,8 +198,12 @@ impl Session {
         framer.push(&chunk.data, datagram, &mut |raw, msg| {
             frames.push((raw.bytes.to_vec(), raw.header, msg));
         });
+        let sent_before = self.tx_counts.frames;
         for (raw, header, msg) in frames {
             self.on_frame(chunk.link, chunk.rx_us, &raw, &header, &msg);
+        }
+        if self.tx_counts.frames > sent_before {
+            self.latency.add(chunk.rx_at.elapsed());
         }
     }
 
@@ -475,6 +482,7 @@ impl Session {
             counters: est.counters(),
             aid: est.estimate().map(|e| e.aid),
             estimates: self.estimates_out,
+            latency: self.latency.figures(),
             events: self.all_events,
             autopilot_losses: self.live.losses,
             streams: self.streams.reports(),

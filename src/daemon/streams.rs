@@ -198,6 +198,12 @@ impl StreamRequester {
                 }
             }
         }
+        // Rates first, so a short stream is asked again in this same poll.
+        let window = now.duration_since(self.window_start);
+        if window >= secs(self.cfg.rate_check_s) {
+            self.check_rates(window.as_secs_f64(), events);
+            self.window_start = now;
+        }
         if self.pending.is_none() {
             if let Some(i) = self
                 .streams
@@ -217,11 +223,6 @@ impl StreamRequester {
                 tracing::debug!("SET_MESSAGE_INTERVAL {} {} Hz sent", r.name, r.asked_hz);
                 self.pending = Some((i, now));
             }
-        }
-        let window = now.duration_since(self.window_start);
-        if window >= secs(self.cfg.rate_check_s) {
-            self.check_rates(window.as_secs_f64(), events);
-            self.window_start = now;
         }
     }
 

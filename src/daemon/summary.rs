@@ -5,6 +5,7 @@ use std::fmt;
 use std::path::PathBuf;
 
 use super::framing::FramingStats;
+use super::latency::LatencyFigures;
 use super::streams::{RequestState, StreamReport};
 use super::DaemonEvent;
 use crate::estimate::{AidKind, AidStatus};
@@ -37,6 +38,8 @@ pub struct SessionSummary {
     pub aid: Option<[AidStatus; 10]>,
     /// Estimates produced on the output schedule.
     pub estimates: u64,
+    /// Receive → send latency of the inputs that produced output (inside the daemon).
+    pub latency: LatencyFigures,
     /// Estimator and daemon events, in order.
     pub events: Vec<DaemonEvent>,
     pub autopilot_losses: u64,
@@ -107,6 +110,12 @@ impl fmt::Display for SessionSummary {
             f,
             "estimator: {} IMU steps, {} IMU rejected, {} IMU gaps, {} samples ignored, {} too old; {} estimates",
             c.imu_steps, c.imu_rejected, c.imu_gaps, c.samples_ignored, c.samples_too_old, self.estimates
+        )?;
+        let l = &self.latency;
+        writeln!(
+            f,
+            "receive → send latency over {} inputs that produced output: p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+            l.count, l.p50_us, l.p99_us, l.max_us
         )?;
         let d = &self.decode;
         writeln!(
