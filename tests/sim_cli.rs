@@ -77,7 +77,7 @@ fn sim_streams_estimates_that_pymavlink_decodes_and_truth_confirms() {
     let duration_s = 40.0;
     let port = free_udp_port();
     // The listener (until the stream has been quiet for 3 s, at most 30 s) signals with a file
-    // once its socket is bound; at 20x a late listener would miss seconds of flight.
+    // once its socket is bound; at 10x a late listener would miss seconds of flight.
     let ready = std::env::temp_dir().join(format!(
         "mavins-sim-cli-{}-{port}.ready",
         std::process::id()
@@ -104,7 +104,7 @@ fn sim_streams_estimates_that_pymavlink_decodes_and_truth_confirms() {
             "--seed",
             "5",
             "--speedup",
-            "20",
+            "10",
             "--duration",
             &duration,
         ],
@@ -169,7 +169,7 @@ fn sim_streams_estimates_that_pymavlink_decodes_and_truth_confirms() {
         n("ESTIMATOR_STATUS")
     );
     assert!(
-        n("HEARTBEAT") as f64 >= 0.5 * duration_s / 20.0,
+        n("HEARTBEAT") as f64 >= 0.5 * duration_s / 10.0,
         "HEARTBEAT {}",
         n("HEARTBEAT")
     );
