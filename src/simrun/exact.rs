@@ -146,3 +146,105 @@ impl NavErrors {
         v.is_finite().then_some(v)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimate::{AidStatus, Health};
+    use crate::ins::earth::metres_per_radian;
+    use crate::ins::rotation::quat_from_rotvec;
+    use crate::report::score::score;
+    use mavins_sitl::{NoiseProfile, Scenario};
+
+    /// An estimate that is truth displaced by known errors (truth − estimate = `dp`, `dv`, `dth`),
+    /// with a diagonal covariance of standard deviations `sd`.
+    fn displaced(
+        truth: &ExactTruth,
+        t_us: u64,
+        dp: Vector3<f64>,
+        dv: Vector3<f64>,
+        dth: Vector3<f64>,
+        sd: [f64; 9],
+    ) -> Estimate {
+        let t = truth.at_us(t_us);
+        let (mn, me) = metres_per_radian(t.lat_rad, t.alt_msl_m);
+        let mut cov = NavCovariance::zeros();
+        for (i, s) in sd.iter().enumerate() {
+            cov[(i, i)] = s * s;
+        }
+        Estimate {
+            t_us,
+            lat_rad: t.lat_rad - dp.x / mn,
+            lon_rad: t.lon_rad - dp.y / me,
+            alt_msl_m: t.alt_msl_m + dp.z,
+            pos_ned_m: Vector3::zeros(),
+            origin: None,
+            vel_ned_mps: t.vel_ned_mps - dv,
+            // q_true = exp(δθ) ⊗ q̂  ⇔  q̂ = exp(−δθ) ⊗ q_true.
+            q_nb: quat_from_rotvec(&-dth) * t.q_nb,
+            rates_rps: Vector3::zeros(),
+            gyro_bias_rps: Vector3::zeros(),
+            accel_bias_mps2: Vector3::zeros(),
+            cov,
+            gyro_bias_sd_rps: Vector3::zeros(),
+            accel_bias_sd_mps2: Vector3::zeros(),
+            health: Health::default(),
+            aid: [AidStatus::default(); 10],
+        }
+    }
+
+    #[test]
+    fn known_errors_are_recovered_with_their_nees() {
+        let truth =
+            ExactTruth::new(&SimConfig::new(Scenario::Box, 1, NoiseProfile::Clean)).expect("truth");
+        let (dp, dv) = (Vector3::new(3.0, -4.0, 1.5), Vector3::new(0.5, 0.0, -0.2));
+        let dth = Vector3::new(0.0, 0.0, 1f64.to_radians());
+        let sd = [2.0, 2.0, 1.0, 0.5, 0.5, 0.5, 0.01, 0.01, 0.02];
+        let e = truth.errors(&displaced(&truth, 60_000_000, dp, dv, dth, sd));
+        assert!((e.groups[0] - dp).norm() < 1e-3, "{:?}", e.groups[0]);
+        assert!((e.groups[1] - dv).norm() < 1e-12);
+        assert!((e.groups[2] - dth).norm() < 1e-12);
+        assert!((e.horizontal_m() - 5.0).abs() < 1e-3);
+        assert!((e.vertical_m() - 1.5).abs() < 1e-3);
+        assert!((e.attitude_deg() - 1.0).abs() < 1e-9);
+        assert!((e.horizontal_3sd_m() - 3.0 * 8f64.sqrt()).abs() < 1e-12);
+        // eᵀP⁻¹e with a diagonal P: Σ eᵢ²/σᵢ².
+        let want = [
+            9.0 / 4.0 + 16.0 / 4.0 + 2.25,
+            1.0 + 0.16,
+            (1f64.to_radians() / 0.02).powi(2),
+        ];
+        for (g, w) in want.iter().enumerate() {
+            let got = e.nees(g).expect("invertible");
+            assert!((got - w).abs() < 1e-3 * w, "group {g}: {got} vs {w}");
+        }
+    }
+
+    #[test]
+    fn a_track_of_displaced_estimates_scores_to_the_displacement() {
+        let truth =
+            ExactTruth::new(&SimConfig::new(Scenario::Box, 1, NoiseProfile::Clean)).expect("truth");
+        let dp = Vector3::new(0.6, 0.8, 0.0);
+        let mut track = Track::default();
+        for k in 0..1400u64 {
+            let est = displaced(
+                &truth,
+                1_000_000 + k * 100_000,
+                dp,
+                Vector3::zeros(),
+                Vector3::zeros(),
+                [1.0; 9],
+            );
+            truth.add_to_track(&mut track, &est);
+            // A repeat of the same time is skipped.
+            truth.add_to_track(&mut track, &est);
+        }
+        truth.close_track(&mut track);
+        assert_eq!(track.estimates.len(), 1400);
+        let s = score(&track).expect("scored");
+        assert!(s.airborne_s > 60.0, "airborne {} s", s.airborne_s);
+        let horiz = s.mavins_whole.values[3];
+        assert!((horiz - 1.0).abs() < 1e-3, "horizontal RMSE {horiz}");
+        assert!(s.mavins_whole.values[6].abs() < 1e-9, "down velocity RMSE");
+    }
+}
