@@ -69,13 +69,15 @@ fn fly(sim: &SimConfig, cfg: &Config) -> Flight {
 
 /// Per-flight time averages of NEES (position, velocity, attitude) and NIS (GPS position,
 /// GPS velocity, baro), with the NIS dimension of each source.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct FlightStats {
     nees: [f64; 3],
     nis: [f64; 3],
     nis_dof: [u8; 3],
     /// Fraction of individual NEES samples below the χ²₃ 95 % point.
     nees_below_95: [f64; 3],
+    /// NEES of the first estimate of each whole second from `SETTLE_S` (index = second − SETTLE_S).
+    nees_each_s: Vec<[f64; 3]>,
 }
 
 fn stats(f: &Flight) -> FlightStats {
@@ -88,6 +90,13 @@ fn stats(f: &Flight) -> FlightStats {
                 acc.1 += 1;
                 acc.2 += (v <= q95) as usize;
             }
+        }
+    }
+    let mut nees_each_s: Vec<[f64; 3]> = Vec::new();
+    for e in f.errors.iter().filter(|e| e.t_s >= SETTLE_S) {
+        let k = (e.t_s - SETTLE_S).floor() as usize;
+        if k == nees_each_s.len() {
+            nees_each_s.push([0, 1, 2].map(|g| e.nees(g).unwrap_or(f64::NAN)));
         }
     }
     let mut nis = [(0.0, 0usize); 3];
@@ -115,11 +124,14 @@ fn stats(f: &Flight) -> FlightStats {
         nis: nis.map(|(s, n)| avg(s, n)),
         nis_dof: dof,
         nees_below_95: nees.map(|(_, n, k)| avg(k as f64, n)),
+        nees_each_s,
     }
 }
 
 /// Flights of one scenario over `SEEDS` seeds, on two worker threads.
-fn monte_carlo(scenario: Scenario) -> Vec<FlightStats> {
+/// Seeds `first_seed ..` (each scenario its own range: the sensors' random streams depend only on
+/// the seed, so shared seeds would give every scenario the same baro and GPS noise).
+fn monte_carlo(scenario: Scenario, first_seed: u64) -> Vec<FlightStats> {
     let cfg = Config::default();
     let next = AtomicUsize::new(0);
     let out = Mutex::new(Vec::new());
@@ -130,7 +142,7 @@ fn monte_carlo(scenario: Scenario) -> Vec<FlightStats> {
                 if seed >= SEEDS {
                     break;
                 }
-                let mut sim = SimConfig::new(scenario, 1000 + seed, NoiseProfile::Realistic);
+                let mut sim = SimConfig::new(scenario, first_seed + seed, NoiseProfile::Realistic);
                 sim.duration_s = Some(FLIGHT_S);
                 let st = stats(&fly(&sim, &cfg));
                 out.lock().expect("no panics while holding").push(st);
@@ -140,8 +152,8 @@ fn monte_carlo(scenario: Scenario) -> Vec<FlightStats> {
     out.into_inner().expect("no panics while holding")
 }
 
-fn check_consistency(scenario: Scenario) {
-    let runs = monte_carlo(scenario);
+fn check_consistency(scenario: Scenario, first_seed: u64) {
+    let runs = monte_carlo(scenario, first_seed);
     let n = runs.len();
     assert_eq!(n as u64, SEEDS);
     let mut failures = Vec::new();
@@ -155,6 +167,21 @@ fn check_consistency(scenario: Scenario) {
             "  NEES {name:<8} average {mean:7.3}  95 % interval [{lo:.3}, {hi:.3}] {}  samples below chi2(3) 95 % point: {:.1} %",
             if ok { "ok" } else { "OUTSIDE" },
             100.0 * below
+        );
+        // Bar-Shalom's time profile: the ensemble average over the flights at each second, for
+        // information (about 95 % of the seconds should fall inside the interval).
+        let secs = runs.iter().map(|r| r.nees_each_s.len()).min().unwrap_or(0);
+        let profile: Vec<f64> = (0..secs)
+            .map(|k| runs.iter().map(|r| r.nees_each_s[k][g]).sum::<f64>() / n as f64)
+            .collect();
+        let inside = profile.iter().filter(|v| (lo..=hi).contains(*v)).count();
+        let (pmin, pmax) = profile
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        println!(
+            "       ensemble average at each of {secs} s: {inside} inside the interval, range [{pmin:.3}, {pmax:.3}]"
         );
         if !ok {
             failures.push(format!("NEES {name} {mean:.3} not in [{lo:.3}, {hi:.3}]"));
@@ -183,17 +210,17 @@ fn check_consistency(scenario: Scenario) {
 
 #[test]
 fn monte_carlo_box() {
-    check_consistency(Scenario::Box);
+    check_consistency(Scenario::Box, 1000);
 }
 
 #[test]
 fn monte_carlo_fig8() {
-    check_consistency(Scenario::FigureEight);
+    check_consistency(Scenario::FigureEight, 2000);
 }
 
 #[test]
 fn monte_carlo_plane() {
-    check_consistency(Scenario::FixedWingCircuit);
+    check_consistency(Scenario::FixedWingCircuit, 3000);
 }
 
 fn faulted(seed: u64, duration_s: f64) -> SimConfig {
