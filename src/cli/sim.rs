@@ -6,13 +6,13 @@ use anyhow::Context;
 use mavins::daemon::Endpoint;
 use mavins::estimate::Estimate;
 use mavins::filter::FilterKind;
+use mavins::replay::{replay_file, ReplayOptions};
 use mavins::report::score::{score, Rmse, Score, RMSE_COLUMNS};
 use mavins::simrun::compare::{compare, markdown, CompareOptions};
 use mavins::simrun::exact::NavErrors;
-use mavins::simrun::fast::{replay_bytes, simulate_tlog};
 use mavins::simrun::live::{run_live, LiveOptions};
 use mavins_sitl::cli::SimArgs;
-use mavins_sitl::Scenario;
+use mavins_sitl::{Scenario, Simulator};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -90,9 +90,14 @@ fn run_compare(a: &Args, cfg: &mavins::config::Config) -> anyhow::Result<()> {
 
 fn run_fast(a: &Args, cfg: &mavins::config::Config, path: &std::path::Path) -> anyhow::Result<()> {
     let sim = a.sim.config();
-    let bytes = simulate_tlog(&sim)?;
-    std::fs::write(path, &bytes).with_context(|| format!("writing {}", path.display()))?;
-    let res = replay_bytes(&bytes, cfg, 50.0)?;
+    // Straight to the file and replayed from it: a long flight never has to fit in memory.
+    Simulator::new(sim.clone())?.write_tlog(path)?;
+    let opts = ReplayOptions {
+        csv_rate_hz: 50.0,
+        ..ReplayOptions::default()
+    };
+    let res =
+        replay_file(path, cfg, &opts).with_context(|| format!("replaying {}", path.display()))?;
     println!(
         "{} seed {}: {:.1} s of flight, {} frames written to {}, {} IMU steps, {} events",
         sim.scenario,
