@@ -647,3 +647,119 @@ fn library_run_binds_port_zero_and_publishes_estimates() {
         assert!(n.is_ok(), "nothing reached the ground station socket");
     });
 }
+
+/// A pseudo-terminal stands in for the autopilot's serial port: frames written to its master
+/// side reach the daemon through `serial:` and the daemon's HEARTBEAT comes back.
+const PTY: &str = r#"
+import os, sys, tty, select, time
+master, slave = os.openpty()
+tty.setraw(slave)
+print(os.ttyname(slave), flush=True)
+back = bytearray()
+stdin = sys.stdin.buffer.raw
+eof_at = None
+while eof_at is None or time.time() - eof_at < 2.5:
+    r, _, _ = select.select([master] + ([stdin] if eof_at is None else []), [], [], 0.05)
+    if stdin in r:
+        chunk = os.read(stdin.fileno(), 4096)
+        if not chunk:
+            eof_at = time.time()
+        else:
+            view = memoryview(chunk)
+            while view:
+                n = os.write(master, view)
+                view = view[n:]
+    if master in r:
+        back += os.read(master, 65536)
+print(back.hex(), flush=True)
+"#;
+
+#[test]
+fn serial_link_through_a_pty() {
+    use std::io::{BufRead, BufReader, Write};
+    let mut py = Command::new("python3")
+        .args(["-c", PTY])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("python3");
+    let mut out = BufReader::new(py.stdout.take().expect("stdout"));
+    let mut tty = String::new();
+    out.read_line(&mut tty).expect("pty name");
+    let tty = tty.trim().to_string();
+    assert!(tty.starts_with("/dev/"), "no pty: {tty:?}");
+    let mut stdin = py.stdin.take().expect("stdin");
+    // 50 s of the log at ~20× real time (RAW_IMU alone is ~60 kB/s of log: a fast serial line).
+    let frames: Vec<(u64, Vec<u8>)> = TlogReader::open(BOX)
+        .expect("box.tlog")
+        .map(|f| (f.rx_us, f.raw))
+        .collect();
+    let t0 = frames[0].0;
+    let writer = std::thread::spawn(move || {
+        let start = Instant::now();
+        for (rx, raw) in frames.iter().take_while(|(rx, _)| rx - t0 < 50_000_000) {
+            let due = start + Duration::from_micros((rx - t0) / 20);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            if stdin.write_all(raw).is_err() {
+                break;
+            }
+        }
+    });
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let summary = rt.block_on(async {
+        let opts = mavins::daemon::RunOptions {
+            autopilot: format!("serial:{tty}:921600").parse().expect("endpoint"),
+            gcs: vec![],
+            record: None,
+        };
+        let daemon = mavins::daemon::Daemon::bind(mavins::config::Config::default(), opts)
+            .await
+            .expect("open the pty as a serial port");
+        let handle = std::thread::spawn(move || writer.join());
+        let stop = async {
+            while !handle.is_finished() {
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+            tokio::time::sleep(Duration::from_millis(1500)).await;
+        };
+        daemon.run(stop).await
+    });
+    let mut back = String::new();
+    out.read_line(&mut back).expect("bytes sent back");
+    let _ = py.wait();
+    let bytes: Vec<u8> = (0..back.trim().len() / 2)
+        .filter_map(|i| u8::from_str_radix(&back[2 * i..2 * i + 2], 16).ok())
+        .collect();
+    let heartbeats = frames_of(&bytes)
+        .into_iter()
+        .filter(|(c, m)| *c == 191 && matches!(m, MavMessage::HEARTBEAT(_)))
+        .count();
+    eprintln!(
+        "serial: {} frames in, {} estimates, {} HEARTBEATs back, {:?}",
+        summary.frames_in, summary.estimates, heartbeats, summary.framing
+    );
+    assert!(summary.framing.frames > 10_000, "{:?}", summary.framing);
+    assert!(
+        summary.estimates > 500,
+        "{} estimates over serial",
+        summary.estimates
+    );
+    assert!(
+        heartbeats >= 2,
+        "{heartbeats} HEARTBEATs came back over the serial line"
+    );
+}
+
+fn frames_of(bytes: &[u8]) -> Vec<(u8, MavMessage)> {
+    let mut framer = mavins::daemon::framing::Framer::default();
+    let mut out = Vec::new();
+    framer.push(bytes, false, &mut |raw, m| {
+        out.push((raw.header.component_id, m))
+    });
+    out
+}
