@@ -270,3 +270,63 @@ fn bad_options_are_errors_not_panics() {
         assert!(!stderr.trim().is_empty(), "{args:?}: no message");
     }
 }
+
+#[test]
+fn fast_mode_and_the_comparison_table() {
+    let dir = std::env::temp_dir().join(format!("mavins-sim-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let tlog = dir.join("box.tlog");
+    let out = Command::new(env!("CARGO_BIN_EXE_mavins"))
+        .args(["sim", "--scenario", "box", "--duration", "60", "--tlog"])
+        .arg(&tlog)
+        .output()
+        .expect("mavins runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("RMSE against truth"), "{stdout}");
+    // 60 s of 200 Hz RAW_IMU alone is 12 000 frames of ≥ 30 bytes.
+    let len = std::fs::metadata(&tlog).map(|m| m.len()).unwrap_or(0);
+    assert!(len > 12_000 * 30, "tlog of {len} bytes");
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let out = Command::new(env!("CARGO_BIN_EXE_mavins"))
+        .args(["sim", "--compare", "--seeds", "1", "--duration", "90"])
+        .output()
+        .expect("mavins runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("{stdout}");
+    // | scenario | filter | runs | roll | pitch | yaw | horiz | vert | vel_h | ...
+    let rows: Vec<Vec<String>> = stdout
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| scenario"))
+        .map(|l| l.split('|').map(|c| c.trim().to_string()).collect())
+        .collect();
+    assert_eq!(rows.len(), 9, "{stdout}");
+    let value = |scenario: &str, filter: &str, col: usize| -> f64 {
+        rows.iter()
+            .find(|r| r[1] == scenario && r[2] == filter)
+            .and_then(|r| r.get(col + 1))
+            .and_then(|c| c.parse().ok())
+            .unwrap_or_else(|| panic!("no {scenario} {filter} column {col}: {stdout}"))
+    };
+    for scenario in ["box", "fig8", "plane"] {
+        let horiz = ["eskf", "reset", "ins"].map(|f| value(scenario, f, 6));
+        let vel = ["eskf", "reset", "ins"].map(|f| value(scenario, f, 8));
+        // Fig. 6.21 beats Fig. 6.20, which beats no aiding, in position; the reset scheme's
+        // velocity is as unaided as the INS's.
+        assert!(
+            horiz[0] < horiz[1] && horiz[1] < horiz[2],
+            "{scenario}: horizontal {horiz:?}"
+        );
+        assert!(vel[0] < 0.5 * vel[1], "{scenario}: velocity {vel:?}");
+    }
+}
