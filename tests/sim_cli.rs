@@ -45,6 +45,10 @@ for s, c in sorted(sources):
     print('SRC', s, c)
 "#;
 
+/// The live flight and the CPU-heavy comparison do not run at the same time: on a 2-core machine
+/// a starved receiver would lose datagrams and the message counts would measure the load.
+static HEAVY: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn free_udp_port() -> u16 {
     UdpSocket::bind("127.0.0.1:0")
         .and_then(|s| s.local_addr())
@@ -74,6 +78,7 @@ fn numbers(fields: &[&str]) -> Vec<f64> {
 
 #[test]
 fn sim_streams_estimates_that_pymavlink_decodes_and_truth_confirms() {
+    let _heavy = HEAVY.lock().unwrap_or_else(|e| e.into_inner());
     let duration_s = 40.0;
     let port = free_udp_port();
     // The listener (until the stream has been quiet for 3 s, at most 30 s) signals with a file
@@ -273,6 +278,7 @@ fn bad_options_are_errors_not_panics() {
 
 #[test]
 fn fast_mode_and_the_comparison_table() {
+    let _heavy = HEAVY.lock().unwrap_or_else(|e| e.into_inner());
     let dir = std::env::temp_dir().join(format!("mavins-sim-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let tlog = dir.join("box.tlog");
