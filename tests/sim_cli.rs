@@ -276,39 +276,36 @@ fn bad_options_are_errors_not_panics() {
     }
 }
 
+/// `mavins sim ARGS` to completion; its standard output (fails on a non-zero exit).
+fn sim_ok(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_mavins"))
+        .arg("sim")
+        .args(args)
+        .output()
+        .expect("mavins runs");
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 #[test]
 fn fast_mode_and_the_comparison_table() {
     let _heavy = HEAVY.lock().unwrap_or_else(|e| e.into_inner());
     let dir = std::env::temp_dir().join(format!("mavins-sim-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let tlog = dir.join("box.tlog");
-    let out = Command::new(env!("CARGO_BIN_EXE_mavins"))
-        .args(["sim", "--scenario", "box", "--duration", "60", "--tlog"])
-        .arg(&tlog)
-        .output()
-        .expect("mavins runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let tlog_arg = tlog.to_string_lossy().into_owned();
+    let stdout = sim_ok(&["--scenario", "box", "--duration", "60", "--tlog", &tlog_arg]);
     assert!(stdout.contains("RMSE against truth"), "{stdout}");
     // 60 s of 200 Hz RAW_IMU alone is 12 000 frames of ≥ 30 bytes.
     let len = std::fs::metadata(&tlog).map(|m| m.len()).unwrap_or(0);
     assert!(len > 12_000 * 30, "tlog of {len} bytes");
     let _ = std::fs::remove_dir_all(&dir);
 
-    let out = Command::new(env!("CARGO_BIN_EXE_mavins"))
-        .args(["sim", "--compare", "--seeds", "1", "--duration", "90"])
-        .output()
-        .expect("mavins runs");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let stdout = sim_ok(&["--compare", "--seeds", "1", "--duration", "90"]);
     println!("{stdout}");
     // | scenario | filter | runs | roll | pitch | yaw | horiz | vert | vel_h | ...
     let rows: Vec<Vec<String>> = stdout
