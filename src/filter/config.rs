@@ -51,17 +51,22 @@ pub struct FilterConfig {
     /// Include earth rate and transport rate in the mechanization.
     pub earth_rate: bool,
 
-    /// GPS horizontal position 1-σ floor, m (the receiver's h_acc is used when larger).
+    /// GPS horizontal position white-noise 1-σ floor, m.
     pub gps_pos_sd_min_m: f64,
     /// GPS vertical position 1-σ floor, m (v_acc is used when larger); wide, so the baro carries
     /// short-term height and GPS only its long-term bias, as on ArduPilot.
     pub gps_alt_sd_min_m: f64,
     /// GPS velocity 1-σ floor, m/s (vel_acc is used when larger).
     pub gps_vel_sd_min_mps: f64,
-    /// Correlation time of GPS position errors, s (multipath, atmosphere): each fix is weighted
-    /// as if the error were white at one fix per 2·τ, so the covariance stays honest when the
-    /// errors do not average out. 0 treats them as white.
-    pub gps_error_corr_s: f64,
+    /// Horizontal 1-σ of the slowly wandering part of the GPS position error (multipath,
+    /// atmosphere), m: a first-order Gauss–Markov state per axis, so errors that do not
+    /// average out keep the position covariance honest. The white part is `gps_pos_sd_min_m`
+    /// or what `h_acc` leaves beyond this.
+    pub gps_bias_sd_m: f64,
+    /// Vertical 1-σ of the wandering GPS error, m.
+    pub gps_bias_vert_sd_m: f64,
+    /// Correlation time of the wandering GPS error, s.
+    pub gps_bias_tau_s: f64,
     /// Age of a GPS fix at its reported time (`time_usec` − true time of validity), ms.
     pub gps_delay_ms: f64,
     /// Minimum fix type accepted (3 = 3D).
@@ -135,10 +140,12 @@ impl Default for FilterConfig {
             yaw_init_sd_deg: 5.0,
             wgs84_gravity: true,
             earth_rate: true,
-            gps_pos_sd_min_m: 0.5,
-            gps_alt_sd_min_m: 3.0,
+            gps_pos_sd_min_m: 0.3,
+            gps_alt_sd_min_m: 5.0,
             gps_vel_sd_min_mps: 0.2,
-            gps_error_corr_s: 2.0,
+            gps_bias_sd_m: 0.5,
+            gps_bias_vert_sd_m: 1.0,
+            gps_bias_tau_s: 60.0,
             gps_delay_ms: 80.0,
             gps_min_fix: 3,
             gps_origin_max_hacc_m: 5.0,

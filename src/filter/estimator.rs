@@ -12,7 +12,7 @@ use super::events::{Event, Severity};
 use super::history::History;
 use super::nominal::Nominal;
 use super::predict::{propagate_cov, ProcessNoise};
-use super::state::{Cov, ATT, BA, BARO, BG, DECL, POS, VEL};
+use super::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, POS, VEL};
 use crate::estimate::{AidKind, AidStatus, Estimate, GeoOrigin, Health};
 use crate::ins::earth;
 use crate::ins::mechanization::{increments, propagate, MechanizationOptions, NavState};
@@ -116,6 +116,7 @@ impl Estimator {
                 accel_bias: Vector3::zeros(),
                 baro_bias_m: 0.0,
                 declination_rad: 0.0,
+                gps_bias_m: Vector3::zeros(),
             },
             p: Cov::identity(),
             aid: [AidStatus::default(); 10],
@@ -311,6 +312,14 @@ impl Estimator {
         }
         p[(BARO, BARO)] = alt_sd * alt_sd;
         p[(DECL, DECL)] = c.declination_init_sd_deg.to_radians().powi(2);
+        for i in 0..3 {
+            let sd = if i < 2 {
+                c.gps_bias_sd_m
+            } else {
+                c.gps_bias_vert_sd_m
+            };
+            p[(GPSB + i, GPSB + i)] = sd * sd;
+        }
         self.p = p;
     }
 

@@ -1,7 +1,7 @@
 //! The nominal (whole) state that the error state corrects: navigation state plus the
 //! sensor-error states, and the injection of an estimated error δx into it.
 
-use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, POS, VEL};
+use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, GPSB, POS, VEL};
 use crate::ins::earth;
 use crate::ins::mechanization::NavState;
 use crate::ins::rotation::quat_from_rotvec;
@@ -18,6 +18,8 @@ pub struct Nominal {
     pub baro_bias_m: f64,
     /// Magnetic declination, rad (east of true north positive).
     pub declination_rad: f64,
+    /// Time-correlated GPS position error, NED, m.
+    pub gps_bias_m: Vector3<f64>,
 }
 
 /// Correct a navigation state by the position, velocity and attitude parts of δx, where
@@ -41,5 +43,6 @@ impl Nominal {
         self.accel_bias += dx.fixed_rows::<3>(BA);
         self.baro_bias_m += dx[BARO];
         self.declination_rad += dx[DECL];
+        self.gps_bias_m += dx.fixed_rows::<3>(GPSB);
     }
 }

@@ -12,7 +12,7 @@
 //! Φ P Φᵀ = P + T (F P + (F P)ᵀ) + T² F P Fᵀ is computed block-sparse: F has four 3×3 blocks.
 
 use super::config::FilterConfig;
-use super::state::{Cov, ATT, BA, BARO, BG, DECL, N, POS, VEL};
+use super::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, N, POS, VEL};
 use crate::ins::rotation::skew;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
@@ -25,6 +25,9 @@ pub struct ProcessNoise {
     pub accel_bias: f64,
     pub baro_bias: f64,
     pub declination: f64,
+    /// GPS bias: steady-state variances (horizontal, vertical), m², and time constant, s.
+    pub gps_bias_var: [f64; 2],
+    pub gps_bias_tau_s: f64,
 }
 
 impl ProcessNoise {
@@ -36,6 +39,8 @@ impl ProcessNoise {
             accel_bias: c.accel_bias_rw_mps3.powi(2),
             baro_bias: c.baro_bias_rw_mps.powi(2),
             declination: c.declination_rw_deg.to_radians().powi(2),
+            gps_bias_var: [c.gps_bias_sd_m.powi(2), c.gps_bias_vert_sd_m.powi(2)],
+            gps_bias_tau_s: c.gps_bias_tau_s.max(1e-3),
         }
     }
 }
@@ -92,6 +97,18 @@ pub fn propagate_cov(
     }
     p[(BARO, BARO)] += q.baro_bias * dt;
     p[(DECL, DECL)] += q.declination * dt;
+    // GPS bias, first-order Gauss–Markov: b ← φ b + w, φ = e^(−T/τ), Var w = σ² (1 − φ²)
+    // (Brown & Hwang, *Introduction to Random Signals and Applied Kalman Filtering*, §4.2).
+    // F P above did not touch these rows, so only the decay of their rows/columns remains.
+    let phi = (-dt / q.gps_bias_tau_s).exp();
+    for i in GPSB..GPSB + 3 {
+        for j in 0..N {
+            p[(i, j)] *= phi;
+            p[(j, i)] *= phi;
+        }
+        let var = q.gps_bias_var[usize::from(i == GPSB + 2)];
+        p[(i, i)] += var * (1.0 - phi * phi);
+    }
     crate::kalman::update::symmetrize(p);
 }
 
@@ -131,6 +148,8 @@ mod tests {
             accel_bias: 0.0,
             baro_bias: 0.0,
             declination: 0.0,
+            gps_bias_var: [0.0, 0.0],
+            gps_bias_tau_s: 1e12,
         };
         let mut p = p0;
         propagate_cov(&mut p, &c, &f, dt, &zero);

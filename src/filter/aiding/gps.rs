@@ -2,7 +2,8 @@
 //!
 //! A fix reported at `time_usec` is valid `gps_delay_ms` earlier; it is compared with the
 //! state history at that time of validity. Position (NED about the origin, m):
-//!   ν = z_ned − p̂_ned(t_v),  H = [I₃ on δp],  R = diag(σ_h², σ_h², σ_v²)
+//!   z = p + b_gps + n:  ν = z_ned − p̂_ned(t_v) − b̂_gps,  H = [I₃ on δp, I₃ on δb_gps],
+//!   R = diag(σ_h², σ_h², σ_v²) for the white part n; b_gps is the Gauss–Markov error state.
 //! Velocity: GPS_RAW_INT gives ground speed s and course χ only, so
 //!   z = (s cos χ, s sin χ) (NED north/east, m/s),  H = [I₂ on δv_N,E]  (3-D when NED is sent).
 //! A fix that fails its χ² gate is rejected and the inertial solution holds; the filter never
@@ -14,7 +15,7 @@ use crate::estimate::{AidKind, GeoOrigin};
 use crate::filter::config::FilterKind;
 use crate::filter::estimator::Estimator;
 use crate::filter::events::Severity;
-use crate::filter::state::{ErrVec, Hmat, POS, VEL};
+use crate::filter::state::{ErrVec, Hmat, GPSB, POS, VEL};
 use crate::ins::earth::ned_offset;
 use crate::sample::{Gps, GpsVelocity};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
@@ -29,7 +30,6 @@ impl Estimator {
         if t_us == self.last_gps_fix_us {
             return; // a repeated fix
         }
-        let prev_fix_us = self.last_gps_fix_us;
         self.last_gps_fix_us = t_us;
         self.last_gps = Some((t_us, *g));
         if !self.aligned {
@@ -47,35 +47,28 @@ impl Estimator {
         let o = (origin.lat_rad, origin.lon_rad, origin.alt_msl_m);
         let z = ned_offset(o, g.lat_rad, g.lon_rad, g.alt_msl_m);
         let p_hat = ned_offset(o, nav.lat_rad, nav.lon_rad, nav.h_m);
-        // Receiver accuracy (floored), plus the motion over the delay's uncertainty (m).
+        // White part of the receiver's error: what its reported accuracy leaves beyond the
+        // wandering bias state (floored), plus the motion over the delay's uncertainty (m).
         let dt_sd = self.cfg.delay_sd_ms * 1e-3;
         let v = nav.v_ned * dt_sd;
-        let sd_h = (g
-            .h_acc_m
-            .unwrap_or(0.0)
-            .max(self.cfg.gps_pos_sd_min_m)
-            .powi(2)
-            + v.x * v.x
-            + v.y * v.y)
-            .sqrt();
-        let sd_v = (g
-            .v_acc_m
-            .unwrap_or(0.0)
-            .max(self.cfg.gps_alt_sd_min_m)
-            .powi(2)
-            + v.z * v.z)
-            .sqrt();
-        // Correlated errors (first-order Markov, time constant τ) average out like white ones
-        // sampled every 2τ, not every fix: inflate the variance by 2τ/Δt_fix.
-        let fix_dt = (t_us.saturating_sub(prev_fix_us) as f64 * 1e-6).clamp(0.02, 2.0);
-        let corr = (2.0 * self.cfg.gps_error_corr_s / fix_dt).max(1.0).sqrt();
-        let (sd_h, sd_v) = (sd_h * corr, sd_v * corr);
+        let white = |acc: Option<f64>, bias_sd: f64, floor: f64| {
+            (acc.unwrap_or(0.0).powi(2) - bias_sd * bias_sd).max(floor * floor)
+        };
+        let var_h = white(g.h_acc_m, self.cfg.gps_bias_sd_m, self.cfg.gps_pos_sd_min_m);
+        let var_v = white(
+            g.v_acc_m,
+            self.cfg.gps_bias_vert_sd_m,
+            self.cfg.gps_alt_sd_min_m,
+        );
+        let sd_h = (var_h + v.x * v.x + v.y * v.y).sqrt();
+        let sd_v = (var_v + v.z * v.z).sqrt();
         match self.kind() {
             FilterKind::Ins => {}
             FilterKind::Reset => self.reset_position(t_us, &(z - p_hat), sd_h, sd_v),
             FilterKind::Eskf => {
                 self.fuse_gps_velocity(t_us, g, &nav.v_ned);
-                self.fuse_gps_position(t_us, &z, &(z - p_hat), sd_h, sd_v);
+                let innov = z - p_hat - self.nominal.gps_bias_m;
+                self.fuse_gps_position(t_us, &z, &innov, sd_h, sd_v);
             }
         }
     }
@@ -163,8 +156,11 @@ impl Estimator {
         sd_h: f64,
         sd_v: f64,
     ) {
+        // z = p + b_gps + white: H = [I on δp, I on δb_gps].
         let mut h = Hmat::<3>::zeros();
         h.fixed_view_mut::<3, 3>(0, POS)
+            .copy_from(&Matrix3::identity());
+        h.fixed_view_mut::<3, 3>(0, GPSB)
             .copy_from(&Matrix3::identity());
         let r = Matrix3::from_diagonal(&Vector3::new(sd_h * sd_h, sd_h * sd_h, sd_v * sd_v));
         let gate = self.gates.gps_pos;
