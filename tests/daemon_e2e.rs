@@ -587,34 +587,38 @@ fn library_run_binds_port_zero_and_publishes_estimates() {
         let task = tokio::spawn(daemon.run(async {
             let _ = stop_rx.await;
         }));
-        let feeder = tokio::task::spawn_blocking(move || {
-            sender::play(
-                Path::new(BOX),
-                &SenderOptions {
-                    to: ap,
-                    speed: 40.0,
-                    limit_s: Some(70.0),
-                    pause_at_s: None,
-                    pause_s: 0.0,
-                    skip_s: 0.0,
-                    deny: vec![],
-                    garbage: true,
-                },
-            )
-        });
-        let sent = feeder.await.expect("sender");
+        let play = |limit_s: f64| {
+            tokio::task::spawn_blocking(move || {
+                sender::play(
+                    Path::new(BOX),
+                    &SenderOptions {
+                        to: ap,
+                        speed: 40.0,
+                        limit_s: Some(limit_s),
+                        pause_at_s: None,
+                        pause_s: 0.0,
+                        skip_s: 0.0,
+                        deny: vec![],
+                        garbage: true,
+                    },
+                )
+            })
+        };
+        let sent = play(70.0).await.expect("sender");
         let est = estimates
             .borrow_and_update()
             .clone()
             .expect("an estimate was published");
+        // The autopilot "reboots": its boot clock starts again from the beginning of the log.
+        let rebooted = play(20.0).await.expect("sender");
         let _ = stop_tx.send(());
         let summary = task.await.expect("session");
         // UDP on loopback at 40× may drop a few datagrams; nearly all must arrive and be framed.
         assert!(
-            summary.frames_in as f64 >= 0.99 * sent.frames_sent as f64,
+            summary.frames_in as f64 >= 0.99 * (sent.frames_sent + rebooted.frames_sent) as f64,
             "{} of {} frames",
             summary.frames_in,
-            sent.frames_sent
+            sent.frames_sent + rebooted.frames_sent
         );
         assert!(
             summary.framing.bad_bytes > 0 && summary.framing.crc_errors >= 1,
@@ -622,6 +626,20 @@ fn library_run_binds_port_zero_and_publishes_estimates() {
             summary.framing
         );
         assert!(summary.estimates > 1000, "{} estimates", summary.estimates);
+        assert_eq!(summary.decode.reboots, 1, "{summary}");
+        assert!(
+            summary.events.iter().any(|e| e.text.contains("reboot")),
+            "{summary}"
+        );
+        let asked_again: Vec<u32> = rebooted
+            .commands
+            .iter()
+            .map(|(_, _, c)| c.param1 as u32)
+            .collect();
+        assert!(
+            asked_again.contains(&27) && asked_again.contains(&24),
+            "streams not asked again after the reboot: {asked_again:?}"
+        );
         // On the ground at CMAC (−35.3632°, 149.1652°, 584 m) after 70 s of the box log.
         let truth = truth();
         let t = nearest(&truth, est.t_us);
