@@ -209,3 +209,52 @@ fn damaged_tlog_replays_without_panic_and_counts_the_damage() {
     );
     assert!(score(&res.track).is_some());
 }
+
+#[test]
+fn a_two_second_imu_gap_in_flight_is_bridged_and_gps_taken_back() {
+    use mavins::link::tlog::{TlogReader, TlogWriter};
+    use mavlink::dialects::ardupilotmega::MavMessage;
+    // Drop 2 s of RAW_IMU in the middle of the box flight (other messages keep coming).
+    let reader = TlogReader::open(data("box.tlog")).expect("open");
+    let mut w = TlogWriter::new(Vec::new());
+    let mut dropped = 0;
+    for f in reader {
+        if let MavMessage::RAW_IMU(m) = &f.msg {
+            if (100_000_000..102_000_000).contains(&m.time_usec) {
+                dropped += 1;
+                continue;
+            }
+        }
+        w.write_raw(f.rx_us, &f.raw).expect("write");
+    }
+    assert!(dropped > 350);
+    let bytes = w.into_inner();
+    let res = mavins::replay::replay_reader(
+        TlogReader::new(std::io::Cursor::new(bytes)),
+        0,
+        &Config::default(),
+        &ReplayOptions {
+            csv_rate_hz: 50.0,
+            ..Default::default()
+        },
+    )
+    .expect("replay");
+    assert_eq!(res.counters.imu_gaps, 1);
+    let s = score(&res.track).expect("truth");
+    println!("{}", s.table());
+    assert!(
+        s.max_horiz_airborne_m < 10.0,
+        "max horizontal error {} m",
+        s.max_horiz_airborne_m
+    );
+    assert!(
+        s.mavins_airborne.values[HORIZ] < 1.0,
+        "RMSE {}",
+        s.mavins_airborne.values[HORIZ]
+    );
+    let gps = res.aid.expect("aligned")[AidKind::GpsPos.index()];
+    assert!(
+        gps.fused && gps.rejected_count < 20,
+        "GPS taken back: {gps:?}"
+    );
+}

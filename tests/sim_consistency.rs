@@ -128,11 +128,39 @@ fn stats(f: &Flight) -> FlightStats {
     }
 }
 
+/// The filter configured with the simulator's `Realistic` sensor statistics (sitl/src/sensors/
+/// profile.rs), as a Monte Carlo consistency test requires: NEES/NIS test the filter's equations
+/// and mechanization, given the true noise, not a tuning. White densities are the per-sample σ
+/// at 200 Hz times √Δt; a Gauss–Markov bias of σ, τ enters as a random walk of σ√(2/τ).
+fn matched_config() -> Config {
+    let mut cfg = Config::default();
+    let f = &mut cfg.filter;
+    let dt = 0.005f64;
+    f.gyro_noise_rps = 0.005 * dt.sqrt();
+    f.accel_noise_mps2 = 0.05 * dt.sqrt();
+    f.gyro_bias_rw_rps2 = 2e-5;
+    f.accel_bias_rw_mps3 = 0.01 * (2.0f64 / 600.0).sqrt();
+    f.adapt_imu_noise = false;
+    f.gps_use_reported_accuracy = false;
+    f.gps_pos_sd_min_m = 0.3;
+    f.gps_alt_sd_min_m = 0.5;
+    f.gps_bias_sd_m = 0.7;
+    f.gps_bias_vert_sd_m = 1.0;
+    f.gps_bias_tau_s = 60.0;
+    f.gps_vel_sd_min_mps = 0.1;
+    f.gps_delay_ms = 100.0;
+    f.delay_sd_ms = 0.0;
+    f.baro_sd_m = 0.3;
+    f.baro_bias_rw_mps = 0.5 * (2.0f64 / 300.0).sqrt();
+    f.mag_delay_ms = 0.0;
+    cfg
+}
+
 /// Flights of one scenario over `SEEDS` seeds, on two worker threads.
 /// Seeds `first_seed ..` (each scenario its own range: the sensors' random streams depend only on
 /// the seed, so shared seeds would give every scenario the same baro and GPS noise).
 fn monte_carlo(scenario: Scenario, first_seed: u64) -> Vec<FlightStats> {
-    let cfg = Config::default();
+    let cfg = matched_config();
     let next = AtomicUsize::new(0);
     let out = Mutex::new(Vec::new());
     std::thread::scope(|s| {

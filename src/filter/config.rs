@@ -51,6 +51,8 @@ pub struct FilterConfig {
     /// Include earth rate and transport rate in the mechanization.
     pub earth_rate: bool,
 
+    /// Use the receiver's reported accuracies (h_acc, v_acc, vel_acc) when they exceed the floors.
+    pub gps_use_reported_accuracy: bool,
     /// GPS horizontal position white-noise 1-σ floor, m.
     pub gps_pos_sd_min_m: f64,
     /// GPS vertical position 1-σ floor, m (v_acc is used when larger); wide, so the baro carries
@@ -140,10 +142,11 @@ impl Default for FilterConfig {
             yaw_init_sd_deg: 5.0,
             wgs84_gravity: true,
             earth_rate: true,
+            gps_use_reported_accuracy: true,
             gps_pos_sd_min_m: 0.3,
             gps_alt_sd_min_m: 5.0,
             gps_vel_sd_min_mps: 0.2,
-            gps_bias_sd_m: 0.5,
+            gps_bias_sd_m: 0.7,
             gps_bias_vert_sd_m: 1.0,
             gps_bias_tau_s: 60.0,
             gps_delay_ms: 80.0,

@@ -74,6 +74,10 @@ pub struct Estimator {
 /// Covariance prediction interval, s: the filter runs at 50 Hz, the mechanization every IMU
 /// step (as PX4 EKF2 runs its filter at a lower rate than its IMU; no accuracy lost on the logs).
 const COV_INTERVAL_S: f64 = 0.02;
+/// 1-σ of the unknown acceleration over an IMU gap, m/s² per axis.
+const GAP_ACCEL_SD_MPS2: f64 = 2.0;
+/// 1-σ of the unknown change of body rate over an IMU gap, rad/s per axis.
+const GAP_RATE_SD_RPS: f64 = 0.1;
 /// No accepted absolute position for this long (µs) means dead reckoning.
 const DEAD_RECKONING_US: u64 = 2_000_000;
 
@@ -216,19 +220,10 @@ impl Estimator {
             self.event(
                 t_us,
                 Severity::Warning,
-                format!("IMU gap of {dt:.3} s: not integrated, covariance inflated"),
+                format!("IMU gap of {dt:.3} s: bridged at constant velocity, covariance inflated"),
             );
             if self.aligned {
-                // Grow the uncertainty as the process noise would have over the gap.
-                self.flush_cov();
-                let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
-                propagate_cov(
-                    &mut self.p,
-                    &c_nb,
-                    &Vector3::zeros(),
-                    dt.min(10.0),
-                    &self.noise,
-                );
+                self.bridge_gap(t_us, dt.min(10.0));
             }
             return false;
         }
@@ -260,6 +255,35 @@ impl Estimator {
         self.history.push(t_us, self.nominal.nav);
         self.counters.imu_steps += 1;
         true
+    }
+
+    /// Cross an IMU gap of `dt` s: the vehicle keeps moving, so carry the position at constant
+    /// velocity (NED, m) and add the uncertainty of an unknown acceleration of 1-σ
+    /// `GAP_ACCEL_SD_MPS2` per axis over the gap (velocity a·T, position ½ a T², correlated),
+    /// on top of the process noise.
+    fn bridge_gap(&mut self, t_us: u64, dt: f64) {
+        self.flush_cov();
+        let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
+        propagate_cov(&mut self.p, &c_nb, &Vector3::zeros(), dt, &self.noise);
+        let mut dx = super::state::ErrVec::zeros();
+        dx.fixed_rows_mut::<3>(POS)
+            .copy_from(&(self.nominal.nav.v_ned * dt));
+        self.nominal.inject(&dx);
+        // Attitude at the last body rate (rad), with an unknown rate change of
+        // `GAP_RATE_SD_RPS` per axis.
+        let rate = self.body_rate();
+        self.nominal.nav.q_nb *= crate::ins::rotation::quat_from_rotvec(&(rate * dt));
+        let a2 = GAP_ACCEL_SD_MPS2 * GAP_ACCEL_SD_MPS2;
+        for i in 0..3 {
+            self.p[(ATT + i, ATT + i)] += (GAP_RATE_SD_RPS * dt).powi(2);
+            self.p[(POS + i, POS + i)] += a2 * dt.powi(4) / 4.0;
+            self.p[(VEL + i, VEL + i)] += a2 * dt * dt;
+            self.p[(POS + i, VEL + i)] += a2 * dt.powi(3) / 2.0;
+            self.p[(VEL + i, POS + i)] += a2 * dt.powi(3) / 2.0;
+        }
+        // The history no longer connects to the new state.
+        self.history.clear();
+        self.history.push(t_us, self.nominal.nav);
     }
 
     /// Bring the covariance prediction up to the latest IMU time.

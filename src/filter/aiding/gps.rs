@@ -51,8 +51,9 @@ impl Estimator {
         // wandering bias state (floored), plus the motion over the delay's uncertainty (m).
         let dt_sd = self.cfg.delay_sd_ms * 1e-3;
         let v = nav.v_ned * dt_sd;
+        let reported = |acc: Option<f64>| acc.filter(|_| self.cfg.gps_use_reported_accuracy);
         let white = |acc: Option<f64>, bias_sd: f64, floor: f64| {
-            (acc.unwrap_or(0.0).powi(2) - bias_sd * bias_sd).max(floor * floor)
+            (reported(acc).unwrap_or(0.0).powi(2) - bias_sd * bias_sd).max(floor * floor)
         };
         let var_h = white(g.h_acc_m, self.cfg.gps_bias_sd_m, self.cfg.gps_pos_sd_min_m);
         let var_v = white(
@@ -66,9 +67,13 @@ impl Estimator {
             FilterKind::Ins => {}
             FilterKind::Reset => self.reset_position(t_us, &(z - p_hat), sd_h, sd_v),
             FilterKind::Eskf => {
-                self.fuse_gps_velocity(t_us, g, &nav.v_ned);
+                // Position first: after an outage the velocity update would shrink the position
+                // covariance through the position–velocity correlation and gate out the fix that
+                // should end the dead reckoning.
                 let innov = z - p_hat - self.nominal.gps_bias_m;
                 self.fuse_gps_position(t_us, &z, &innov, sd_h, sd_v);
+                let v_now = self.state_at(t_valid).map_or(nav.v_ned, |n| n.v_ned);
+                self.fuse_gps_velocity(t_us, g, &v_now);
             }
         }
     }
@@ -111,6 +116,7 @@ impl Estimator {
         let timing = accel_n.norm() * self.cfg.delay_sd_ms * 1e-3;
         let sd = (g
             .vel_acc_mps
+            .filter(|_| self.cfg.gps_use_reported_accuracy)
             .unwrap_or(0.0)
             .max(self.cfg.gps_vel_sd_min_mps)
             .powi(2)
