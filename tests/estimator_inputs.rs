@@ -141,12 +141,15 @@ fn gps_jump_is_rejected_and_flagged() {
     );
     assert!(e.health.gps_glitch);
     assert!(e.aid_status(AidKind::GpsPos).rejected_count >= 45);
-    assert!(est
-        .drain_events()
-        .iter()
-        .any(|ev| ev.text.contains("GPS position rejected")));
-    // The receiver comes back: taken back.
-    feed_still(&mut est, t, 3, 0.0);
+    // Refused by the position-velocity consistency check first, then by the gate.
+    let events = est.drain_events();
+    assert!(
+        events.iter().any(|ev| ev.text.contains("GPS position")),
+        "{events:?}"
+    );
+    // The receiver comes back: taken back once the step back has left the 5 s window of the
+    // position-velocity consistency check.
+    feed_still(&mut est, t, 8, 0.0);
     let e = est.estimate().expect("aligned");
     assert!(!e.health.gps_glitch && e.aid_status(AidKind::GpsPos).fused);
 }

@@ -121,16 +121,19 @@ fn gps_glitches_are_rejected_and_gps_taken_back() {
     assert!(s.autopilot_airborne.values[HORIZ] > 5.0);
     let aid = res.aid.expect("aligned");
     let gps = aid[AidKind::GpsPos.index()];
-    // Two glitches of ~20 s at 5 Hz: ~200 fixes rejected, the rest fused.
+    // Two glitches of ~20 s at 5 Hz, each refused one consistency window (5 s) longer: ~250
+    // fixes rejected, the rest fused.
     assert!(
-        (150..=260).contains(&gps.rejected_count),
+        (150..=280).contains(&gps.rejected_count),
         "rejected {}",
         gps.rejected_count
     );
     let warned = res
         .events
         .iter()
-        .filter(|e| e.text.contains("GPS position rejected"))
+        .filter(|e| {
+            e.severity == mavins::filter::Severity::Warning && e.text.contains("GPS position")
+        })
         .count();
     let back = res
         .events

@@ -237,19 +237,19 @@ fn check_consistency(scenario: Scenario, first_seed: u64) {
 }
 
 #[test]
-#[ignore = "known failure: the default filter is not NEES-consistent on the simulator yet (position NEES 4-5, velocity 0.7, attitude 0.8-1.5, NIS 0.3-0.5); run with --ignored, see README Known gaps"]
+#[ignore = "known failure: with the simulator's noise statistics the filter is not yet NEES-consistent in position (NEES 4.3-5.5) and attitude (2.3-5.0) while velocity NEES and every NIS pass; run with --ignored, see README Known gaps"]
 fn monte_carlo_box() {
     check_consistency(Scenario::Box, 1000);
 }
 
 #[test]
-#[ignore = "known failure: the default filter is not NEES-consistent on the simulator yet (position NEES 4-5, velocity 0.7, attitude 0.8-1.5, NIS 0.3-0.5); run with --ignored, see README Known gaps"]
+#[ignore = "known failure: with the simulator's noise statistics the filter is not yet NEES-consistent in position (NEES 4.3-5.5) and attitude (2.3-5.0) while velocity NEES and every NIS pass; run with --ignored, see README Known gaps"]
 fn monte_carlo_fig8() {
     check_consistency(Scenario::FigureEight, 2000);
 }
 
 #[test]
-#[ignore = "known failure: the default filter is not NEES-consistent on the simulator yet (position NEES 4-5, velocity 0.7, attitude 0.8-1.5, NIS 0.3-0.5); run with --ignored, see README Known gaps"]
+#[ignore = "known failure: with the simulator's noise statistics the filter is not yet NEES-consistent in position (NEES 4.3-5.5) and attitude (2.3-5.0) while velocity NEES and every NIS pass; run with --ignored, see README Known gaps"]
 fn monte_carlo_plane() {
     check_consistency(Scenario::FixedWingCircuit, 3000);
 }
@@ -292,7 +292,6 @@ fn gps_glitch_of_30_m_is_ridden_out() {
 }
 
 #[test]
-#[ignore = "known failure: a 0.5 m/s position-only spoof ramp is followed (19.96 m error, flagged only after 63 s); run with --ignored, see README Known gaps"]
 fn spoof_ramp_is_detected_and_resisted() {
     let cfg = Config::default();
     let start_s = 50.0;
@@ -333,7 +332,6 @@ fn spoof_ramp_is_detected_and_resisted() {
 }
 
 #[test]
-#[ignore = "known failure: after a 20 s GPS loss the position error (15.6 m) is not taken back and exceeds the 3-sigma (4.3 m); run with --ignored, see README Known gaps"]
 fn dead_reckoning_through_a_20_s_gps_loss() {
     /// Back on GPS, the error must be at its aided size (< 3 m) after this long, s.
     const RECOVERY_S: f64 = 10.0;

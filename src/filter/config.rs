@@ -79,6 +79,12 @@ pub struct FilterConfig {
     pub gps_gate_prob: f64,
     /// GPS position rejected this long (s) raises the glitch flag and a STATUSTEXT.
     pub gps_glitch_timeout_s: f64,
+    /// Spoofing check: over `gps_consistency_window_s`, the change of GPS position must match the
+    /// integral of GPS velocity within this many metres (horizontal); a slow position-only
+    /// ramp fails it and GPS position is refused until the two agree again. 0 disables.
+    pub gps_consistency_max_m: f64,
+    /// Window of the spoofing check, s.
+    pub gps_consistency_window_s: f64,
     /// If > 0: after GPS position has been rejected this long (s) with velocity still agreeing,
     /// reset position onto GPS (EKF3-like). 0 disables: a spoofer cannot drag the filter.
     pub gps_reset_after_s: f64,
@@ -154,6 +160,8 @@ impl Default for FilterConfig {
             gps_origin_max_hacc_m: 5.0,
             gps_gate_prob: 0.9999,
             gps_glitch_timeout_s: 3.0,
+            gps_consistency_max_m: 3.0,
+            gps_consistency_window_s: 5.0,
             gps_reset_after_s: 0.0,
             baro_sd_m: 0.5,
             baro_bias_rw_mps: 0.02,

@@ -67,6 +67,9 @@ pub struct Estimator {
     pub(crate) last_pos_fused_us: u64,
     pub(crate) last_baro: Option<(u64, f64)>,
     pub(crate) gps_pos_rejected_since: Option<u64>,
+    pub(crate) gps_consistency: super::aiding::gps_consistency::GpsConsistency,
+    /// The spoofing check is tripped (GPS position refused).
+    pub(crate) gps_inconsistent: bool,
     pub(crate) counters: Counters,
     pub(crate) events: Vec<Event>,
 }
@@ -107,6 +110,7 @@ impl Estimator {
             v_ned: Vector3::zeros(),
             q_nb: nalgebra::UnitQuaternion::identity(),
         };
+        let cfg_consistency_window = cfg.gps_consistency_window_s;
         Self {
             noise: ProcessNoise::from_config(&cfg),
             history: History::new(cfg.history_s),
@@ -138,6 +142,10 @@ impl Estimator {
             last_pos_fused_us: 0,
             last_baro: None,
             gps_pos_rejected_since: None,
+            gps_consistency: super::aiding::gps_consistency::GpsConsistency::new(
+                cfg_consistency_window,
+            ),
+            gps_inconsistent: false,
             counters: Counters::default(),
             events: Vec::new(),
         }

@@ -71,7 +71,8 @@ impl Estimator {
                 // covariance through the position–velocity correlation and gate out the fix that
                 // should end the dead reckoning.
                 let innov = z - p_hat - self.nominal.gps_bias_m;
-                self.fuse_gps_position(t_us, &z, &innov, sd_h, sd_v);
+                let inconsistent = self.gps_inconsistency(t_us, &z, g);
+                self.fuse_gps_position(t_us, &z, &innov, sd_h, sd_v, inconsistent);
                 let v_now = self.state_at(t_valid).map_or(nav.v_ned, |n| n.v_ned);
                 self.fuse_gps_velocity(t_us, g, &v_now);
             }
@@ -154,6 +155,31 @@ impl Estimator {
         }
     }
 
+    /// The position–velocity discrepancy (m) when it exceeds the configured limit.
+    fn gps_inconsistency(&mut self, t_us: u64, z: &Vector3<f64>, g: &Gps) -> Option<f64> {
+        let v = match g.velocity {
+            GpsVelocity::SpeedCourse {
+                speed_mps,
+                course_rad,
+            } => Vector2::new(speed_mps * course_rad.cos(), speed_mps * course_rad.sin()),
+            GpsVelocity::Ned(v) => Vector2::new(v.x, v.y),
+            GpsVelocity::None => return None,
+        };
+        if self.cfg.gps_consistency_max_m <= 0.0 || !v.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        let d = self.gps_consistency.push(t_us, Vector2::new(z.x, z.y), v)?;
+        // Hysteresis: once tripped, the refusal holds until the discrepancy falls to a third of
+        // the limit, so a ramp that keeps going just under the limit stays refused.
+        let limit = if self.gps_inconsistent {
+            self.cfg.gps_consistency_max_m / 3.0
+        } else {
+            self.cfg.gps_consistency_max_m
+        };
+        self.gps_inconsistent = d > limit;
+        self.gps_inconsistent.then_some(d)
+    }
+
     fn fuse_gps_position(
         &mut self,
         t_us: u64,
@@ -161,7 +187,28 @@ impl Estimator {
         innov: &Vector3<f64>,
         sd_h: f64,
         sd_v: f64,
+        inconsistent: Option<f64>,
     ) {
+        if let Some(d) = inconsistent {
+            // Refused before the filter sees it: the receiver contradicts itself.
+            let st = &mut self.aid[AidKind::GpsPos.index()];
+            st.t_us = t_us;
+            st.observation = [z.x, z.y, z.z];
+            st.innovation = [innov.x, innov.y, innov.z];
+            st.fused = false;
+            st.rejected_count += 1;
+            self.gps_pos_rejected_since.get_or_insert(t_us);
+            if !self.health.gps_glitch {
+                self.health.gps_glitch = true;
+                let w = self.cfg.gps_consistency_window_s;
+                self.event(
+                    t_us,
+                    Severity::Warning,
+                    format!("GPS position moved {d:.1} m more than its velocity over {w:.0} s: spoofing suspected, GPS position refused"),
+                );
+            }
+            return;
+        }
         // z = p + b_gps + white: H = [I on δp, I on δb_gps].
         let mut h = Hmat::<3>::zeros();
         h.fixed_view_mut::<3, 3>(0, POS)

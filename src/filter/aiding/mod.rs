@@ -3,4 +3,5 @@
 pub mod attitude;
 pub mod baro;
 pub mod gps;
+pub mod gps_consistency;
 pub mod mag;
