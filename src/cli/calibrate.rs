@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use clap::ValueEnum;
 
 use mavins::calib::imu_calibration::{AxisCalibration, ImuCalibration};
 use mavins::calib::series::ImuSeries;
@@ -12,31 +11,6 @@ use mavins::calib::stationary::{longest_still, StillnessThresholds};
 use mavins::link::decode::{DecodeConfig, Decoder, ImuStream};
 use mavins::link::tlog::TlogReader;
 use mavins::report::plot::{Figure, Mark, Series};
-
-/// Which MAVLink message carries the IMU (tlog input only).
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum Stream {
-    /// RAW_IMU for ArduPilot, HIGHRES_IMU for PX4.
-    Auto,
-    RawImu,
-    ScaledImu,
-    ScaledImu2,
-    ScaledImu3,
-    HighresImu,
-}
-
-impl From<Stream> for ImuStream {
-    fn from(s: Stream) -> Self {
-        match s {
-            Stream::Auto => ImuStream::Auto,
-            Stream::RawImu => ImuStream::RawImu,
-            Stream::ScaledImu => ImuStream::ScaledImu,
-            Stream::ScaledImu2 => ImuStream::ScaledImu2,
-            Stream::ScaledImu3 => ImuStream::ScaledImu3,
-            Stream::HighresImu => ImuStream::HighresImu,
-        }
-    }
-}
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -46,8 +20,8 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub imu: u8,
     /// IMU message for instance 0 (tlog input).
-    #[arg(long, value_enum, default_value_t = Stream::Auto)]
-    pub stream: Stream,
+    #[arg(long, value_enum, default_value_t = ImuStream::Auto)]
+    pub stream: ImuStream,
     /// Start of the stretch, s after the first IMU sample (default: the longest still stretch).
     #[arg(long)]
     pub from: Option<f64>,
@@ -87,7 +61,7 @@ fn load(a: &Args) -> anyhow::Result<ImuSeries> {
     }
     let mut reader = TlogReader::open(&a.input)?;
     let mut decoder = Decoder::new(DecodeConfig {
-        primary_imu: a.stream.into(),
+        primary_imu: a.stream,
         emit_secondary_imus: a.imu != 0,
         emit_truth: false,
         ..DecodeConfig::default()

@@ -117,6 +117,23 @@ fn truth_at(truth: &[TruthRow], rx: f64) -> Option<TruthRow> {
     })
 }
 
+/// Position error (the estimate's NED offset from truth, m) and velocity error (NED, m/s).
+fn pos_vel_errors(
+    t: &TruthRow,
+    lat_rad: f64,
+    lon_rad: f64,
+    alt_msl_m: f64,
+    vel_ned: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let dp = ned_offset(
+        (t.lat_rad, t.lon_rad, t.alt_msl_m),
+        lat_rad,
+        lon_rad,
+        alt_msl_m,
+    );
+    (dp, vel_ned - t.vel_ned)
+}
+
 fn euler_errors(q_est: &UnitQuaternion<f64>, q_true: &UnitQuaternion<f64>) -> (f64, f64, f64) {
     let (r1, p1, y1) = q_est.euler_angles();
     let (r0, p0, y0) = q_true.euler_angles();
@@ -155,13 +172,7 @@ pub fn score(track: &Track) -> Option<Score> {
             continue;
         };
         let air = airborne(&t, ground_alt);
-        let dp = ned_offset(
-            (t.lat_rad, t.lon_rad, t.alt_msl_m),
-            e.lat_rad,
-            e.lon_rad,
-            e.alt_msl_m,
-        );
-        let dv = e.vel_ned - t.vel_ned;
+        let (dp, dv) = pos_vel_errors(&t, e.lat_rad, e.lon_rad, e.alt_msl_m, &e.vel_ned);
         let dth = rotvec_from_quat(&(t.q_nb * e.q_nb.inverse()));
         let (roll, pitch, yaw) = euler_errors(&e.q_nb, &t.q_nb);
         rows.push(ErrRow {
@@ -263,13 +274,7 @@ fn autopilot_rows(track: &Track, clock: &ClockFit, ground_alt: f64) -> Vec<ErrRo
             continue;
         }
         if let Some(t) = truth_at(&track.truth, clock.rx_of(p.t_us)) {
-            let dp = ned_offset(
-                (t.lat_rad, t.lon_rad, t.alt_msl_m),
-                p.lat_rad,
-                p.lon_rad,
-                p.alt_msl_m,
-            );
-            let dv = p.vel_ned - t.vel_ned;
+            let (dp, dv) = pos_vel_errors(&t, p.lat_rad, p.lon_rad, p.alt_msl_m, &p.vel_ned);
             rows.push(ErrRow {
                 airborne: airborne(&t, ground_alt),
                 roll: f64::NAN,
