@@ -1,76 +1,13 @@
 //! The estimator core on bad input: NaN fields, time going backwards, IMU gaps, a GPS jump.
 //! Each is rejected (counted, logged, an event) without a panic and without losing the solution.
 
+#[path = "support/still_vehicle.rs"]
+mod still_vehicle;
+
 use mavins::estimate::AidKind;
 use mavins::filter::{Estimator, FilterConfig};
-use mavins::sample::{Baro, Gps, GpsVelocity, Imu, Mag, Sample, SampleData, Source};
-use nalgebra::Vector3;
-
-const LAT: f64 = -0.617_200;
-const LON: f64 = 2.603_400;
-
-fn sample(t_us: u64, data: SampleData) -> Sample {
-    Sample::new(t_us, t_us, Source::default(), data)
-}
-
-fn imu(t_us: u64) -> Sample {
-    sample(
-        t_us,
-        SampleData::Imu(Imu {
-            gyro_rps: Vector3::zeros(),
-            accel_mps2: Vector3::new(0.0, 0.0, -mavins::ins::earth::normal_gravity(LAT, 584.0)),
-            temperature_c: None,
-        }),
-    )
-}
-
-fn gps(t_us: u64, north_offset_m: f64) -> Sample {
-    sample(
-        t_us,
-        SampleData::Gps(Gps {
-            fix_type: 3,
-            lat_rad: LAT + north_offset_m / 6_356_000.0,
-            lon_rad: LON,
-            alt_msl_m: 584.0,
-            velocity: GpsVelocity::SpeedCourse {
-                speed_mps: 0.0,
-                course_rad: 0.0,
-            },
-            h_acc_m: Some(0.3),
-            v_acc_m: Some(0.5),
-            vel_acc_mps: Some(0.1),
-            satellites: Some(12),
-        }),
-    )
-}
-
-/// A still vehicle with GPS, baro and compass for `secs` seconds from `t0`.
-fn feed_still(est: &mut Estimator, t0: u64, secs: u64, north_offset_m: f64) -> u64 {
-    let mut t = t0;
-    while t < t0 + secs * 1_000_000 {
-        est.push(&imu(t));
-        if t.is_multiple_of(50_000) {
-            est.push(&sample(
-                t,
-                SampleData::Baro(Baro {
-                    pressure_pa: 94_500.0,
-                    temperature_c: None,
-                }),
-            ));
-            est.push(&sample(
-                t,
-                SampleData::Mag(Mag {
-                    field_gauss: Vector3::new(0.23, 0.05, -0.52),
-                }),
-            ));
-        }
-        if t.is_multiple_of(200_000) {
-            est.push(&gps(t, north_offset_m));
-        }
-        t += 5_000;
-    }
-    t
-}
+use mavins::sample::SampleData;
+use still_vehicle::{feed_still, gps, imu};
 
 #[test]
 fn aligns_on_still_synthetic_data() {

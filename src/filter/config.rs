@@ -119,6 +119,11 @@ pub struct FilterConfig {
     pub use_attitude: bool,
     /// 1-σ of the autopilot attitude when fused, deg.
     pub attitude_sd_deg: f64,
+    /// Fuse vision position, odometry / wheel speed and ranges (UWB anchors, rangefinder)
+    /// when the link delivers them.
+    pub use_aux_aiding: bool,
+    /// Chi-square gate probability for vision, odometry, wheel speed and range.
+    pub aux_gate_prob: f64,
 
     /// IMU gaps longer than this (s) are not integrated across.
     pub imu_max_gap_s: f64,
@@ -176,6 +181,8 @@ impl Default for FilterConfig {
             mag_gate_prob: 0.9999,
             use_attitude: false,
             attitude_sd_deg: 1.0,
+            use_aux_aiding: true,
+            aux_gate_prob: 0.9999,
             imu_max_gap_s: 0.25,
             history_s: 1.0,
             static_accel_sd_mps2: 0.15,

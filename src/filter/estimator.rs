@@ -29,6 +29,8 @@ pub(crate) struct Gates {
     pub baro: f64,
     pub mag: f64,
     pub attitude: f64,
+    pub aux1: f64,
+    pub aux3: f64,
 }
 
 /// Counters of what the estimator did with its input.
@@ -102,6 +104,8 @@ impl Estimator {
             baro: chi2::quantile(cfg.baro_gate_prob, 1.0),
             mag: chi2::quantile(cfg.mag_gate_prob, 1.0),
             attitude: chi2::quantile(0.9999, 3.0),
+            aux1: chi2::quantile(cfg.aux_gate_prob, 1.0),
+            aux3: chi2::quantile(cfg.aux_gate_prob, 3.0),
         };
         let nav = NavState {
             lat_rad: 0.0,
@@ -197,8 +201,12 @@ impl Estimator {
             SampleData::Gps(g) => self.on_gps(s.t_us, g),
             SampleData::Baro(b) => self.on_baro(s.t_us, b),
             SampleData::Attitude(a) => self.on_attitude(s.t_us, a),
-            // Truth and the autopilot's own estimate are for scoring only; the other
-            // aiding kinds are not fused by this estimator yet.
+            SampleData::Vision(v) => self.on_vision(s.t_us, v),
+            SampleData::Odometry(o) => self.on_odometry(s.t_us, o),
+            SampleData::WheelSpeed(w) => self.on_wheel_speed(s.t_us, w),
+            SampleData::Range(r) => self.on_range(s.t_us, r),
+            // Truth and the autopilot's own estimate are for scoring only; optical flow is
+            // decoded but not fused yet.
             _ => self.counters.samples_ignored += 1,
         }
         false
@@ -408,6 +416,11 @@ impl Estimator {
         self.last_imu
             .map(|(_, imu)| imu.gyro_rps - self.nominal.gyro_bias)
             .unwrap_or_else(Vector3::zeros)
+    }
+
+    /// Whether auxiliary aiding may be fused now.
+    pub(crate) fn aux_ready(&self) -> bool {
+        self.aligned && self.cfg.use_aux_aiding && self.kind() == FilterKind::Eskf
     }
 
     /// Bias-corrected specific force of the latest IMU sample, body FRD, m/s².

@@ -5,3 +5,6 @@ pub mod baro;
 pub mod gps;
 pub mod gps_consistency;
 pub mod mag;
+pub mod odometry;
+pub mod range;
+pub mod vision;

@@ -1,0 +1,71 @@
+//! Range aiding: to a known anchor (UWB, in the local NED frame about the origin) or straight
+//! down to flat ground at the origin's height (DISTANCE_SENSOR facing down).
+//! Anchor: r = |p − a|, ν = r − |p̂ − a|, H = [(p̂ − a)ᵀ / |p̂ − a| on δp].
+//! Down: for small tilt r cos φ cos θ = height above the origin = −p_D, so z = r cos φ cos θ,
+//! ν = z + p̂_D, H = [−1 on δp_D] (the tilt's own error is second order and left out).
+
+use crate::estimate::AidKind;
+use crate::filter::estimator::Estimator;
+use crate::filter::state::{Hmat, POS};
+use crate::ins::earth::ned_offset;
+use crate::sample::Range;
+use nalgebra::{SMatrix, SVector};
+
+/// Largest tilt (rad) at which a downward range is used.
+const MAX_TILT_RAD: f64 = 0.5;
+
+impl Estimator {
+    pub(crate) fn on_range(&mut self, t_us: u64, rg: &Range) {
+        let Some(origin) = self.origin else {
+            self.counters.samples_ignored += 1;
+            return;
+        };
+        let valid = rg.range_m.is_finite() && rg.range_m >= 0.0 && rg.sigma_m > 0.0;
+        if !valid || !self.aux_ready() {
+            self.counters.samples_ignored += 1;
+            return;
+        }
+        self.flush_cov();
+        let Some(nav) = self.state_at(t_us) else {
+            return;
+        };
+        let p = ned_offset(
+            (origin.lat_rad, origin.lon_rad, origin.alt_msl_m),
+            nav.lat_rad,
+            nav.lon_rad,
+            nav.h_m,
+        );
+        let mut h = Hmat::<1>::zeros();
+        let (z, predicted) = match rg.anchor_ned_m {
+            Some(a) => {
+                let d = p - a;
+                let n = d.norm();
+                if n < 0.1 {
+                    return;
+                }
+                h.fixed_view_mut::<1, 3>(0, POS)
+                    .copy_from(&(d / n).transpose());
+                (rg.range_m, n)
+            }
+            None => {
+                let (roll, pitch, _) = nav.q_nb.euler_angles();
+                if roll.abs() > MAX_TILT_RAD || pitch.abs() > MAX_TILT_RAD {
+                    return;
+                }
+                h[(0, POS + 2)] = -1.0;
+                (rg.range_m * roll.cos() * pitch.cos(), -p.z)
+            }
+        };
+        let r = SMatrix::<f64, 1, 1>::new(rg.sigma_m.powi(2));
+        let gate = self.gates.aux1;
+        self.fuse(
+            AidKind::Range,
+            t_us,
+            &SVector::<f64, 1>::new(z),
+            &SVector::<f64, 1>::new(z - predicted),
+            &h,
+            &r,
+            gate,
+        );
+    }
+}
