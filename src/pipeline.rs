@@ -27,6 +27,9 @@ pub struct Pipeline {
     period_us: u64,
     next_out_us: u64,
     samples: Vec<Sample>,
+    /// Our own component id: frames from it (our outputs, e.g. in a recording of a live
+    /// session) are never fed back into the estimator.
+    own_component: u8,
 }
 
 impl Pipeline {
@@ -43,6 +46,7 @@ impl Pipeline {
             period_us,
             next_out_us: 0,
             samples: Vec::with_capacity(4),
+            own_component: cfg.output.component_id,
         }
     }
 
@@ -63,6 +67,9 @@ impl Pipeline {
         sink: &mut dyn FnMut(Emitted<'_>),
     ) {
         self.samples.clear();
+        if header.component_id == self.own_component {
+            return;
+        }
         self.decoder
             .decode_into(rx_us, header, msg, &mut self.samples);
         for s in &self.samples {
