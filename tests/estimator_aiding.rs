@@ -82,22 +82,34 @@ fn uwb_ranges_pull_the_position_to_where_the_anchors_say() {
 fn downward_rangefinder_outweighs_the_baro() {
     let mut est = Estimator::new(FilterConfig::default());
     let t = feed_still(&mut est, 1_000_000, 20, 0.0);
-    feed(&mut est, t, 10, None, &mut |e, t| {
+    let range = |e: &mut Estimator, t: u64, r: f64| {
         if t.is_multiple_of(50_000) {
             e.push(&sample(
                 t,
-                // The rangefinder says 0.5 m above the ground; the baro still says 0.
                 SampleData::Range(Range {
-                    range_m: 0.5,
+                    range_m: r,
                     sigma_m: 0.02,
                     anchor_ned_m: None,
                 }),
             ));
         }
-    });
+    };
+    // On the ground (the first downward sample fixes the ground), then the rangefinder says
+    // 0.5 m up while the baro still says the old height: the rangefinder wins.
+    let t = feed(&mut est, t, 5, None, &mut |e, t| range(e, t, 0.0));
+    let z0 = est.estimate().expect("aligned").pos_ned_m.z;
+    feed(&mut est, t, 10, None, &mut |e, t| range(e, t, 0.5));
     let e = est.estimate().expect("aligned");
-    assert!((e.pos_ned_m.z + 0.5).abs() < 0.1, "{}", e.pos_ned_m.z);
-    assert!(e.aid_status(AidKind::Range).fused_count > 150);
+    assert!(
+        (e.pos_ned_m.z - (z0 - 0.5)).abs() < 0.1,
+        "{} from {}",
+        e.pos_ned_m.z,
+        z0
+    );
+    // The 0.5 m step in 50 ms is gated out at first (implausible for a still vehicle) until the
+    // height uncertainty has grown to admit it.
+    let st = e.aid_status(AidKind::Range);
+    assert!(st.fused_count > 150 && st.rejected_count > 0, "{st:?}");
 }
 
 #[test]

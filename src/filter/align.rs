@@ -160,6 +160,15 @@ impl Estimator {
         let (roll, pitch) = stats.level();
         if self.cfg.adapt_imu_noise && stats.n > 1 {
             self.adapt_noise(&stats);
+            if let Some(v) = self.mag_spread.heading_var() {
+                if v > self.mag_heading_var {
+                    tracing::info!(
+                        mag_heading_sd_deg = v.sqrt().to_degrees(),
+                        "compass noisier than configured: heading noise raised to the still window's"
+                    );
+                    self.mag_heading_var = v;
+                }
+            }
         }
         let (lat, lon, alt) = match gps {
             Some(g) => (g.lat_rad, g.lon_rad, g.alt_msl_m),

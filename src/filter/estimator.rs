@@ -64,6 +64,11 @@ pub struct Estimator {
     pub(crate) cov_fn_dt: Vector3<f64>,
     pub(crate) last_mag: Option<(u64, Vector3<f64>)>,
     pub(crate) last_mag_fused_us: u64,
+    pub(crate) mag_spread: super::aiding::mag::MagSpread,
+    /// Down coordinate of the flat ground under a downward rangefinder (local NED, m).
+    pub(crate) range_ground_d: Option<f64>,
+    /// Heading noise variance used for magnetometer fusion, rad².
+    pub(crate) mag_heading_var: f64,
     pub(crate) last_gps: Option<(u64, Gps)>,
     pub(crate) last_gps_fix_us: u64,
     pub(crate) last_pos_fused_us: u64,
@@ -115,6 +120,7 @@ impl Estimator {
             q_nb: nalgebra::UnitQuaternion::identity(),
         };
         let cfg_consistency_window = cfg.gps_consistency_window_s;
+        let cfg_mag_var = cfg.mag_heading_sd_deg.to_radians().powi(2);
         Self {
             noise: ProcessNoise::from_config(&cfg),
             history: History::new(cfg.history_s),
@@ -141,6 +147,9 @@ impl Estimator {
             cov_fn_dt: Vector3::zeros(),
             last_mag: None,
             last_mag_fused_us: 0,
+            mag_spread: super::aiding::mag::MagSpread::new(),
+            range_ground_d: None,
+            mag_heading_var: cfg_mag_var,
             last_gps: None,
             last_gps_fix_us: 0,
             last_pos_fused_us: 0,

@@ -17,6 +17,42 @@ use nalgebra::{RowVector3, SMatrix, SVector, Vector3};
 /// the IMU rate; 10 Hz is plenty for heading and keeps correlated noise from over-counting).
 const MAG_INTERVAL_US: u64 = 100_000;
 
+/// Running mean and variance of the magnetometer before alignment (exponential window of
+/// `MAG_SPREAD_N` samples), so that a noisy compass gets a heading noise to match.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct MagSpread {
+    mean: Vector3<f64>,
+    var: Vector3<f64>,
+    n: u32,
+}
+
+const MAG_SPREAD_N: f64 = 200.0;
+
+impl MagSpread {
+    pub(crate) fn new() -> Self {
+        Self {
+            mean: Vector3::zeros(),
+            var: Vector3::zeros(),
+            n: 0,
+        }
+    }
+
+    fn push(&mut self, m: &Vector3<f64>) {
+        self.n = self.n.saturating_add(1);
+        let a = (1.0 / self.n as f64).max(1.0 / MAG_SPREAD_N);
+        let d = m - self.mean;
+        self.mean += d * a;
+        self.var = (self.var + d.component_mul(&d) * a) * (1.0 - a);
+    }
+
+    /// Heading noise variance (rad²) of single samples of a level compass: the horizontal
+    /// spread over the horizontal field, σ_ψ ≈ √(σ_x² + σ_y²) / |B_h|. `None` with too few samples.
+    pub(crate) fn heading_var(&self) -> Option<f64> {
+        let bh2 = self.mean.x * self.mean.x + self.mean.y * self.mean.y;
+        (self.n >= 20 && bh2 > 1e-4).then(|| (self.var.x + self.var.y) / bh2)
+    }
+}
+
 impl Estimator {
     pub(crate) fn on_mag(&mut self, t_us: u64, m_b: &Vector3<f64>) {
         let norm = m_b.norm();
@@ -25,6 +61,9 @@ impl Estimator {
             return;
         }
         self.last_mag = Some((t_us, *m_b));
+        if !self.aligned {
+            self.mag_spread.push(m_b);
+        }
         if !self.aligned
             || !self.cfg.use_mag
             || self.kind() != crate::filter::config::FilterKind::Eskf
@@ -52,9 +91,7 @@ impl Estimator {
         // Heading noise plus the heading change over the delay's uncertainty (rad).
         let yaw_rate = (nav.q_nb * self.body_rate()).z;
         let timing = yaw_rate * self.cfg.delay_sd_ms * 1e-3;
-        let r = SMatrix::<f64, 1, 1>::new(
-            self.cfg.mag_heading_sd_deg.to_radians().powi(2) + timing * timing,
-        );
+        let r = SMatrix::<f64, 1, 1>::new(self.mag_heading_var + timing * timing);
         let innov = wrap_pi(alpha - self.nominal.declination_rad);
         let gate = self.gates.mag;
         let res = self.fuse(

@@ -1,8 +1,10 @@
 //! Range aiding: to a known anchor (UWB, in the local NED frame about the origin) or straight
 //! down to flat ground at the origin's height (DISTANCE_SENSOR facing down).
 //! Anchor: r = |p − a|, ν = r − |p̂ − a|, H = [(p̂ − a)ᵀ / |p̂ − a| on δp].
-//! Down: for small tilt r cos φ cos θ = height above the origin = −p_D, so z = r cos φ cos θ,
-//! ν = z + p̂_D, H = [−1 on δp_D] (the tilt's own error is second order and left out).
+//! Down: for small tilt r cos φ cos θ = height above the ground = g_D − p_D, with the ground's
+//! down coordinate g_D fixed by the first downward sample (flat ground; the origin's GPS height
+//! is too coarse to serve), so z = r cos φ cos θ, ν = z − (g_D − p̂_D), H = [−1 on δp_D]
+//! (the tilt's own error is second order and left out).
 
 use crate::estimate::AidKind;
 use crate::filter::estimator::Estimator;
@@ -53,7 +55,9 @@ impl Estimator {
                     return;
                 }
                 h[(0, POS + 2)] = -1.0;
-                (rg.range_m * roll.cos() * pitch.cos(), -p.z)
+                let z = rg.range_m * roll.cos() * pitch.cos();
+                let ground_d = *self.range_ground_d.get_or_insert(p.z + z);
+                (z, ground_d - p.z)
             }
         };
         let r = SMatrix::<f64, 1, 1>::new(rg.sigma_m.powi(2));
