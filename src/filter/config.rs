@@ -8,10 +8,10 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum FilterKind {
-    /// Error-state Kalman filter aided by GPS, baro, magnetometer (Fig. 6.21).
+    /// Error-state Kalman filter aided by GPS, baro, magnetometer and any auxiliary sources (Fig. 6.21).
     #[default]
     Eskf,
-    /// Free inertial solution whose position (and velocity) is reset to each GPS fix (Fig. 6.20).
+    /// Free inertial solution whose position is reset to each GPS fix (Fig. 6.20).
     Reset,
     /// Unaided inertial navigation after alignment.
     Ins,
