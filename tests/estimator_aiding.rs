@@ -6,7 +6,7 @@ mod still_vehicle;
 
 use mavins::estimate::AidKind;
 use mavins::filter::{Estimator, FilterConfig};
-use mavins::sample::{Odometry, Range, SampleData, VisionPosition, WheelSpeed};
+use mavins::sample::{Odometry, OpticalFlow, Range, SampleData, VisionPosition, WheelSpeed};
 use nalgebra::Vector3;
 use still_vehicle::{feed, feed_still, sample};
 
@@ -149,4 +149,33 @@ fn odometry_and_wheel_speed_bound_the_velocity_without_gps() {
     );
     assert!(aided.aid_status(AidKind::Odometry).fused_count > 250);
     assert!(aided.aid_status(AidKind::WheelSpeed).fused_count > 250);
+}
+
+#[test]
+fn optical_flow_measures_body_velocity_with_mavlink_signs() {
+    // GPS gone; a downward flow camera 2 m above the ground sees the ground move as if the
+    // vehicle went 0.5 m/s forward (+x body): positive flow about y, none about x
+    // (OPTICAL_FLOW_RAD sign convention), gyro-compensated, 0.1 s integrations.
+    let mut est = Estimator::new(FilterConfig::default());
+    let t = feed_still(&mut est, 1_000_000, 20, 0.0);
+    let (d, v_fwd, dt) = (2.0, 0.5, 0.1);
+    feed(&mut est, t, 20, None, &mut |e, t| {
+        if t.is_multiple_of(100_000) {
+            e.push(&sample(
+                t,
+                SampleData::Flow(OpticalFlow {
+                    integration_s: dt,
+                    flow_rad: [0.001, v_fwd / d * dt + 0.002],
+                    gyro_rad: [0.001, 0.002],
+                    distance_m: Some(d),
+                    quality: 200,
+                }),
+            ));
+        }
+    });
+    let e = est.estimate().expect("aligned");
+    let v_body = e.q_nb.inverse() * e.vel_ned_mps;
+    assert!((v_body.x - v_fwd).abs() < 0.1, "body velocity {v_body}");
+    assert!(v_body.y.abs() < 0.1, "body velocity {v_body}");
+    assert!(e.aid_status(AidKind::Flow).fused_count > 150);
 }

@@ -122,8 +122,12 @@ pub struct FilterConfig {
     /// Fuse vision position, odometry / wheel speed and ranges (UWB anchors, rangefinder)
     /// when the link delivers them.
     pub use_aux_aiding: bool,
-    /// Chi-square gate probability for vision, odometry, wheel speed and range.
+    /// Chi-square gate probability for vision, odometry, wheel speed, range and flow.
     pub aux_gate_prob: f64,
+    /// Optical-flow rate noise 1-σ, rad/s.
+    pub flow_sd_rps: f64,
+    /// Lowest OPTICAL_FLOW_RAD quality (0–255) that is fused.
+    pub flow_min_quality: u8,
 
     /// IMU gaps longer than this (s) are not integrated across.
     pub imu_max_gap_s: f64,
@@ -183,6 +187,8 @@ impl Default for FilterConfig {
             attitude_sd_deg: 1.0,
             use_aux_aiding: true,
             aux_gate_prob: 0.9999,
+            flow_sd_rps: 0.1,
+            flow_min_quality: 50,
             imu_max_gap_s: 0.25,
             history_s: 1.0,
             static_accel_sd_mps2: 0.15,

@@ -30,6 +30,7 @@ pub(crate) struct Gates {
     pub mag: f64,
     pub attitude: f64,
     pub aux1: f64,
+    pub aux2: f64,
     pub aux3: f64,
 }
 
@@ -110,6 +111,7 @@ impl Estimator {
             mag: chi2::quantile(cfg.mag_gate_prob, 1.0),
             attitude: chi2::quantile(0.9999, 3.0),
             aux1: chi2::quantile(cfg.aux_gate_prob, 1.0),
+            aux2: chi2::quantile(cfg.aux_gate_prob, 2.0),
             aux3: chi2::quantile(cfg.aux_gate_prob, 3.0),
         };
         let nav = NavState {
@@ -214,9 +216,11 @@ impl Estimator {
             SampleData::Odometry(o) => self.on_odometry(s.t_us, o),
             SampleData::WheelSpeed(w) => self.on_wheel_speed(s.t_us, w),
             SampleData::Range(r) => self.on_range(s.t_us, r),
-            // Truth and the autopilot's own estimate are for scoring only; optical flow is
-            // decoded but not fused yet.
-            _ => self.counters.samples_ignored += 1,
+            SampleData::Flow(f) => self.on_flow(s.t_us, f),
+            // Truth and the autopilot's own estimate are for scoring only.
+            SampleData::Truth(_) | SampleData::AutopilotPosition(_) => {
+                self.counters.samples_ignored += 1
+            }
         }
         false
     }

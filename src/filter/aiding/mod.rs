@@ -2,6 +2,7 @@
 //! and how its status is kept. Each file adds an `on_<source>` handler to the estimator.
 pub mod attitude;
 pub mod baro;
+pub mod flow;
 pub mod gps;
 pub mod gps_consistency;
 pub mod mag;

@@ -1,0 +1,70 @@
+//! Optical-flow velocity aiding (OPTICAL_FLOW_RAD, a downward camera with axes along the body's).
+//!
+//! MAVLink's sign convention (OPTICAL_FLOW_RAD.integrated_x/y): a right-handed rotation about an
+//! axis gives positive flow about it; linear motion along +y gives negative flow about x, along
+//! +x positive flow about y. With the gyro part removed, the translational flow rate (rad/s) is
+//!   z = ((∫flow − ∫gyro)/T) = (−v_b,y / d, +v_b,x / d),   d = distance along the camera axis
+//! so z = (1/d) M C_bn v with M = [[0, −1, 0], [1, 0, 0]], and as for odometry
+//!   H = (1/d) M [Ĉ_bn on δv, Ĉ_bn [v̂×] on δθ] (the distance's own error is left out).
+//! The distance comes from the message, else from the rangefinder's ground or the origin height.
+
+use crate::estimate::AidKind;
+use crate::filter::estimator::Estimator;
+use crate::filter::state::{Hmat, ATT, VEL};
+use crate::ins::earth::ned_offset;
+use crate::ins::rotation::skew;
+use crate::sample::OpticalFlow;
+use nalgebra::{Matrix2, SMatrix, Vector2};
+
+/// Shortest distance (m) at which flow is used.
+const MIN_DISTANCE_M: f64 = 0.3;
+
+impl Estimator {
+    pub(crate) fn on_flow(&mut self, t_us: u64, f: &OpticalFlow) {
+        let valid = f.integration_s > 1e-3
+            && f.flow_rad.iter().chain(&f.gyro_rad).all(|x| x.is_finite())
+            && f.quality >= self.cfg.flow_min_quality;
+        if !valid || !self.aux_ready() {
+            self.counters.samples_ignored += 1;
+            return;
+        }
+        self.flush_cov();
+        let Some(nav) = self.state_at(t_us) else {
+            return;
+        };
+        let (roll, pitch, _) = nav.q_nb.euler_angles();
+        let tilt = roll.cos() * pitch.cos();
+        let height = || {
+            let o = self.origin?;
+            let p = ned_offset(
+                (o.lat_rad, o.lon_rad, o.alt_msl_m),
+                nav.lat_rad,
+                nav.lon_rad,
+                nav.h_m,
+            );
+            Some(self.range_ground_d.unwrap_or(0.0) - p.z)
+        };
+        let distance = f
+            .distance_m
+            .filter(|d| *d >= MIN_DISTANCE_M)
+            .or_else(|| height().map(|h| h / tilt.max(0.5)));
+        let Some(d) = distance.filter(|d| *d >= MIN_DISTANCE_M) else {
+            self.counters.samples_ignored += 1;
+            return;
+        };
+        let c_bn = nav.q_nb.inverse().to_rotation_matrix().into_inner();
+        let m = SMatrix::<f64, 2, 3>::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0) / d;
+        let predicted = m * (c_bn * nav.v_ned);
+        let z = Vector2::new(
+            (f.flow_rad[0] - f.gyro_rad[0]) / f.integration_s,
+            (f.flow_rad[1] - f.gyro_rad[1]) / f.integration_s,
+        );
+        let mut h = Hmat::<2>::zeros();
+        h.fixed_view_mut::<2, 3>(0, VEL).copy_from(&(m * c_bn));
+        h.fixed_view_mut::<2, 3>(0, ATT)
+            .copy_from(&(m * c_bn * skew(&nav.v_ned)));
+        let r = Matrix2::identity() * self.cfg.flow_sd_rps.powi(2);
+        let gate = self.gates.aux2;
+        self.fuse(AidKind::Flow, t_us, &z, &(z - predicted), &h, &r, gate);
+    }
+}
