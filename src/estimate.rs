@@ -20,6 +20,18 @@ pub struct GeoOrigin {
     pub alt_msl_m: f64,
 }
 
+impl GeoOrigin {
+    /// NED offset (m) of a geodetic position (rad, rad, m MSL) from this origin.
+    pub fn ned_of(&self, lat_rad: f64, lon_rad: f64, alt_msl_m: f64) -> Vector3<f64> {
+        crate::ins::earth::ned_offset(
+            (self.lat_rad, self.lon_rad, self.alt_msl_m),
+            lat_rad,
+            lon_rad,
+            alt_msl_m,
+        )
+    }
+}
+
 /// Aiding sources, one status slot each.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum AidKind {

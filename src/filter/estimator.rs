@@ -14,7 +14,6 @@ use super::nominal::Nominal;
 use super::predict::{propagate_cov, ProcessNoise};
 use super::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, POS, VEL};
 use crate::estimate::{AidKind, AidStatus, Estimate, GeoOrigin, Health};
-use crate::ins::earth;
 use crate::ins::mechanization::{increments, propagate, MechanizationOptions, NavState};
 use crate::kalman::chi2;
 use crate::sample::{Gps, Imu, Sample, SampleData};
@@ -384,12 +383,7 @@ impl Estimator {
         let (t_us, imu) = self.last_imu?;
         let nav = &self.nominal.nav;
         let pos_ned_m = match self.origin {
-            Some(o) => earth::ned_offset(
-                (o.lat_rad, o.lon_rad, o.alt_msl_m),
-                nav.lat_rad,
-                nav.lon_rad,
-                nav.h_m,
-            ),
+            Some(o) => o.ned_of(nav.lat_rad, nav.lon_rad, nav.h_m),
             None => Vector3::zeros(),
         };
         let mut cov = crate::estimate::NavCovariance::zeros();

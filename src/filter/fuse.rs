@@ -5,10 +5,25 @@
 use super::estimator::Estimator;
 use super::state::{ErrVec, Hmat};
 use crate::estimate::AidKind;
+use crate::ins::mechanization::NavState;
 use crate::kalman::update::{gated_update, UpdateResult};
 use nalgebra::{SMatrix, SVector};
 
 impl Estimator {
+    /// Inject an estimated error into the nominal state and the whole state history.
+    pub(crate) fn apply_correction(&mut self, dx: &ErrVec) {
+        self.nominal.inject(dx);
+        let (lat, h) = (self.nominal.nav.lat_rad, self.nominal.nav.h_m);
+        self.history.correct(dx, lat, h);
+    }
+
+    /// The state at a measurement's time of validity, with the covariance brought up to date
+    /// first; `None` (counted) when the time is older than the history.
+    pub(crate) fn state_for_update(&mut self, t_us: u64) -> Option<NavState> {
+        self.flush_cov();
+        self.state_at(t_us)
+    }
+
     /// Fuse an m-dimensional measurement with innovation `innov` = z − h(x̂), Jacobian `h`
     /// and covariance `r`, gated at χ² threshold `gate`. Returns the update result.
     #[allow(clippy::too_many_arguments)]
@@ -25,9 +40,7 @@ impl Estimator {
         let mut dx = ErrVec::zeros();
         let res = gated_update(&mut dx, &mut self.p, innov, h, r, gate);
         if res.fused() {
-            self.nominal.inject(&dx);
-            let (lat, h) = (self.nominal.nav.lat_rad, self.nominal.nav.h_m);
-            self.history.correct(&dx, lat, h);
+            self.apply_correction(&dx);
         }
         let st = &mut self.aid[kind.index()];
         st.t_us = t_us;

@@ -22,8 +22,7 @@ impl Estimator {
             self.counters.samples_ignored += 1;
             return;
         }
-        self.flush_cov();
-        let Some(nav) = self.state_at(t_us) else {
+        let Some(nav) = self.state_for_update(t_us) else {
             return;
         };
         let innov: SVector<f64, 3> = rotvec_from_quat(&(a.q_nb * nav.q_nb.inverse()));

@@ -28,8 +28,7 @@ impl Estimator {
         if !self.aligned || self.kind() != crate::filter::config::FilterKind::Eskf {
             return;
         }
-        self.flush_cov();
-        let Some(nav) = self.state_at(t_us) else {
+        let Some(nav) = self.state_for_update(t_us) else {
             return;
         };
         let predicted = nav.h_m + self.nominal.baro_bias_m;

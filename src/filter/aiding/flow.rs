@@ -11,7 +11,6 @@
 use crate::estimate::AidKind;
 use crate::filter::estimator::Estimator;
 use crate::filter::state::{Hmat, ATT, VEL};
-use crate::ins::earth::ned_offset;
 use crate::ins::rotation::skew;
 use crate::sample::OpticalFlow;
 use nalgebra::{Matrix2, SMatrix, Vector2};
@@ -28,20 +27,14 @@ impl Estimator {
             self.counters.samples_ignored += 1;
             return;
         }
-        self.flush_cov();
-        let Some(nav) = self.state_at(t_us) else {
+        let Some(nav) = self.state_for_update(t_us) else {
             return;
         };
         let (roll, pitch, _) = nav.q_nb.euler_angles();
         let tilt = roll.cos() * pitch.cos();
         let height = || {
             let o = self.origin?;
-            let p = ned_offset(
-                (o.lat_rad, o.lon_rad, o.alt_msl_m),
-                nav.lat_rad,
-                nav.lon_rad,
-                nav.h_m,
-            );
+            let p = o.ned_of(nav.lat_rad, nav.lon_rad, nav.h_m);
             Some(self.range_ground_d.unwrap_or(0.0) - p.z)
         };
         let distance = f

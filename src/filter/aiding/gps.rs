@@ -16,7 +16,6 @@ use crate::filter::config::FilterKind;
 use crate::filter::estimator::Estimator;
 use crate::filter::events::Severity;
 use crate::filter::state::{ErrVec, Hmat, GPSB, POS, VEL};
-use crate::ins::earth::ned_offset;
 use crate::sample::{Gps, GpsVelocity};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
@@ -40,13 +39,11 @@ impl Estimator {
             return;
         };
         let t_valid = t_us.saturating_sub((self.cfg.gps_delay_ms * 1e3) as u64);
-        self.flush_cov();
-        let Some(nav) = self.state_at(t_valid) else {
+        let Some(nav) = self.state_for_update(t_valid) else {
             return;
         };
-        let o = (origin.lat_rad, origin.lon_rad, origin.alt_msl_m);
-        let z = ned_offset(o, g.lat_rad, g.lon_rad, g.alt_msl_m);
-        let p_hat = ned_offset(o, nav.lat_rad, nav.lon_rad, nav.h_m);
+        let z = origin.ned_of(g.lat_rad, g.lon_rad, g.alt_msl_m);
+        let p_hat = origin.ned_of(nav.lat_rad, nav.lon_rad, nav.h_m);
         // White part of the receiver's error: what its reported accuracy leaves beyond the
         // wandering bias state (floored), plus the motion over the delay's uncertainty (m).
         let dt_sd = self.cfg.delay_sd_ms * 1e-3;
@@ -268,9 +265,7 @@ impl Estimator {
     pub(crate) fn reset_position(&mut self, t_us: u64, shift: &Vector3<f64>, sd_h: f64, sd_v: f64) {
         let mut dx = ErrVec::zeros();
         dx.fixed_rows_mut::<3>(POS).copy_from(shift);
-        self.nominal.inject(&dx);
-        let (lat, h) = (self.nominal.nav.lat_rad, self.nominal.nav.h_m);
-        self.history.correct(&dx, lat, h);
+        self.apply_correction(&dx);
         self.reset_block(POS, 2, sd_h * sd_h);
         self.reset_block(POS + 2, 1, sd_v * sd_v);
         self.last_pos_fused_us = t_us;

@@ -72,9 +72,8 @@ impl Estimator {
             return;
         }
         self.last_mag_fused_us = t_us;
-        self.flush_cov();
         let t_valid = t_us.saturating_sub((self.cfg.mag_delay_ms * 1e3) as u64);
-        let Some(nav) = self.state_at(t_valid) else {
+        let Some(nav) = self.state_for_update(t_valid) else {
             return;
         };
         let m_n = nav.q_nb * m_b;

@@ -16,8 +16,7 @@ use nalgebra::{Matrix3, SMatrix, SVector};
 impl Estimator {
     /// Body velocity predicted at `t_us` and its Jacobian rows.
     fn body_velocity_model(&mut self, t_us: u64) -> Option<(SVector<f64, 3>, Hmat<3>)> {
-        self.flush_cov();
-        let nav = self.state_at(t_us)?;
+        let nav = self.state_for_update(t_us)?;
         let c_bn = nav.q_nb.inverse().to_rotation_matrix().into_inner();
         let v_b = c_bn * nav.v_ned;
         let mut h = Hmat::<3>::zeros();

@@ -9,7 +9,6 @@
 use crate::estimate::AidKind;
 use crate::filter::estimator::Estimator;
 use crate::filter::state::{Hmat, POS};
-use crate::ins::earth::ned_offset;
 use crate::sample::Range;
 use nalgebra::{SMatrix, SVector};
 
@@ -27,16 +26,10 @@ impl Estimator {
             self.counters.samples_ignored += 1;
             return;
         }
-        self.flush_cov();
-        let Some(nav) = self.state_at(t_us) else {
+        let Some(nav) = self.state_for_update(t_us) else {
             return;
         };
-        let p = ned_offset(
-            (origin.lat_rad, origin.lon_rad, origin.alt_msl_m),
-            nav.lat_rad,
-            nav.lon_rad,
-            nav.h_m,
-        );
+        let p = origin.ned_of(nav.lat_rad, nav.lon_rad, nav.h_m);
         let mut h = Hmat::<1>::zeros();
         let (z, predicted) = match rg.anchor_ned_m {
             Some(a) => {

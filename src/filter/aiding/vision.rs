@@ -7,7 +7,6 @@
 use crate::estimate::{AidKind, GeoOrigin};
 use crate::filter::estimator::Estimator;
 use crate::filter::state::{Hmat, POS};
-use crate::ins::earth::ned_offset;
 use crate::sample::VisionPosition;
 use nalgebra::Matrix3;
 
@@ -23,16 +22,10 @@ impl Estimator {
             lon_rad: self.nominal.nav.lon_rad,
             alt_msl_m: self.nominal.nav.h_m,
         });
-        self.flush_cov();
-        let Some(nav) = self.state_at(t_us) else {
+        let Some(nav) = self.state_for_update(t_us) else {
             return;
         };
-        let p_hat = ned_offset(
-            (origin.lat_rad, origin.lon_rad, origin.alt_msl_m),
-            nav.lat_rad,
-            nav.lon_rad,
-            nav.h_m,
-        );
+        let p_hat = origin.ned_of(nav.lat_rad, nav.lon_rad, nav.h_m);
         let mut h = Hmat::<3>::zeros();
         h.fixed_view_mut::<3, 3>(0, POS)
             .copy_from(&Matrix3::identity());
