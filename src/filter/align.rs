@@ -206,18 +206,13 @@ impl Estimator {
         } else {
             Vector3::zeros()
         };
-        let (pos_sd, alt_sd) = match gps {
-            Some(g) => (
-                g.h_acc_m.unwrap_or(5.0).max(self.cfg.gps_pos_sd_min_m),
-                g.v_acc_m.unwrap_or(10.0).max(self.cfg.gps_alt_sd_min_m),
-            ),
-            None => (1e3, 1e2),
-        };
-        self.init_covariance(pos_sd, alt_sd, yaw_sd);
+        // Without a fix: position unknown (1 km, 100 m), the baro bias relative to height 0.
+        self.init_covariance(1e3, 1e2, yaw_sd);
         if let Some((_, h_baro)) = self.last_baro {
             self.nominal.baro_bias_m = h_baro - alt;
         }
-        if gps.is_some() {
+        if let Some(g) = &gps {
+            self.position_prior_from_fix(g);
             self.origin = Some(GeoOrigin {
                 lat_rad: lat,
                 lon_rad: lon,

@@ -322,6 +322,9 @@ impl Estimator {
         let f_n = self.cov_fn_dt / self.cov_dt;
         let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
         propagate_cov(&mut self.p, &c_nb, &f_n, self.cov_dt, &self.noise);
+        // The GPS bias's expected value decays with the same first-order Gauss–Markov model as
+        // its covariance (predict.rs): E[b(t+T)] = e^(−T/τ) b(t), NED m (Brown & Hwang §4.2).
+        self.nominal.gps_bias_m *= (-self.cov_dt / self.noise.gps_bias_tau_s).exp();
         self.cov_dt = 0.0;
         self.cov_fn_dt = Vector3::zeros();
     }

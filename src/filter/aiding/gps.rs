@@ -15,7 +15,7 @@ use crate::estimate::{AidKind, GeoOrigin};
 use crate::filter::config::FilterKind;
 use crate::filter::estimator::Estimator;
 use crate::filter::events::Severity;
-use crate::filter::state::{ErrVec, Hmat, GPSB, POS, VEL};
+use crate::filter::state::{ErrVec, Hmat, BARO, GPSB, POS, VEL};
 use crate::sample::{Gps, GpsVelocity};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
@@ -48,16 +48,7 @@ impl Estimator {
         // wandering bias state (floored), plus the motion over the delay's uncertainty (m).
         let dt_sd = self.cfg.delay_sd_ms * 1e-3;
         let v = nav.v_ned * dt_sd;
-        let reported = |acc: Option<f64>| acc.filter(|_| self.cfg.gps_use_reported_accuracy);
-        let white = |acc: Option<f64>, bias_sd: f64, floor: f64| {
-            (reported(acc).unwrap_or(0.0).powi(2) - bias_sd * bias_sd).max(floor * floor)
-        };
-        let var_h = white(g.h_acc_m, self.cfg.gps_bias_sd_m, self.cfg.gps_pos_sd_min_m);
-        let var_v = white(
-            g.v_acc_m,
-            self.cfg.gps_bias_vert_sd_m,
-            self.cfg.gps_alt_sd_min_m,
-        );
+        let (var_h, var_v) = self.gps_white_var(g);
         let sd_h = (var_h + v.x * v.x + v.y * v.y).sqrt();
         let sd_v = (var_v + v.z * v.z).sqrt();
         match self.kind() {
@@ -89,10 +80,7 @@ impl Estimator {
         self.nominal.nav.lat_rad = g.lat_rad;
         self.nominal.nav.lon_rad = g.lon_rad;
         self.nominal.nav.h_m = g.alt_msl_m;
-        let sd_h = g.h_acc_m.unwrap_or(5.0).max(self.cfg.gps_pos_sd_min_m);
-        self.reset_block(POS, 2, sd_h * sd_h);
-        let sd_v = g.v_acc_m.unwrap_or(10.0).max(self.cfg.gps_alt_sd_min_m);
-        self.reset_block(POS + 2, 1, sd_v * sd_v);
+        self.position_prior_from_fix(g);
         self.history.clear();
         self.event(
             t_us,
@@ -104,6 +92,55 @@ impl Estimator {
                 g.alt_msl_m
             ),
         );
+    }
+
+    /// Variances (horizontal, vertical; m²) of the white part of a fix's position error: what
+    /// the receiver's reported accuracy leaves beyond the wandering bias state, floored.
+    fn gps_white_var(&self, g: &Gps) -> (f64, f64) {
+        let reported = |acc: Option<f64>| acc.filter(|_| self.cfg.gps_use_reported_accuracy);
+        let white = |acc: Option<f64>, bias_sd: f64, floor: f64| {
+            (reported(acc).unwrap_or(0.0).powi(2) - bias_sd * bias_sd).max(floor * floor)
+        };
+        (
+            white(g.h_acc_m, self.cfg.gps_bias_sd_m, self.cfg.gps_pos_sd_min_m),
+            white(
+                g.v_acc_m,
+                self.cfg.gps_bias_vert_sd_m,
+                self.cfg.gps_alt_sd_min_m,
+            ),
+        )
+    }
+
+    /// Covariance of position, GPS bias and baro bias once the position has been set to the
+    /// fix `g` (and the baro bias to the last baro height minus the fix's height).
+    /// With z = p + b + n, p̂ = z and b̂ = 0 (NED, m): δp = −(b + n), δb = b, so
+    /// Var δp = σ_n² + σ_b² and Cov(δp, δb) = −σ_b²: the first fix carries no information
+    /// beyond the bias prior (setting them independent would count that fix twice). The baro
+    /// bias b̂_baro = h_baro − h_gps has δb_baro = δp_D − n_baro, correlated with δp_D.
+    pub(crate) fn position_prior_from_fix(&mut self, g: &Gps) {
+        let (white_h, white_v) = self.gps_white_var(g);
+        let bias_var = [
+            self.cfg.gps_bias_sd_m.powi(2),
+            self.cfg.gps_bias_sd_m.powi(2),
+            self.cfg.gps_bias_vert_sd_m.powi(2),
+        ];
+        let white = [white_h, white_h, white_v];
+        self.nominal.gps_bias_m = Vector3::zeros();
+        for i in 0..3 {
+            self.reset_block(POS + i, 1, white[i] + bias_var[i]);
+            self.reset_block(GPSB + i, 1, bias_var[i]);
+            self.p[(POS + i, GPSB + i)] = -bias_var[i];
+            self.p[(GPSB + i, POS + i)] = -bias_var[i];
+        }
+        if let Some((_, h_baro)) = self.last_baro {
+            self.nominal.baro_bias_m = h_baro - g.alt_msl_m;
+            let var_d = white[2] + bias_var[2];
+            self.reset_block(BARO, 1, var_d + self.cfg.baro_sd_m.powi(2));
+            for (j, c) in [(POS + 2, var_d), (GPSB + 2, -bias_var[2])] {
+                self.p[(BARO, j)] = c;
+                self.p[(j, BARO)] = c;
+            }
+        }
     }
 
     fn fuse_gps_velocity(&mut self, t_us: u64, g: &Gps, v_hat: &Vector3<f64>) {
