@@ -140,6 +140,9 @@ fn matched_config() -> Config {
     f.accel_noise_mps2 = 0.05 * dt.sqrt();
     f.gyro_bias_rw_rps2 = 2e-5;
     f.accel_bias_rw_mps3 = 0.01 * (2.0f64 / 600.0).sqrt();
+    // The simulated accelerometer biases (0.03, −0.02, 0.05) m/s² have an RMS of 0.036 m/s²;
+    // levelling trades them for tilt, so this prior sets the tilt's honest uncertainty.
+    f.accel_bias_init_sd_mps2 = 0.036;
     f.adapt_imu_noise = false;
     f.gps_use_reported_accuracy = false;
     f.gps_pos_sd_min_m = 0.3;
@@ -153,6 +156,13 @@ fn matched_config() -> Config {
     f.baro_sd_m = 0.3;
     f.baro_bias_rw_mps = 0.5 * (2.0f64 / 300.0).sqrt();
     f.mag_delay_ms = 0.0;
+    // Compass: white 3 mG per axis over the 238 mG horizontal field of the simulated site
+    // (0.72°); declination as the simulator's (WMM agrees to 0.05°); the calibration residual
+    // (hard iron (6, −5, 4) mG, soft iron 1 %) changes the heading error by 2.3° RMS per
+    // quarter turn (1.6° RMS over all headings).
+    f.mag_heading_sd_deg = (0.003f64 / 0.2378).to_degrees();
+    f.declination_init_sd_deg = 0.1;
+    f.mag_residual_deg = 2.3;
     cfg
 }
 
@@ -237,19 +247,16 @@ fn check_consistency(scenario: Scenario, first_seed: u64) {
 }
 
 #[test]
-#[ignore = "known failure: with the simulator's noise statistics the filter is not yet NEES-consistent in position (NEES 4.3-5.5) and attitude (2.3-5.0) while velocity NEES and every NIS pass; run with --ignored, see README Known gaps"]
 fn monte_carlo_box() {
     check_consistency(Scenario::Box, 1000);
 }
 
 #[test]
-#[ignore = "known failure: with the simulator's noise statistics the filter is not yet NEES-consistent in position (NEES 4.3-5.5) and attitude (2.3-5.0) while velocity NEES and every NIS pass; run with --ignored, see README Known gaps"]
 fn monte_carlo_fig8() {
     check_consistency(Scenario::FigureEight, 2000);
 }
 
 #[test]
-#[ignore = "known failure: with the simulator's noise statistics the filter is not yet NEES-consistent in position (NEES 4.3-5.5) and attitude (2.3-5.0) while velocity NEES and every NIS pass; run with --ignored, see README Known gaps"]
 fn monte_carlo_plane() {
     check_consistency(Scenario::FixedWingCircuit, 3000);
 }

@@ -104,6 +104,10 @@ pub struct FilterConfig {
     pub declination_rw_deg: f64,
     /// Initial 1-σ of the declination from the magnetic model, deg.
     pub declination_init_sd_deg: f64,
+    /// Amplitude of the compass's heading-dependent residual error (hard and soft iron left
+    /// after calibration), deg: the declination state, which absorbs it, is let wander by
+    /// this much per quarter turn of heading.
+    pub mag_residual_deg: f64,
     /// Decimal year for the World Magnetic Model.
     pub wmm_year: f64,
     /// Age of a magnetometer reading at its timestamp (RAW_IMU carries the last compass sample,
@@ -179,6 +183,7 @@ impl Default for FilterConfig {
             mag_heading_sd_deg: 3.0,
             declination_rw_deg: 0.005,
             declination_init_sd_deg: 2.0,
+            mag_residual_deg: 0.0,
             wmm_year: 2026.5,
             mag_delay_ms: 80.0,
             delay_sd_ms: 30.0,

@@ -62,6 +62,8 @@ pub struct Estimator {
     /// Covariance prediction pending: accumulated time and ∫ f_n dt since the last one.
     pub(crate) cov_dt: f64,
     pub(crate) cov_fn_dt: Vector3<f64>,
+    /// Heading turned through since the last covariance prediction, |Δψ| summed, rad.
+    pub(crate) cov_turn_rad: f64,
     pub(crate) last_mag: Option<(u64, Vector3<f64>)>,
     pub(crate) last_mag_fused_us: u64,
     pub(crate) mag_spread: super::aiding::mag::MagSpread,
@@ -146,6 +148,7 @@ impl Estimator {
             last_imu: None,
             cov_dt: 0.0,
             cov_fn_dt: Vector3::zeros(),
+            cov_turn_rad: 0.0,
             last_mag: None,
             last_mag_fused_us: 0,
             mag_spread: super::aiding::mag::MagSpread::new(),
@@ -276,6 +279,8 @@ impl Estimator {
         self.nominal.nav = propagate(&self.nominal.nav, &inc, &self.mech);
         // Specific force in NED for the covariance prediction (interval-mean attitude).
         self.cov_fn_dt += q_before * inc.f_mean * dt;
+        // Heading change: the rotation increment's NED-down component (rad).
+        self.cov_turn_rad += (q_before * inc.phi).z.abs();
         self.cov_dt += dt;
         if self.cov_dt >= COV_INTERVAL_S - 1e-9 {
             self.flush_cov();
@@ -292,7 +297,8 @@ impl Estimator {
     fn bridge_gap(&mut self, t_us: u64, dt: f64) {
         self.flush_cov();
         let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
-        propagate_cov(&mut self.p, &c_nb, &Vector3::zeros(), dt, &self.noise);
+        let turn = (self.nominal.nav.q_nb * self.body_rate()).z.abs() * dt;
+        propagate_cov(&mut self.p, &c_nb, &Vector3::zeros(), dt, turn, &self.noise);
         let mut dx = super::state::ErrVec::zeros();
         dx.fixed_rows_mut::<3>(POS)
             .copy_from(&(self.nominal.nav.v_ned * dt));
@@ -321,12 +327,20 @@ impl Estimator {
         }
         let f_n = self.cov_fn_dt / self.cov_dt;
         let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
-        propagate_cov(&mut self.p, &c_nb, &f_n, self.cov_dt, &self.noise);
+        propagate_cov(
+            &mut self.p,
+            &c_nb,
+            &f_n,
+            self.cov_dt,
+            self.cov_turn_rad,
+            &self.noise,
+        );
         // The GPS bias's expected value decays with the same first-order Gauss–Markov model as
         // its covariance (predict.rs): E[b(t+T)] = e^(−T/τ) b(t), NED m (Brown & Hwang §4.2).
         self.nominal.gps_bias_m *= (-self.cov_dt / self.noise.gps_bias_tau_s).exp();
         self.cov_dt = 0.0;
         self.cov_fn_dt = Vector3::zeros();
+        self.cov_turn_rad = 0.0;
     }
 
     /// The state at a measurement's time of validity, and whether it is usable.
@@ -366,7 +380,10 @@ impl Estimator {
             p[(BA + i, BA + i)] = c.accel_bias_init_sd_mps2.powi(2);
         }
         p[(BARO, BARO)] = alt_sd * alt_sd;
-        p[(DECL, DECL)] = c.declination_init_sd_deg.to_radians().powi(2);
+        // The declination state also carries the compass residual at the present heading:
+        // mean square A²/2 for a residual of amplitude A (predict.rs).
+        p[(DECL, DECL)] = c.declination_init_sd_deg.to_radians().powi(2)
+            + c.mag_residual_deg.to_radians().powi(2) / 2.0;
         for i in 0..3 {
             let sd = if i < 2 {
                 c.gps_bias_sd_m

@@ -6,7 +6,8 @@
 //!   δṗ = δv                          (m/s)
 //!   δv̇ = −[f_n ×] δθ − C_nb δb_a      (m/s², f_n = C_nb f_b the specific force in NED)
 //!   δθ̇ = −C_nb δb_g                   (rad/s)
-//!   δḃ_g, δḃ_a, δḃ_baro, δḊ = white noise (random walks)
+//!   δḃ_g, δḃ_a, δḃ_baro, δḊ = white noise (random walks); δD also takes the compass's
+//!   heading-dependent residual as a random walk in the heading turned through (below)
 //! Discretised over T as Φ = I + F T and P ← Φ P Φᵀ + Q T with
 //! Q = diag(0, σ_a² I, σ_g² I, σ_bg² I, σ_ba² I, σ_baro², σ_D²) (noise densities squared).
 //! Φ P Φᵀ = P + T (F P + (F P)ᵀ) + T² F P Fᵀ is computed block-sparse: F has four 3×3 blocks.
@@ -25,6 +26,9 @@ pub struct ProcessNoise {
     pub accel_bias: f64,
     pub baro_bias: f64,
     pub declination: f64,
+    /// Compass residual: variance added to the declination state per radian of heading turned
+    /// through, rad²/rad.
+    pub compass_residual_per_rad: f64,
     /// GPS bias: steady-state variances (horizontal, vertical), m², and time constant, s.
     pub gps_bias_var: [f64; 2],
     pub gps_bias_tau_s: f64,
@@ -39,6 +43,11 @@ impl ProcessNoise {
             accel_bias: c.accel_bias_rw_mps3.powi(2),
             baro_bias: c.baro_bias_rw_mps.powi(2),
             declination: c.declination_rw_deg.to_radians().powi(2),
+            // A residual e(ψ) = A cos(ψ − φ) of unknown phase (hard iron; soft iron at 2ψ) has
+            // Var[e(ψ + Δψ) − e(ψ)] = A² (1 − cos Δψ): A² after a quarter turn. Spread as a
+            // random walk in |Δψ|, that is A² / (π/2) per radian turned (rad²/rad).
+            compass_residual_per_rad: c.mag_residual_deg.to_radians().powi(2)
+                / std::f64::consts::FRAC_PI_2,
             gps_bias_var: [c.gps_bias_sd_m.powi(2), c.gps_bias_vert_sd_m.powi(2)],
             gps_bias_tau_s: c.gps_bias_tau_s.max(1e-3),
         }
@@ -65,14 +74,16 @@ fn f_rows<const C: usize>(
     out
 }
 
-/// Propagate `p` over `dt` seconds with attitude `c_nb` (body → NED DCM) and mean specific
-/// force `f_n` (NED, m/s²) over the interval. Only the blocks F touches are computed:
-/// F P lives in rows 0..9 and F P Fᵀ in the top-left 9×9 block.
+/// Propagate `p` over `dt` seconds with attitude `c_nb` (body → NED DCM), mean specific
+/// force `f_n` (NED, m/s²) and the heading turned through `turn_rad` (|Δψ|, rad) over the
+/// interval. Only the blocks F touches are computed: F P lives in rows 0..9 and F P Fᵀ in the
+/// top-left 9×9 block.
 pub fn propagate_cov(
     p: &mut Cov,
     c_nb: &Matrix3<f64>,
     f_n: &Vector3<f64>,
     dt: f64,
+    turn_rad: f64,
     q: &ProcessNoise,
 ) {
     const K: usize = 9;
@@ -96,7 +107,7 @@ pub fn propagate_cov(
         p[(BA + i, BA + i)] += q.accel_bias * dt;
     }
     p[(BARO, BARO)] += q.baro_bias * dt;
-    p[(DECL, DECL)] += q.declination * dt;
+    p[(DECL, DECL)] += q.declination * dt + q.compass_residual_per_rad * turn_rad;
     // GPS bias, first-order Gauss–Markov: b ← φ b + w, φ = e^(−T/τ), Var w = σ² (1 − φ²)
     // (Brown & Hwang, *Introduction to Random Signals and Applied Kalman Filtering*, §4.2).
     // F P above did not touch these rows, so only the decay of their rows/columns remains.
@@ -148,11 +159,12 @@ mod tests {
             accel_bias: 0.0,
             baro_bias: 0.0,
             declination: 0.0,
+            compass_residual_per_rad: 0.0,
             gps_bias_var: [0.0, 0.0],
             gps_bias_tau_s: 1e12,
         };
         let mut p = p0;
-        propagate_cov(&mut p, &c, &f, dt, &zero);
+        propagate_cov(&mut p, &c, &f, dt, 0.3, &zero);
         let phi = transition(&c, &f, dt);
         let dense = phi * p0 * phi.transpose();
         assert!(

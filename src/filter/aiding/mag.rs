@@ -4,8 +4,12 @@
 //! horizontal angle α = atan2(m_E, m_N), which for the true attitude equals the declination D.
 //! With C_nb,true = (I + [δθ×]) Ĉ_nb: m_n,true = m_n − [m_n×] δθ, so to first order
 //!   α(m_n) = D̂ + δD + J [m_n×] δθ,   J = ∂α/∂m_n = (−m_E, m_N, 0) / (m_N² + m_E²)
-//! ν = wrap(α − D̂), H = [J [m_n×] on δθ, +1 on δD]. The tilt terms carry the field's
-//! inclination into the heading, as they should.
+//! with J [m_n×] = (m_N m_D / h², m_E m_D / h², −1), h² = m_N² + m_E². ν = wrap(α − D̂),
+//! H = [J [m_n×] on δθ, +1 on δD]. The tilt terms carry the field's inclination into the
+//! heading, as they should. H is evaluated at the predicted field, horizontal part h (cos D̂,
+//! sin D̂), not at the measured m_n: with the measured one the tilt coefficient m_E m_D / h²
+//! shares the noise of m_E with ν, E[H ν] ≠ 0, and every update pushes tilt (and the
+//! accelerometer bias it trades with) the same way.
 
 use crate::estimate::AidKind;
 use crate::filter::estimator::Estimator;
@@ -82,8 +86,11 @@ impl Estimator {
             return;
         }
         let alpha = m_n.y.atan2(m_n.x);
-        let j = RowVector3::new(-m_n.y, m_n.x, 0.0) / horiz2;
-        let h_att = j * skew(&m_n);
+        let (sd, cd) = self.nominal.declination_rad.sin_cos();
+        let horiz = horiz2.sqrt();
+        let m_pred = Vector3::new(horiz * cd, horiz * sd, m_n.z);
+        let j = RowVector3::new(-m_pred.y, m_pred.x, 0.0) / horiz2;
+        let h_att = j * skew(&m_pred);
         let mut h = Hmat::<1>::zeros();
         h.fixed_view_mut::<1, 3>(0, ATT).copy_from(&h_att);
         h[(0, DECL)] = 1.0;
