@@ -156,6 +156,8 @@ fn matched_config() -> Config {
     f.baro_sd_m = 0.3;
     f.baro_bias_rw_mps = 0.5 * (2.0f64 / 300.0).sqrt();
     f.mag_delay_ms = 0.0;
+    // The simulator's RAW_IMU is not low-pass filtered: no IMU delay.
+    f.imu_delay_ms = 0.0;
     // Compass: white 3 mG per axis over the 238 mG horizontal field of the simulated site
     // (0.72°); declination as the simulator's (WMM agrees to 0.05°); the calibration residual
     // (hard iron (6, −5, 4) mG, soft iron 1 %) changes the heading error by 2.3° RMS per

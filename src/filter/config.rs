@@ -110,6 +110,10 @@ pub struct FilterConfig {
     pub mag_residual_deg: f64,
     /// Decimal year for the World Magnetic Model.
     pub wmm_year: f64,
+    /// Age of an IMU sample at its timestamp, ms: the group delay of the sender's low-pass
+    /// filter (ArduPilot's RAW_IMU is its 20 Hz-filtered IMU output: a 2-pole Butterworth
+    /// delays by √2 / (2π f_c) ≈ 11 ms).
+    pub imu_delay_ms: f64,
     /// Age of a magnetometer reading at its timestamp (RAW_IMU carries the last compass sample,
     /// older than the IMU's), ms.
     pub mag_delay_ms: f64,
@@ -186,6 +190,7 @@ impl Default for FilterConfig {
             mag_residual_deg: 0.0,
             wmm_year: 2026.5,
             mag_delay_ms: 80.0,
+            imu_delay_ms: 8.0,
             delay_sd_ms: 30.0,
             mag_gate_prob: 0.9999,
             use_attitude: false,

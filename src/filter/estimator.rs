@@ -209,7 +209,12 @@ impl Estimator {
     /// solution (a new estimate is available from `estimate()`).
     pub fn push(&mut self, s: &Sample) -> bool {
         match &s.data {
-            SampleData::Imu(imu) => return self.imu_step(s.t_us, imu),
+            SampleData::Imu(imu) => {
+                // The sample describes the motion `imu_delay_ms` before its stamp (the sender's
+                // anti-aliasing low-pass); the inertial timeline runs on that time.
+                let t = s.t_us.saturating_sub((self.cfg.imu_delay_ms * 1e3) as u64);
+                return self.imu_step(t, imu);
+            }
             SampleData::Mag(m) => self.on_mag(s.t_us, &m.field_gauss),
             SampleData::Gps(g) => self.on_gps(s.t_us, g),
             SampleData::Baro(b) => self.on_baro(s.t_us, b),
