@@ -259,7 +259,8 @@ impl Session {
         };
         let from_ap_system = header.system_id == u32::from(ap.system_id);
         if link == 0 && from_ap_system && header.component_id == ap.component_id {
-            self.streams.on_message(id);
+            self.streams
+                .on_message(id, self.pipeline.decoder().latest_us());
             match msg {
                 MavMessage::HEARTBEAT(_) if ap.kind.is_some() => {
                     self.on_autopilot_heartbeat(known_before)

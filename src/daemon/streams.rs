@@ -43,7 +43,9 @@ pub struct StreamReport {
     pub state: RequestState,
     /// Requests sent so far.
     pub requests: u32,
-    /// Rate received over the last full check window, Hz (wall clock); NaN before the first.
+    /// Rate received over the last full check window, Hz, on the autopilot's clock (so that a
+    /// simulator run at `--speedup N` reads the rate it was asked for, not N×; the wall clock
+    /// when the autopilot time did not advance); NaN before the first window.
     pub measured_hz: f64,
 }
 
@@ -66,6 +68,9 @@ pub struct StreamRequester {
     /// Index of the request waiting for its ACK, and when it was sent.
     pending: Option<(usize, Instant)>,
     window_start: Instant,
+    /// Autopilot time (µs) at the window's start and the latest seen.
+    window_ap_start_us: Option<u64>,
+    last_ap_us: Option<u64>,
     confirmation: u8,
 }
 
@@ -91,6 +96,8 @@ impl StreamRequester {
             streams: Vec::new(),
             pending: None,
             window_start: now,
+            window_ap_start_us: None,
+            last_ap_us: None,
             confirmation: 0,
         }
     }
@@ -131,7 +138,12 @@ impl StreamRequester {
     }
 
     /// Count one message received from the autopilot.
-    pub fn on_message(&mut self, msg_id: u32) {
+    /// A message from the autopilot, with the autopilot time reached so far (µs), if any.
+    pub fn on_message(&mut self, msg_id: u32, autopilot_us: Option<u64>) {
+        if let Some(t) = autopilot_us {
+            self.window_ap_start_us.get_or_insert(t);
+            self.last_ap_us = Some(t);
+        }
         if let Some(t) = self.streams.iter_mut().find(|t| t.report.msg_id == msg_id) {
             t.count += 1;
         }
@@ -201,8 +213,14 @@ impl StreamRequester {
         // Rates first, so a short stream is asked again in this same poll.
         let window = now.duration_since(self.window_start);
         if window >= secs(self.cfg.rate_check_s) {
-            self.check_rates(window.as_secs_f64(), events);
+            // The window's length on the autopilot clock when that clock moved forward in it.
+            let span_s = match (self.window_ap_start_us, self.last_ap_us) {
+                (Some(a), Some(b)) if b > a => (b - a) as f64 * 1e-6,
+                _ => window.as_secs_f64(),
+            };
+            self.check_rates(span_s, events);
             self.window_start = now;
+            self.window_ap_start_us = self.last_ap_us;
         }
         if self.pending.is_none() {
             if let Some(i) = self
@@ -368,7 +386,7 @@ mod tests {
         }
         assert_eq!(requested(&out)[0], (105, 5000.0), "PX4 IMU stream");
         for _ in 0..(120 * 5) {
-            s.on_message(105);
+            s.on_message(105, None);
         }
         out.clear();
         s.poll(t0 + Duration::from_secs(5), (1, 1), &mut out, &mut ev);
@@ -379,5 +397,38 @@ mod tests {
             "{ev:?}"
         );
         assert_eq!(requested(&out), vec![(105, 5000.0)], "asked again");
+    }
+
+    #[test]
+    fn rates_are_measured_on_the_autopilot_clock() {
+        // A simulator at 10× speed: 200 Hz of autopilot time arrives as 2000 messages per
+        // wall second. The report must say 200 Hz, the rate that was asked for.
+        let t0 = Instant::now();
+        let cfg = DaemonConfig::default();
+        let mut s = StreamRequester::new(&cfg, t0);
+        s.start(ImuStream::RawImu, t0, "test");
+        let (mut out, mut ev) = (Vec::new(), Vec::new());
+        for _ in 0..5 {
+            s.poll(t0, (1, 1), &mut out, &mut ev);
+            s.on_ack(&ack(MavResult::MAV_RESULT_ACCEPTED), &mut ev);
+        }
+        let wall_s = cfg.rate_check_s.max(0.01);
+        let n = (2000.0 * wall_s) as u64;
+        for k in 0..=n {
+            s.on_message(27, Some(1_000_000 + k * 5_000));
+        }
+        s.poll(
+            t0 + Duration::from_secs_f64(wall_s),
+            (1, 1),
+            &mut out,
+            &mut ev,
+        );
+        let r = &s.reports()[0];
+        assert_eq!(r.name, "RAW_IMU");
+        assert!((r.measured_hz - 200.0).abs() < 1.0, "{}", r.measured_hz);
+        assert!(
+            !ev.iter().any(|e| e.text.contains("RAW_IMU short")),
+            "{ev:?}"
+        );
     }
 }
