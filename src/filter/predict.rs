@@ -65,12 +65,22 @@ fn f_rows<const C: usize>(
     fx: &Matrix3<f64>,
 ) -> SMatrix<f64, 9, C> {
     let mut out = SMatrix::<f64, 9, C>::zeros();
-    out.fixed_view_mut::<3, C>(POS, 0)
-        .copy_from(&m.fixed_view::<3, C>(VEL, 0));
-    let vel_rows = -(fx * m.fixed_view::<3, C>(ATT, 0)) - c_nb * m.fixed_view::<3, C>(BA, 0);
-    out.fixed_view_mut::<3, C>(VEL, 0).copy_from(&vel_rows);
-    let att_rows = -(c_nb * m.fixed_view::<3, C>(BG, 0));
-    out.fixed_view_mut::<3, C>(ATT, 0).copy_from(&att_rows);
+    // Column by column: three 3-vectors in, three out (3×3 products the compiler unrolls).
+    for j in 0..C {
+        let col = m.column(j);
+        let v = Vector3::new(col[VEL], col[VEL + 1], col[VEL + 2]);
+        let a = Vector3::new(col[ATT], col[ATT + 1], col[ATT + 2]);
+        let ba = Vector3::new(col[BA], col[BA + 1], col[BA + 2]);
+        let bg = Vector3::new(col[BG], col[BG + 1], col[BG + 2]);
+        let dv = -(fx * a) - c_nb * ba;
+        let dth = -(c_nb * bg);
+        let mut o = out.column_mut(j);
+        for i in 0..3 {
+            o[POS + i] = v[i];
+            o[VEL + i] = dv[i];
+            o[ATT + i] = dth[i];
+        }
+    }
     out
 }
 
@@ -112,15 +122,21 @@ pub fn propagate_cov(
     // (Brown & Hwang, *Introduction to Random Signals and Applied Kalman Filtering*, §4.2).
     // F P above did not touch these rows, so only the decay of their rows/columns remains.
     let phi = (-dt / q.gps_bias_tau_s).exp();
+    p.fixed_view_mut::<3, N>(GPSB, 0).scale_mut(phi);
+    p.fixed_view_mut::<N, 3>(0, GPSB).scale_mut(phi);
     for i in GPSB..GPSB + 3 {
-        for j in 0..N {
-            p[(i, j)] *= phi;
-            p[(j, i)] *= phi;
-        }
         let var = q.gps_bias_var[usize::from(i == GPSB + 2)];
         p[(i, i)] += var * (1.0 - phi * phi);
     }
-    crate::kalman::update::symmetrize(p);
+    // Every block but the top-left one was written symmetrically; F P Fᵀ there is symmetric
+    // only up to rounding.
+    for i in 0..K {
+        for j in (i + 1)..K {
+            let m = 0.5 * (p[(i, j)] + p[(j, i)]);
+            p[(i, j)] = m;
+            p[(j, i)] = m;
+        }
+    }
 }
 
 /// The dense transition matrix Φ = I + F T (for tests and documentation).

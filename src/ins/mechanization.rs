@@ -92,28 +92,37 @@ pub fn increments(
 
 /// Gravity (NED, m/s²) at the state's position under the chosen model.
 pub fn gravity(s: &NavState, opt: &MechanizationOptions) -> Vector3<f64> {
-    match opt.constant_gravity {
-        Some(g) => Vector3::new(0.0, 0.0, g),
-        None => earth::gravity_ned(s.lat_rad, s.h_m),
-    }
+    gravity_at(&earth::Local::at(s.lat_rad), s.h_m, opt)
+}
+
+/// Gravity (NED, m/s²) at height `h_m` above the ellipsoid at a latitude's [`earth::Local`].
+fn gravity_at(local: &earth::Local, h_m: f64, opt: &MechanizationOptions) -> Vector3<f64> {
+    Vector3::new(
+        0.0,
+        0.0,
+        opt.constant_gravity
+            .unwrap_or_else(|| local.normal_gravity(h_m)),
+    )
 }
 
 /// Propagate the nominal state by one interval of increments.
 pub fn propagate(s: &NavState, inc: &ImuIncrement, opt: &MechanizationOptions) -> NavState {
     let dt = inc.dt;
+    let local = earth::Local::at(s.lat_rad);
     let w_ie = if opt.earth_rate {
-        earth::earth_rate_ned(s.lat_rad)
+        local.earth_rate_ned()
     } else {
         Vector3::zeros()
     };
     let w_en = if opt.transport_rate {
-        earth::transport_rate_ned(s.lat_rad, s.h_m, &s.v_ned)
+        local.transport_rate_ned(s.h_m, &s.v_ned)
     } else {
         Vector3::zeros()
     };
+    let g_n = gravity_at(&local, s.h_m, opt);
     // Velocity in NED with the attitude at the interval's start (Groves eq. 5.54).
     let coriolis = (w_ie * 2.0 + w_en).cross(&s.v_ned);
-    let v_new = s.v_ned + s.q_nb * inc.dv + (gravity(s, opt) - coriolis) * dt;
+    let v_new = s.v_ned + s.q_nb * inc.dv + (g_n - coriolis) * dt;
     // Attitude: body rotation on the right, navigation-frame rotation on the left.
     let q_body = quat_from_rotvec(&inc.phi);
     let q_nav = quat_from_rotvec(&(-(w_ie + w_en) * dt));
@@ -122,7 +131,7 @@ pub fn propagate(s: &NavState, inc: &ImuIncrement, opt: &MechanizationOptions) -
     // Position with trapezoidal velocity.
     let v_mid = (s.v_ned + v_new) * 0.5;
     let h_new = s.h_m - v_mid.z * dt;
-    let (mn, me) = earth::metres_per_radian(s.lat_rad, 0.5 * (s.h_m + h_new));
+    let (mn, me) = local.metres_per_radian(0.5 * (s.h_m + h_new));
     NavState {
         lat_rad: s.lat_rad + v_mid.x / mn * dt,
         lon_rad: s.lon_rad + v_mid.y / me * dt,

@@ -12,15 +12,14 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 /// (Titterton & Weston, *Strapdown Inertial Navigation Technology*, 2nd ed., §11.2.5).
 pub fn quat_from_rotvec(phi: &Vector3<f64>) -> UnitQuaternion<f64> {
     let angle = phi.norm();
-    if angle < 1e-9 {
-        // Second-order series keeps small rotations accurate without dividing by ~0.
-        let q = Quaternion::new(
-            1.0 - angle * angle / 8.0,
-            0.5 * phi.x,
-            0.5 * phi.y,
-            0.5 * phi.z,
-        );
-        UnitQuaternion::new_normalize(q)
+    if angle < 1e-2 {
+        // Taylor series of cos(θ/2) and sin(θ/2)/θ to 4th order in θ/2: the next terms are below
+        // (5e-3)⁶/720 ≈ 2e-17, so this is exact in f64, cheaper than sin/cos, and fine at 0
+        // (an IMU step at 200 Hz turns by less than 0.01 rad up to 2 rad/s).
+        let h2 = 0.25 * angle * angle;
+        let c = 1.0 - h2 / 2.0 + h2 * h2 / 24.0;
+        let s = 0.5 * (1.0 - h2 / 6.0 + h2 * h2 / 120.0);
+        UnitQuaternion::new_unchecked(Quaternion::new(c, s * phi.x, s * phi.y, s * phi.z))
     } else {
         let half = 0.5 * angle;
         let s = half.sin() / angle;

@@ -86,11 +86,21 @@ pub fn gated_update<const N: usize, const M: usize>(
     // K = P Cᵀ S⁻¹, computed as (S⁻¹ (P Cᵀ)ᵀ)ᵀ since S is symmetric.
     let k: SMatrix<f64, N, M> = chol.solve(&pct.transpose()).transpose();
     *x += k * innov;
-    // (I − K C) P (I − K C)ᵀ + K R Kᵀ = P − K (P Cᵀ)ᵀ − (P Cᵀ) Kᵀ + K (C P Cᵀ + R) Kᵀ.
-    let kpct = k * pct.transpose();
-    let mut pn = *p - kpct - kpct.transpose() + k * s * k.transpose();
-    symmetrize(&mut pn);
-    *p = pn;
+    // (I − K C) P (I − K C)ᵀ + K R Kᵀ = P − K (P Cᵀ)ᵀ − (P Cᵀ) Kᵀ + K (C P Cᵀ + R) Kᵀ,
+    // element by element on the upper triangle and mirrored (symmetric by construction, no
+    // N×N temporaries).
+    let ks: SMatrix<f64, N, M> = k * s;
+    for i in 0..N {
+        for j in i..N {
+            let mut d = 0.0;
+            for m in 0..M {
+                d += k[(i, m)] * pct[(j, m)] + pct[(i, m)] * k[(j, m)] - ks[(i, m)] * k[(j, m)];
+            }
+            let v = p[(i, j)] - d;
+            p[(i, j)] = v;
+            p[(j, i)] = v;
+        }
+    }
     UpdateResult {
         innovation: *innov,
         innovation_cov: s,
