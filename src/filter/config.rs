@@ -71,6 +71,9 @@ pub struct FilterConfig {
     pub gps_bias_tau_s: f64,
     /// Age of a GPS fix at its reported time (`time_usec` − true time of validity), ms.
     pub gps_delay_ms: f64,
+    /// Estimate the GPS latency online from the fixes' velocities during accelerations
+    /// (`gps_delay_ms` is then the starting value).
+    pub gps_delay_auto: bool,
     /// Minimum fix type accepted (3 = 3D).
     pub gps_min_fix: u8,
     /// Horizontal accuracy needed to set the origin, m.
@@ -173,6 +176,7 @@ impl Default for FilterConfig {
             gps_bias_vert_sd_m: 1.0,
             gps_bias_tau_s: 60.0,
             gps_delay_ms: 80.0,
+            gps_delay_auto: true,
             gps_min_fix: 3,
             gps_origin_max_hacc_m: 5.0,
             gps_gate_prob: 0.9999,
@@ -200,7 +204,7 @@ impl Default for FilterConfig {
             flow_sd_rps: 0.1,
             flow_min_quality: 50,
             imu_max_gap_s: 0.25,
-            history_s: 1.0,
+            history_s: 2.0,
             static_accel_sd_mps2: 0.15,
             static_gyro_sd_rps: 0.02,
             align_timeout_s: 10.0,

@@ -64,6 +64,10 @@ pub struct Estimator {
     pub(crate) cov_fn_dt: Vector3<f64>,
     /// Heading turned through since the last covariance prediction, |Δψ| summed, rad.
     pub(crate) cov_turn_rad: f64,
+    /// GPS latency in use, ms (`gps_delay_ms`, then the online estimate when enabled), and the
+    /// estimator behind it.
+    pub(crate) gps_delay_ms: f64,
+    pub(crate) gps_latency: super::aiding::gps_latency::GpsLatency,
     pub(crate) last_mag: Option<(u64, Vector3<f64>)>,
     pub(crate) last_mag_fused_us: u64,
     pub(crate) mag_spread: super::aiding::mag::MagSpread,
@@ -124,6 +128,7 @@ impl Estimator {
         };
         let cfg_consistency_window = cfg.gps_consistency_window_s;
         let cfg_mag_var = cfg.mag_heading_sd_deg.to_radians().powi(2);
+        let cfg_gps_delay = cfg.gps_delay_ms;
         Self {
             noise: ProcessNoise::from_config(&cfg),
             history: History::new(cfg.history_s),
@@ -149,6 +154,8 @@ impl Estimator {
             cov_dt: 0.0,
             cov_fn_dt: Vector3::zeros(),
             cov_turn_rad: 0.0,
+            gps_delay_ms: cfg_gps_delay,
+            gps_latency: super::aiding::gps_latency::GpsLatency::new(),
             last_mag: None,
             last_mag_fused_us: 0,
             mag_spread: super::aiding::mag::MagSpread::new(),

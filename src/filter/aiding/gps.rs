@@ -1,6 +1,7 @@
 //! GPS position and velocity aiding, treating GPS as spoofable.
 //!
-//! A fix reported at `time_usec` is valid `gps_delay_ms` earlier; it is compared with the
+//! A fix reported at `time_usec` is valid the GPS latency earlier (`gps_delay_ms`, refined
+//! online by gps_latency.rs when `gps_delay_auto`); it is compared with the
 //! state history at that time of validity. Position (NED about the origin, m):
 //!   z = p + b_gps + n:  ν = z_ned − p̂_ned(t_v) − b̂_gps,  H = [I₃ on δp, I₃ on δb_gps],
 //!   R = diag(σ_h², σ_h², σ_v²) for the white part n; b_gps is the Gauss–Markov error state.
@@ -38,7 +39,10 @@ impl Estimator {
             self.set_origin_from(t_us, g);
             return;
         };
-        let t_valid = t_us.saturating_sub((self.cfg.gps_delay_ms * 1e3) as u64);
+        if self.cfg.gps_delay_auto {
+            self.learn_gps_latency(t_us, g);
+        }
+        let t_valid = t_us.saturating_sub((self.gps_delay_ms * 1e3) as u64);
         let Some(nav) = self.state_for_update(t_valid) else {
             return;
         };

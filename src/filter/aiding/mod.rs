@@ -5,6 +5,7 @@ pub mod baro;
 pub mod flow;
 pub mod gps;
 pub mod gps_consistency;
+pub mod gps_latency;
 pub mod mag;
 pub mod odometry;
 pub mod range;
