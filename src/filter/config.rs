@@ -58,7 +58,8 @@ pub struct FilterConfig {
     /// GPS vertical position 1-σ floor, m (v_acc is used when larger); wide, so the baro carries
     /// short-term height and GPS only its long-term bias, as on ArduPilot.
     pub gps_alt_sd_min_m: f64,
-    /// GPS velocity 1-σ floor, m/s (vel_acc is used when larger).
+    /// GPS velocity 1-σ floor, m/s (vel_acc is used when larger): the Doppler velocity noise of
+    /// a standalone receiver (ArduPilot's noisy SITL adds 0.15 m/s).
     pub gps_vel_sd_min_mps: f64,
     /// Horizontal 1-σ of the slowly wandering part of the GPS position error (multipath,
     /// atmosphere), m: a first-order Gauss–Markov state per axis, so errors that do not
@@ -171,7 +172,7 @@ impl Default for FilterConfig {
             gps_use_reported_accuracy: true,
             gps_pos_sd_min_m: 0.3,
             gps_alt_sd_min_m: 5.0,
-            gps_vel_sd_min_mps: 0.2,
+            gps_vel_sd_min_mps: 0.15,
             gps_bias_sd_m: 0.7,
             gps_bias_vert_sd_m: 1.0,
             gps_bias_tau_s: 60.0,
