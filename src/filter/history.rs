@@ -113,6 +113,51 @@ impl History {
         })
     }
 
+    /// The NED velocities (m/s) at `t_newest_us − i·step_us` for every `i` of `out`, interpolated
+    /// as in [`History::at`] but without the attitude, in one backward walk (the GPS latency fit
+    /// asks for dozens of velocities per fix). `false` if the history does not reach back.
+    pub fn velocities_back(
+        &self,
+        t_newest_us: u64,
+        step_us: u64,
+        out: &mut [Vector3<f64>],
+    ) -> bool {
+        let n = self.entries.len();
+        let Some(&(t_first, _, _)) = self.entries.front() else {
+            return false;
+        };
+        let corrected = |k: usize| {
+            let (_, nav, c) = &self.entries[k];
+            nav.v_ned + (self.total.v - c.v)
+        };
+        // `idx`: the first entry with time > t (n if none); it only moves back as t decreases.
+        let mut idx = self.entries.partition_point(|(t, _, _)| *t <= t_newest_us);
+        for (i, o) in out.iter_mut().enumerate() {
+            let Some(t) = t_newest_us.checked_sub(i as u64 * step_us) else {
+                return false;
+            };
+            if t < t_first {
+                return false;
+            }
+            while idx > 0 && self.entries[idx - 1].0 > t {
+                idx -= 1;
+            }
+            *o = if idx >= n {
+                corrected(n - 1)
+            } else {
+                let (ta, tb) = (self.entries[idx - 1].0, self.entries[idx].0);
+                let w = if tb > ta {
+                    (t - ta) as f64 / (tb - ta) as f64
+                } else {
+                    0.0
+                };
+                let (va, vb) = (corrected(idx - 1), corrected(idx));
+                va + (vb - va) * w
+            };
+        }
+        true
+    }
+
     /// Apply the same error correction (as `nominal::correct_nav` does to the current state,
     /// with the radii of curvature at `lat_rad`, `h_m`) to every stored state, in O(1).
     pub fn correct(&mut self, dx: &ErrVec, lat_rad: f64, h_m: f64) {
@@ -185,5 +230,20 @@ mod tests {
             assert!((l.v_ned - e.v_ned).norm() < 1e-12);
             assert!(l.q_nb.angle_to(&e.q_nb) < 1e-12);
         }
+        // The velocity-only backward walk agrees with the full query.
+        let mut v = [Vector3::zeros(); 41];
+        assert!(lazy.velocities_back(497_500, 10_000, &mut v));
+        for (i, vi) in v.iter().enumerate() {
+            let full = lazy.at(497_500 - i as u64 * 10_000).expect("inside").v_ned;
+            assert!((full - vi).norm() < 1e-12, "step {i}: {full} vs {vi}");
+        }
+        assert!(
+            lazy.velocities_back(600_000, 1, &mut v),
+            "after the newest: the newest"
+        );
+        assert!(
+            !lazy.velocities_back(300_000, 10_000, &mut v),
+            "before the oldest"
+        );
     }
 }

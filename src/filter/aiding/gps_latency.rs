@@ -22,7 +22,7 @@
 use crate::filter::estimator::Estimator;
 use crate::filter::events::Severity;
 use crate::sample::{Gps, GpsVelocity};
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 
 /// Candidate delays, ms: 0 to 400 in 10 ms steps.
 const STEP_MS: f64 = 10.0;
@@ -68,14 +68,14 @@ impl GpsLatency {
         i as f64 * STEP_MS
     }
 
-    /// One fix at `t_us` with horizontal velocity `z` (NED north/east, m/s); `v_hat(t)` is the
-    /// estimated horizontal velocity at time `t` (µs), `None` where the history does not reach.
-    /// Returns whether the fix was informative.
+    /// One fix at `t_us` with horizontal velocity `z` (NED north/east, m/s); `v_back(t, out)`
+    /// fills `out[i]` with the estimated velocity (NED, m/s) at `t − i · STEP_MS`, `false` where
+    /// the history does not reach. Returns whether the fix was informative.
     pub(crate) fn observe(
         &mut self,
         t_us: u64,
         z: &Vector2<f64>,
-        v_hat: impl Fn(u64) -> Option<Vector2<f64>>,
+        v_back: impl Fn(u64, &mut [Vector3<f64>]) -> bool,
     ) -> bool {
         if !z.iter().all(|x| x.is_finite()) {
             return false;
@@ -100,18 +100,16 @@ impl GpsLatency {
         let Some((t_prev, z_prev)) = pair else {
             return false;
         };
-        let mut dv = [Vector2::zeros(); CANDIDATES];
-        for (i, d) in dv.iter_mut().enumerate() {
-            let lag = (Self::candidate_ms(i) * 1e3) as u64;
-            let (Some(a), Some(b)) = (
-                v_hat(t_us.saturating_sub(lag)),
-                v_hat(t_prev.saturating_sub(lag)),
-            ) else {
-                return false;
-            };
-            *d = a - b;
+        let (mut a, mut b) = (
+            [Vector3::zeros(); CANDIDATES],
+            [Vector3::zeros(); CANDIDATES],
+        );
+        if !(v_back(t_us, &mut a) && v_back(t_prev, &mut b)) {
+            return false;
         }
-        let spread = dv.iter().map(|a| (a - dv[0]).norm()).fold(0.0, f64::max);
+        let dv: [Vector2<f64>; CANDIDATES] =
+            std::array::from_fn(|i| (a[i] - b[i]).fixed_rows::<2>(0).into_owned());
+        let spread = dv.iter().map(|d| (d - dv[0]).norm()).fold(0.0, f64::max);
         if spread <= MIN_SPREAD_MPS {
             return false;
         }
@@ -160,8 +158,9 @@ impl Estimator {
             GpsVelocity::None => return,
         };
         let history = &self.history;
-        let v_hat = |t: u64| history.at(t).map(|n| Vector2::new(n.v_ned.x, n.v_ned.y));
-        if !self.gps_latency.observe(t_us, &z, v_hat) {
+        let step_us = (STEP_MS * 1e3) as u64;
+        let v_back = |t: u64, out: &mut [Vector3<f64>]| history.velocities_back(t, step_us, out);
+        if !self.gps_latency.observe(t_us, &z, v_back) {
             return;
         }
         let Some(ms) = self.gps_latency.estimate_ms(self.gps_delay_ms) else {
@@ -199,11 +198,18 @@ mod tests {
         };
         // The estimated velocity is truth plus a constant offset (the history's absolute
         // velocity may be off; its changes are not).
-        let v_hat = |t_us: u64| Some(v(t_us as f64 * 1e-6) + Vector2::new(0.3, -0.2));
+        let v_back = |t_us: u64, out: &mut [Vector3<f64>]| {
+            for (i, o) in out.iter_mut().enumerate() {
+                let t = (t_us as f64 - GpsLatency::candidate_ms(i) * 1e3) * 1e-6;
+                let vi = v(t) + Vector2::new(0.3, -0.2);
+                *o = Vector3::new(vi.x, vi.y, 0.0);
+            }
+            true
+        };
         for k in 10..300u64 {
             let t_us = k * 200_000;
             let z = v(t_us as f64 * 1e-6 - true_ms * 1e-3) + Vector2::new(rnd(), rnd()) * noise;
-            est.observe(t_us, &z, v_hat);
+            est.observe(t_us, &z, v_back);
         }
         est.estimate_ms(start_ms)
     }
@@ -231,8 +237,9 @@ mod tests {
     fn constant_velocity_gives_no_estimate() {
         let mut est = GpsLatency::new();
         for k in 1..200u64 {
-            let informative = est.observe(k * 200_000, &Vector2::new(2.0, 0.0), |_| {
-                Some(Vector2::new(2.0, 0.0))
+            let informative = est.observe(k * 200_000, &Vector2::new(2.0, 0.0), |_, out| {
+                out.fill(Vector3::new(2.0, 0.0, 0.0));
+                true
             });
             assert!(!informative);
         }
