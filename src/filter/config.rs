@@ -106,7 +106,10 @@ pub struct FilterConfig {
     pub mag_heading_sd_deg: f64,
     /// Declination random walk, deg/√s (lets GPS-velocity heading refine the magnetic model).
     pub declination_rw_deg: f64,
-    /// Initial 1-σ of the declination from the magnetic model, deg.
+    /// Initial 1-σ of the compass heading offset the declination state carries, deg: the
+    /// magnetic model's error plus what the compass calibration left and what the sender itself
+    /// changes (PX4 removes EKF2's still-converging magnetometer bias from HIGHRES_IMU). The
+    /// compass then sets heading changes at once and its absolute heading as GPS motion confirms.
     pub declination_init_sd_deg: f64,
     /// Amplitude of the compass's heading-dependent residual error (hard and soft iron left
     /// after calibration), deg: the declination state, which absorbs it, is let wander by
@@ -191,7 +194,7 @@ impl Default for FilterConfig {
             use_mag: true,
             mag_heading_sd_deg: 3.0,
             declination_rw_deg: 0.005,
-            declination_init_sd_deg: 2.0,
+            declination_init_sd_deg: 10.0,
             mag_residual_deg: 0.0,
             wmm_year: 2026.5,
             mag_delay_ms: 80.0,
