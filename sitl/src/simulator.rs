@@ -318,7 +318,15 @@ impl Simulator {
             }
             Stream::ScaledPressure => {
                 let dt = Self::since(&mut self.last.baro, now_us, nominal);
-                let baro = self.sensors.baro.sample(truth, dt, &mut self.rngs.baro);
+                let lag = self.sensors.baro.lag_s;
+                let lagged;
+                let at = if lag > 0.0 {
+                    lagged = self.truth.truth_at((t - lag).max(0.0));
+                    &lagged
+                } else {
+                    truth
+                };
+                let baro = self.sensors.baro.sample(at, dt, &mut self.rngs.baro);
                 messages::scaled_pressure(t, &baro)
             }
             Stream::Attitude => {

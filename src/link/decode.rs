@@ -112,6 +112,13 @@ pub struct DecodeConfig {
     pub raw_imu_mag_scale: f64,
     /// HIGHRES_IMU magnetometer scale for ArduPilot senders, gauss per unit (it sends mGauss × 1000).
     pub highres_mag_scale_ardupilot: f64,
+    /// Age of SCALED_PRESSURE's height at its `time_boot_ms`, ms, by sender: ArduPilot filters its
+    /// baro (its own EKF3 assumes EK3_HGT_DELAY = 60 ms; SITL's fits truth best 50–60 ms back),
+    /// PX4 does not (EKF2_BARO_DELAY = 0 ms; SIH's fits truth best at 0).
+    pub baro_delay_ardupilot_ms: f64,
+    pub baro_delay_px4_ms: f64,
+    /// The same for any other autopilot, ms.
+    pub baro_delay_other_ms: f64,
     /// Backward step of the IMU clock that counts as an autopilot reboot, s.
     pub reboot_threshold_s: f64,
     /// 1-σ of VISION_POSITION_ESTIMATE positions per axis, m (the message's covariance is optional).
@@ -139,6 +146,9 @@ impl Default for DecodeConfig {
             raw_imu_gyro_scale: 1e-3,
             raw_imu_mag_scale: 1e-3,
             highres_mag_scale_ardupilot: 1e-6,
+            baro_delay_ardupilot_ms: 60.0,
+            baro_delay_px4_ms: 0.0,
+            baro_delay_other_ms: 0.0,
             reboot_threshold_s: 2.0,
             vision_sigma_m: 0.1,
             odometry_sigma_mps: 0.1,
@@ -700,9 +710,16 @@ impl Ctx<'_> {
                 let Some(t) = self.place((29, 0), u64::from(d.time_boot_ms) * 1000) else {
                     return;
                 };
+                let cfg = &self.dec.cfg;
+                let delay_ms = match self.kind() {
+                    Some(AutopilotKind::ArduPilot) => cfg.baro_delay_ardupilot_ms,
+                    Some(AutopilotKind::Px4) => cfg.baro_delay_px4_ms,
+                    _ => cfg.baro_delay_other_ms,
+                };
                 let b = Baro {
                     pressure_pa: f64::from(d.press_abs) * 100.0,
                     temperature_c: Some(f64::from(d.temperature) * 0.01),
+                    age_us: (delay_ms.max(0.0) * 1e3) as u64,
                 };
                 self.push(t, 0, SampleData::Baro(b));
             }

@@ -67,6 +67,7 @@ pub fn feed(
                 SampleData::Baro(Baro {
                     pressure_pa: 94_500.0,
                     temperature_c: None,
+                    age_us: 0,
                 }),
             ));
             est.push(&sample(

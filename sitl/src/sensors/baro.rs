@@ -1,5 +1,6 @@
 //! Barometer: the error model acts on altitude (m, so "0.3 m noise" means what it says), and the
-//! result is turned into static pressure with the ISA ([`crate::atmosphere`]).
+//! result is turned into static pressure with the ISA ([`crate::atmosphere`]). The caller passes
+//! the truth `lag_s` before the send time.
 
 use rand::Rng;
 
@@ -11,6 +12,9 @@ use crate::truth::Truth;
 pub struct BaroModel {
     /// Errors on the pressure altitude, m.
     pub altitude: ErrorModel,
+    /// Age of a reading when it is sent, s: the reading is of the truth this much earlier
+    /// (ArduPilot filters its baro; its SITL's SCALED_PRESSURE fits truth best 50–60 ms back).
+    pub lag_s: f64,
 }
 
 /// One barometer sample.

@@ -10,8 +10,8 @@ use crate::error_model::{Deterministic, ErrorModel, Stochastic, Triad};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum NoiseProfile {
-    /// Ideal sensors: no error at all (only the MAVLink integer resolution remains) and the
-    /// 80 ms GPS latency of ArduPilot's noise-free SITL.
+    /// Ideal sensors: no error at all (only the MAVLink integer resolution remains), and the
+    /// 80 ms GPS and 60 ms baro latencies of ArduPilot's noise-free SITL.
     Clean,
     /// A hobby-grade IMU, a standalone GPS receiver, a MEMS baro (values below).
     #[default]
@@ -32,12 +32,15 @@ impl FromStr for NoiseProfile {
 }
 
 /// Clean preset: ideal sensors; the GPS keeps only the 80 ms latency of ArduPilot's noise-free
-/// SITL receiver (the delay mavins' default configuration assumes).
+/// SITL receiver and the baro its 60 ms (the delays mavins' default configuration assumes).
 pub(super) fn clean() -> SensorModels {
     SensorModels {
         imu: ImuModel::default(),
         mag: MagModel::default(),
-        baro: BaroModel::default(),
+        baro: BaroModel {
+            lag_s: 0.06,
+            ..BaroModel::default()
+        },
         gps: GpsModel {
             lag_s: 0.08,
             ..GpsModel::default()
@@ -75,7 +78,8 @@ fn with_scale_and_range(mut m: ErrorModel, scale: f64, saturation: f64) -> Error
 /// * mag: white σ 3 mG per sample; the residual of a compass calibration (ArduPilot's RAW_IMU
 ///   field is already offset-corrected): hard iron (6, −5, 4) mG, soft iron 1.01/0.99/1.00 with
 ///   0.005/0.003 cross terms (≈ 1.5° of heading error if left uncalibrated);
-/// * baro: white σ 0.3 m per 20 Hz sample, Gauss–Markov drift 0.5 m / 300 s;
+/// * baro: white σ 0.3 m per 20 Hz sample, Gauss–Markov drift 0.5 m / 300 s, 60 ms old when sent
+///   (ArduPilot's filtered baro);
 /// * GPS 5 Hz, 100 ms lag: white 0.3 m (N, E) / 0.5 m (D), Gauss–Markov bias 0.7 m / 60 s (N, E)
 ///   and 1.0 m / 60 s (D) — about 0.76 m per horizontal axis in all; velocity white
 ///   0.1 m/s (N, E) / 0.15 m/s (D); reports h_acc 1.0 m, v_acc 1.5 m, vel_acc 0.2 m/s;
@@ -119,6 +123,7 @@ pub(super) fn realistic() -> SensorModels {
         },
         baro: BaroModel {
             altitude: drifting(0.3, 0.05, 0.0, 0.5, 300.0),
+            lag_s: 0.06,
         },
         gps: GpsModel {
             rate_hz: 5.0,

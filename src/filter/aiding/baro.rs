@@ -28,7 +28,8 @@ impl Estimator {
         if !self.aligned || self.kind() != crate::filter::config::FilterKind::Eskf {
             return;
         }
-        let Some(nav) = self.state_for_update(t_us) else {
+        // Valid `age_us` before its stamp (the sender's baro filtering, from the decoder).
+        let Some(nav) = self.state_for_update(t_us.saturating_sub(b.age_us)) else {
             return;
         };
         let predicted = nav.h_m + self.nominal.baro_bias_m;
