@@ -34,8 +34,10 @@ const ROLL: usize = 0;
 const PITCH: usize = 1;
 const YAW: usize = 2;
 const HORIZ: usize = 3;
-const VEL_H: usize = 5;
+const NAMES: [&str; 7] = ["roll", "pitch", "yaw", "horiz", "vert", "vel_h", "vel_d"];
 
+/// The accuracy targets against the autopilot's own estimate from the same log (issue 2):
+/// position and velocity RMSE at or below it, attitude within 1.5× (it sees the full-rate IMU).
 fn check_against_autopilot(name: &str, s: &Score) {
     let m = s.mavins_airborne.values;
     let a = s.autopilot_airborne.values;
@@ -44,31 +46,22 @@ fn check_against_autopilot(name: &str, s: &Score) {
         "{name}: only {} s airborne",
         s.airborne_s
     );
-    assert!(
-        m[HORIZ] <= a[HORIZ],
-        "{name}: horizontal {} > autopilot {}",
-        m[HORIZ],
-        a[HORIZ]
+    println!(
+        "{name}: mavins / autopilot {}",
+        (0..7)
+            .map(|c| format!("{} {:.4}/{:.4}", NAMES[c], m[c], a[c]))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
-    // At or below the autopilot on every log but gpsglitch (0.031 vs 0.030 m/s, README).
-    assert!(
-        m[VEL_H] <= a[VEL_H] * 1.1,
-        "{name}: horizontal velocity {} > 1.1 x autopilot {}",
-        m[VEL_H],
-        a[VEL_H]
-    );
-    assert!(
-        m[YAW] <= 1.5 * a[YAW],
-        "{name}: yaw {} > 1.5 x autopilot {}",
-        m[YAW],
-        a[YAW]
-    );
-    // The 1.5x tilt target is met on box and gpsglitch but not quite on fig8 (README); this
-    // guards against regressions beyond 2x.
-    for c in [ROLL, PITCH] {
+    for c in 0..7 {
+        let limit = match c {
+            ROLL | PITCH | YAW => 1.5,
+            _ => 1.0,
+        };
         assert!(
-            m[c] <= 2.0 * a[c],
-            "{name}: column {c}: {} > 2 x autopilot {}",
+            m[c] <= limit * a[c],
+            "{name}: {} {:.4} > {limit} x autopilot {:.4}",
+            NAMES[c],
             m[c],
             a[c]
         );
@@ -153,9 +146,10 @@ fn noisy_box_beats_ekf3_with_honest_covariance() {
 }
 
 #[test]
-fn px4_box_beats_ekf2() {
+fn px4_box_beats_ekf2_with_honest_covariance() {
     let (_, s) = run("px4-box.tlog");
     check_against_autopilot("px4-box", &s);
+    check_covariance_honest("px4-box", &s);
 }
 
 #[test]
