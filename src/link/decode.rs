@@ -1128,7 +1128,15 @@ mod tests {
         };
         assert!((b.pressure_pa - 101_325.0).abs() < 0.01);
         assert_eq!(b.temperature_c, Some(20.0));
+        assert_eq!(b.age_us, 0, "PX4 does not filter its baro");
         assert_eq!(d.stats().foreign, 1);
+        // ArduPilot's SCALED_PRESSURE is its filtered baro: 60 ms old by default.
+        let mut ap = ardupilot_decoder();
+        let s = ap.decode(0, &hdr(1, 1), &baro);
+        let SampleData::Baro(b) = s[0].data else {
+            panic!("not baro")
+        };
+        assert_eq!(b.age_us, 60_000);
     }
 
     #[test]
