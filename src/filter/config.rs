@@ -113,7 +113,7 @@ pub struct FilterConfig {
     pub declination_init_sd_deg: f64,
     /// Amplitude of the compass's heading-dependent residual error (hard and soft iron left
     /// after calibration), deg: the declination state, which absorbs it, is let wander by
-    /// this much per quarter turn of heading.
+    /// this much per quarter turn of heading. 0 suits SITL's ideal compass; 1–2 a real one.
     pub mag_residual_deg: f64,
     /// Decimal year for the World Magnetic Model.
     pub wmm_year: f64,

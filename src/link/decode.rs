@@ -112,10 +112,10 @@ pub struct DecodeConfig {
     pub raw_imu_mag_scale: f64,
     /// HIGHRES_IMU magnetometer scale for ArduPilot senders, gauss per unit (it sends mGauss × 1000).
     pub highres_mag_scale_ardupilot: f64,
-    /// Age of SCALED_PRESSURE's height at its `time_boot_ms`, ms, by sender: ArduPilot filters its
-    /// baro (its own EKF3 assumes EK3_HGT_DELAY = 60 ms; SITL's fits truth best 50–60 ms back),
-    /// PX4 does not (EKF2_BARO_DELAY = 0 ms; SIH's fits truth best at 0).
+    /// Age of SCALED_PRESSURE's height at its `time_boot_ms` from ArduPilot, ms: it filters its
+    /// baro (its own EKF3 assumes EK3_HGT_DELAY = 60 ms; SITL's fits truth best 50–60 ms back).
     pub baro_delay_ardupilot_ms: f64,
+    /// The same from PX4, ms: not filtered (EKF2_BARO_DELAY = 0 ms; SIH's fits truth best at 0).
     pub baro_delay_px4_ms: f64,
     /// The same for any other autopilot, ms.
     pub baro_delay_other_ms: f64,
