@@ -206,11 +206,8 @@ impl Estimator {
         } else {
             Vector3::zeros()
         };
-        // Without a fix: position unknown (1 km, 100 m), the baro bias relative to height 0.
+        // Position unknown (1 km, 100 m) until a fix sets it, with the baro bias.
         self.init_covariance(1e3, 1e2, yaw_sd);
-        if let Some((_, h_baro)) = self.last_baro {
-            self.nominal.baro_bias_m = h_baro - alt;
-        }
         if let Some(g) = &gps {
             self.position_prior_from_fix(g);
             self.origin = Some(GeoOrigin {
@@ -219,6 +216,9 @@ impl Estimator {
                 alt_msl_m: alt,
             });
             self.health.has_origin = true;
+        } else if let Some((_, h_baro)) = self.last_baro {
+            // Without a fix the baro bias is relative to height 0.
+            self.nominal.baro_bias_m = h_baro;
         }
         self.aligned = true;
         self.health.aligned = true;

@@ -349,7 +349,7 @@ impl Estimator {
         );
         // The GPS bias's expected value decays with the same first-order Gauss–Markov model as
         // its covariance (predict.rs): E[b(t+T)] = e^(−T/τ) b(t), NED m (Brown & Hwang §4.2).
-        self.nominal.gps_bias_m *= (-self.cov_dt / self.noise.gps_bias_tau_s).exp();
+        self.nominal.gps_bias_m *= self.noise.gps_bias_decay(self.cov_dt);
         self.cov_dt = 0.0;
         self.cov_fn_dt = Vector3::zeros();
         self.cov_turn_rad = 0.0;

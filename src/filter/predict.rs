@@ -52,6 +52,12 @@ impl ProcessNoise {
             gps_bias_tau_s: c.gps_bias_tau_s.max(1e-3),
         }
     }
+
+    /// The GPS bias's first-order Gauss–Markov decay over `dt` s, φ = e^(−T/τ) (the same for
+    /// its mean, estimator.rs, and its covariance, below).
+    pub fn gps_bias_decay(&self, dt: f64) -> f64 {
+        (-dt / self.gps_bias_tau_s).exp()
+    }
 }
 
 // The block-sparse code below relies on the navigation errors filling rows 0..9.
@@ -121,7 +127,7 @@ pub fn propagate_cov(
     // GPS bias, first-order Gauss–Markov: b ← φ b + w, φ = e^(−T/τ), Var w = σ² (1 − φ²)
     // (Brown & Hwang, *Introduction to Random Signals and Applied Kalman Filtering*, §4.2).
     // F P above did not touch these rows, so only the decay of their rows/columns remains.
-    let phi = (-dt / q.gps_bias_tau_s).exp();
+    let phi = q.gps_bias_decay(dt);
     p.fixed_view_mut::<3, N>(GPSB, 0).scale_mut(phi);
     p.fixed_view_mut::<N, 3>(0, GPSB).scale_mut(phi);
     for i in GPSB..GPSB + 3 {
@@ -130,13 +136,7 @@ pub fn propagate_cov(
     }
     // Every block but the top-left one was written symmetrically; F P Fᵀ there is symmetric
     // only up to rounding.
-    for i in 0..K {
-        for j in (i + 1)..K {
-            let m = 0.5 * (p[(i, j)] + p[(j, i)]);
-            p[(i, j)] = m;
-            p[(j, i)] = m;
-        }
-    }
+    crate::kalman::update::symmetrize_leading(p, K);
 }
 
 /// The dense transition matrix Φ = I + F T (for tests and documentation).

@@ -112,8 +112,14 @@ pub fn gated_update<const N: usize, const M: usize>(
 
 /// P ← (P + Pᵀ)/2: removes the asymmetry that rounding leaves.
 pub fn symmetrize<const N: usize>(p: &mut SMatrix<f64, N, N>) {
-    for i in 0..N {
-        for j in (i + 1)..N {
+    symmetrize_leading(p, N);
+}
+
+/// (P + Pᵀ)/2 on the leading `k`×`k` block only (where a partial product left rounding
+/// asymmetry; the rest is known to be symmetric).
+pub fn symmetrize_leading<const N: usize>(p: &mut SMatrix<f64, N, N>, k: usize) {
+    for i in 0..k.min(N) {
+        for j in (i + 1)..k.min(N) {
             let m = 0.5 * (p[(i, j)] + p[(j, i)]);
             p[(i, j)] = m;
             p[(j, i)] = m;
