@@ -3,7 +3,7 @@
 //! commented default (`config_default.toml`, checked against these defaults by a test).
 
 use crate::daemon::DaemonConfig;
-use crate::filter::FilterConfig;
+use crate::filter::{Delays, FilterConfig};
 use crate::link::decode::DecodeConfig;
 use crate::output::OutputConfig;
 use serde::{Deserialize, Serialize};
@@ -14,6 +14,8 @@ use std::path::{Path, PathBuf};
 pub struct Config {
     /// The estimator: noise densities, aiding floors, gates, delays.
     pub filter: FilterConfig,
+    /// Sensor delays, the one timing table: how old each sensor's reading is at its stamp.
+    pub delays: Delays,
     /// MAVLink decoding: sender units, which system and IMU stream to use.
     pub decode: DecodeConfig,
     /// The outgoing stream: message rates and our component id.

@@ -4,8 +4,8 @@
 
 use crate::config::Config;
 use crate::estimate::Estimate;
-use crate::filter::{Estimator, Event};
-use crate::link::decode::Decoder;
+use crate::filter::{Estimator, Event, FilterConfig};
+use crate::link::decode::{DecodeConfig, Decoder};
 use crate::sample::Sample;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::MavHeader;
@@ -41,8 +41,16 @@ impl Pipeline {
             0
         };
         Self {
-            decoder: Decoder::new(cfg.decode.clone()),
-            estimator: Estimator::new(cfg.filter.clone()),
+            // The one timing table ([delays]) goes to both: the decoder stamps the baro's
+            // per-sender age from it, the filter the other sensors' times of validity.
+            decoder: Decoder::new(DecodeConfig {
+                delays: cfg.delays.clone(),
+                ..cfg.decode.clone()
+            }),
+            estimator: Estimator::new(FilterConfig {
+                delays: cfg.delays.clone(),
+                ..cfg.filter.clone()
+            }),
             period_us,
             next_out_us: 0,
             samples: Vec::with_capacity(4),

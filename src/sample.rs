@@ -95,7 +95,7 @@ pub struct Baro {
     pub pressure_pa: f64,
     pub temperature_c: Option<f64>,
     /// Age of the reading at the sample's stamp, µs: the sender's own baro filtering (set by the
-    /// decoder per autopilot, `[decode] baro_delay_*_ms`); the estimator fuses it that much earlier.
+    /// decoder per autopilot, `[delays] baro_*_ms`); the estimator fuses it that much earlier.
     pub age_us: u64,
 }
 

@@ -16,7 +16,7 @@ fn replay(sim: &SimConfig, auto: bool) -> ReplayResult {
     let mut cfg = Config::default();
     cfg.filter.gps_delay_auto = auto;
     // The simulator's IMU is not low-pass filtered.
-    cfg.filter.imu_delay_ms = 0.0;
+    cfg.delays.imu_ms = 0.0;
     replay_reader(
         TlogReader::new(&bytes[..]),
         bytes.len() as u64,

@@ -151,13 +151,8 @@ fn matched_config() -> Config {
     f.gps_bias_vert_sd_m = 1.0;
     f.gps_bias_tau_s = 60.0;
     f.gps_vel_sd_min_mps = 0.1;
-    f.gps_delay_ms = 100.0;
-    f.delay_sd_ms = 0.0;
     f.baro_sd_m = 0.3;
     f.baro_bias_rw_mps = 0.5 * (2.0f64 / 300.0).sqrt();
-    f.mag_delay_ms = 0.0;
-    // The simulator's RAW_IMU is not low-pass filtered: no IMU delay.
-    f.imu_delay_ms = 0.0;
     // Compass: white 3 mG per axis over the 238 mG horizontal field of the simulated site
     // (0.72°); declination as the simulator's (WMM agrees to 0.05°); the calibration residual
     // (hard iron (6, −5, 4) mG, soft iron 1 %) changes the heading error by 2.3° RMS per
@@ -165,6 +160,12 @@ fn matched_config() -> Config {
     f.mag_heading_sd_deg = (0.003f64 / 0.2378).to_degrees();
     f.declination_init_sd_deg = 0.1;
     f.mag_residual_deg = 2.3;
+    let d = &mut cfg.delays;
+    d.gps_ms = 100.0;
+    d.sd_ms = 0.0;
+    d.mag_ms = 0.0;
+    // The simulator's RAW_IMU is not low-pass filtered: no IMU delay.
+    d.imu_ms = 0.0;
     cfg
 }
 

@@ -6,6 +6,7 @@ import re
 
 SECTIONS = [
     ("src/filter/config.rs", "FilterConfig", "filter"),
+    ("src/filter/timing.rs", "Delays", "delays"),
     ("src/link/decode.rs", "DecodeConfig", "decode"),
     ("src/output.rs", "OutputConfig", "output"),
     ("src/daemon/config.rs", "DaemonConfig", "daemon"),
@@ -35,8 +36,12 @@ def section(path, struct, table):
     dflt = src[src.index("impl Default for " + struct):]
     dflt = dflt[: dflt.index("\n    }\n}")]
     out, doc = ["[%s]" % table], []
+    skip = False
     for line in body.split("\n")[1:]:
         l = line.strip()
+        if l == "#[serde(skip)]":  # filled in by the program, not a setting of this table
+            skip, doc = True, []
+            continue
         if l.startswith("///"):
             doc.append(l[3:].strip())
             continue
@@ -44,6 +49,9 @@ def section(path, struct, table):
         if not m:
             continue
         name = m.group(1)
+        if skip:
+            skip = False
+            continue
         d = re.search(r"\n\s+%s: (.+?),\n" % name, dflt)
         val = toml_value(d.group(1)) if d else None
         out.append("")

@@ -139,11 +139,11 @@ fn main() -> anyhow::Result<()> {
     let dir = std::env::temp_dir().join(format!("mavins-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let config = dir.join("bench.toml");
-    // The simulator's IMU is not low-pass filtered (imu_delay_ms 0), so each estimate carries the
+    // The simulator's IMU is not low-pass filtered ([delays] imu_ms 0), so each estimate carries the
     // time_usec of the IMU sample that produced it, which is what the latency is matched on.
     std::fs::write(
         &config,
-        "[filter]\nimu_delay_ms = 0.0\n[output]\nestimate_hz = 200.0\n[daemon]\nrequest_streams = false\nstatus_interval_s = 0.0\n",
+        "[delays]\nimu_ms = 0.0\n[output]\nestimate_hz = 200.0\n[daemon]\nrequest_streams = false\nstatus_interval_s = 0.0\n",
     )?;
     let child = Command::new(&mavins)
         .args(["run", "--autopilot", &format!("udpin:127.0.0.1:{ap_port}")])

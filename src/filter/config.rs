@@ -1,7 +1,9 @@
-//! Filter settings: noise densities, aiding noise floors, gates, delays. Every field has a
+//! Filter settings: noise densities, aiding noise floors, gates (the sensor delays are in
+//! timing.rs, `[delays]`). Every field has a
 //! default that works for ArduPilot and PX4 copters and planes without per-log tuning; the
 //! `[filter]` table of the TOML config overrides any of them.
 
+use super::timing::Delays;
 use serde::{Deserialize, Serialize};
 
 /// Which aiding scheme runs (the notes' Fig. 6.21 against Fig. 6.20, and no aiding at all).
@@ -70,10 +72,8 @@ pub struct FilterConfig {
     pub gps_bias_vert_sd_m: f64,
     /// Correlation time of the wandering GPS error, s.
     pub gps_bias_tau_s: f64,
-    /// Age of a GPS fix at its reported time (`time_usec` − true time of validity), ms.
-    pub gps_delay_ms: f64,
     /// Estimate the GPS latency online from the fixes' velocities during accelerations
-    /// (`gps_delay_ms` is then the starting value).
+    /// (`[delays] gps_ms` is then the starting value).
     pub gps_delay_auto: bool,
     /// Minimum fix type accepted (3 = 3D).
     pub gps_min_fix: u8,
@@ -117,16 +117,6 @@ pub struct FilterConfig {
     pub mag_residual_deg: f64,
     /// Decimal year for the World Magnetic Model.
     pub wmm_year: f64,
-    /// Age of an IMU sample at its timestamp, ms: the group delay of the sender's low-pass
-    /// filter (ArduPilot's RAW_IMU is its 20 Hz-filtered IMU output: a 2-pole Butterworth
-    /// delays by √2 / (2π f_c) ≈ 11 ms).
-    pub imu_delay_ms: f64,
-    /// Age of a magnetometer reading at its timestamp (RAW_IMU carries the last compass sample,
-    /// older than the IMU's), ms.
-    pub mag_delay_ms: f64,
-    /// Uncertainty of the sensor delays (GPS, magnetometer), ms: rate × this is added to the
-    /// measurement noise, so timing errors on unseen setups widen R instead of biasing the state.
-    pub delay_sd_ms: f64,
     /// Chi-square gate probability for magnetometer heading.
     pub mag_gate_prob: f64,
 
@@ -153,6 +143,9 @@ pub struct FilterConfig {
     pub static_gyro_sd_rps: f64,
     /// Align anyway after this long (s) without a stationary window.
     pub align_timeout_s: f64,
+    /// Sensor delays (`[delays]`, not part of this table; the pipeline copies them in).
+    #[serde(skip)]
+    pub delays: Delays,
 }
 
 impl Default for FilterConfig {
@@ -179,7 +172,6 @@ impl Default for FilterConfig {
             gps_bias_sd_m: 0.7,
             gps_bias_vert_sd_m: 1.0,
             gps_bias_tau_s: 60.0,
-            gps_delay_ms: 80.0,
             gps_delay_auto: true,
             gps_min_fix: 3,
             gps_origin_max_hacc_m: 5.0,
@@ -197,9 +189,6 @@ impl Default for FilterConfig {
             declination_init_sd_deg: 10.0,
             mag_residual_deg: 0.0,
             wmm_year: 2026.5,
-            mag_delay_ms: 80.0,
-            imu_delay_ms: 8.0,
-            delay_sd_ms: 30.0,
             mag_gate_prob: 0.9999,
             use_attitude: false,
             attitude_sd_deg: 1.0,
@@ -212,6 +201,7 @@ impl Default for FilterConfig {
             static_accel_sd_mps2: 0.15,
             static_gyro_sd_rps: 0.02,
             align_timeout_s: 10.0,
+            delays: Delays::default(),
         }
     }
 }

@@ -128,7 +128,7 @@ impl Estimator {
         };
         let cfg_consistency_window = cfg.gps_consistency_window_s;
         let cfg_mag_var = cfg.mag_heading_sd_deg.to_radians().powi(2);
-        let cfg_gps_delay = cfg.gps_delay_ms;
+        let cfg_gps_delay = cfg.delays.gps_ms;
         Self {
             noise: ProcessNoise::from_config(&cfg),
             history: History::new(cfg.history_s),
@@ -219,7 +219,7 @@ impl Estimator {
             SampleData::Imu(imu) => {
                 // The sample describes the motion `imu_delay_ms` before its stamp (the sender's
                 // anti-aliasing low-pass); the inertial timeline runs on that time.
-                let t = s.t_us.saturating_sub((self.cfg.imu_delay_ms * 1e3) as u64);
+                let t = s.t_us.saturating_sub((self.cfg.delays.imu_ms * 1e3) as u64);
                 return self.imu_step(t, imu);
             }
             SampleData::Mag(m) => self.on_mag(s.t_us, &m.field_gauss),

@@ -18,7 +18,9 @@ pub mod history;
 pub mod nominal;
 pub mod predict;
 pub mod state;
+pub mod timing;
 
 pub use config::{FilterConfig, FilterKind};
 pub use estimator::Estimator;
 pub use events::{Event, Severity};
+pub use timing::Delays;

@@ -50,6 +50,7 @@ use serde::{Deserialize, Serialize};
 
 use super::covariance::upper_index;
 use super::timeline::{Placed, StreamKey, Timeline};
+use crate::filter::timing::Delays;
 use crate::ins::rotation;
 use crate::sample::{
     Attitude, AutopilotPosition, Baro, Gps, GpsVelocity, Imu, Mag, Odometry, OpticalFlow, Range,
@@ -112,13 +113,9 @@ pub struct DecodeConfig {
     pub raw_imu_mag_scale: f64,
     /// HIGHRES_IMU magnetometer scale for ArduPilot senders, gauss per unit (it sends mGauss × 1000).
     pub highres_mag_scale_ardupilot: f64,
-    /// Age of SCALED_PRESSURE's height at its `time_boot_ms` from ArduPilot, ms: it filters its
-    /// baro (its own EKF3 assumes EK3_HGT_DELAY = 60 ms; SITL's fits truth best 50–60 ms back).
-    pub baro_delay_ardupilot_ms: f64,
-    /// The same from PX4, ms: not filtered (EKF2_BARO_DELAY = 0 ms; SIH's fits truth best at 0).
-    pub baro_delay_px4_ms: f64,
-    /// The same for any other autopilot, ms.
-    pub baro_delay_other_ms: f64,
+    /// Sensor delays (`[delays]`, not part of this table): the baro age is stamped from it.
+    #[serde(skip)]
+    pub delays: Delays,
     /// Backward step of the IMU clock that counts as an autopilot reboot, s.
     pub reboot_threshold_s: f64,
     /// 1-σ of VISION_POSITION_ESTIMATE positions per axis, m (the message's covariance is optional).
@@ -146,9 +143,7 @@ impl Default for DecodeConfig {
             raw_imu_gyro_scale: 1e-3,
             raw_imu_mag_scale: 1e-3,
             highres_mag_scale_ardupilot: 1e-6,
-            baro_delay_ardupilot_ms: 60.0,
-            baro_delay_px4_ms: 0.0,
-            baro_delay_other_ms: 0.0,
+            delays: Delays::default(),
             reboot_threshold_s: 2.0,
             vision_sigma_m: 0.1,
             odometry_sigma_mps: 0.1,
@@ -710,11 +705,11 @@ impl Ctx<'_> {
                 let Some(t) = self.place((29, 0), u64::from(d.time_boot_ms) * 1000) else {
                     return;
                 };
-                let cfg = &self.dec.cfg;
+                let delays = &self.dec.cfg.delays;
                 let delay_ms = match self.kind() {
-                    Some(AutopilotKind::ArduPilot) => cfg.baro_delay_ardupilot_ms,
-                    Some(AutopilotKind::Px4) => cfg.baro_delay_px4_ms,
-                    _ => cfg.baro_delay_other_ms,
+                    Some(AutopilotKind::ArduPilot) => delays.baro_ardupilot_ms,
+                    Some(AutopilotKind::Px4) => delays.baro_px4_ms,
+                    _ => delays.baro_other_ms,
                 };
                 let b = Baro {
                     pressure_pa: f64::from(d.press_abs) * 100.0,

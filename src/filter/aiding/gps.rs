@@ -50,7 +50,7 @@ impl Estimator {
         let p_hat = origin.ned_of(nav.lat_rad, nav.lon_rad, nav.h_m);
         // White part of the receiver's error: what its reported accuracy leaves beyond the
         // wandering bias state (floored), plus the motion over the delay's uncertainty (m).
-        let dt_sd = self.cfg.delay_sd_ms * 1e-3;
+        let dt_sd = self.cfg.delays.sd_ms * 1e-3;
         let v = nav.v_ned * dt_sd;
         let (var_h, var_v) = self.gps_white_var(g);
         let sd_h = (var_h + v.x * v.x + v.y * v.y).sqrt();
@@ -152,7 +152,7 @@ impl Estimator {
         // |a| ≈ |f − g| with f the specific force rotated to NED (m/s).
         let accel_n = self.nominal.nav.q_nb * self.body_accel()
             + crate::ins::mechanization::gravity(&self.nominal.nav, &self.mech);
-        let timing = accel_n.norm() * self.cfg.delay_sd_ms * 1e-3;
+        let timing = accel_n.norm() * self.cfg.delays.sd_ms * 1e-3;
         let sd = (g
             .vel_acc_mps
             .filter(|_| self.cfg.gps_use_reported_accuracy)

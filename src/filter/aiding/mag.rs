@@ -76,7 +76,7 @@ impl Estimator {
             return;
         }
         self.last_mag_fused_us = t_us;
-        let t_valid = t_us.saturating_sub((self.cfg.mag_delay_ms * 1e3) as u64);
+        let t_valid = t_us.saturating_sub((self.cfg.delays.mag_ms * 1e3) as u64);
         let Some(nav) = self.state_for_update(t_valid) else {
             return;
         };
@@ -96,7 +96,7 @@ impl Estimator {
         h[(0, DECL)] = 1.0;
         // Heading noise plus the heading change over the delay's uncertainty (rad).
         let yaw_rate = (nav.q_nb * self.body_rate()).z;
-        let timing = yaw_rate * self.cfg.delay_sd_ms * 1e-3;
+        let timing = yaw_rate * self.cfg.delays.sd_ms * 1e-3;
         let r = SMatrix::<f64, 1, 1>::new(self.mag_heading_var + timing * timing);
         let innov = wrap_pi(alpha - self.nominal.declination_rad);
         let gate = self.gates.mag;
