@@ -6,8 +6,12 @@
 //!   φ = atan2(−f_y, −f_z),  θ = atan(f_x / √(f_y² + f_z²))
 //! Heading: the magnetometer rotated to the local level frame by (φ, θ) gives the magnetic
 //! heading ψ_m = atan2(−m_y', m_x'); true heading ψ = ψ_m + D (declination).
+//!
+//! `try_align` decides from the core's latest GPS fix, compass field and baro height
+//! (core.rs `Latest`) and the leveller's window, and has the core start the solution.
 
-use super::estimator::Estimator;
+use super::aiding::gps::{fusion::position_prior_from_fix, origin::good_for_origin};
+use super::core::FilterCore;
 use super::events::Severity;
 use crate::estimate::GeoOrigin;
 use crate::ins::rotation::quat_from_euler;
@@ -110,145 +114,129 @@ pub fn magnetic_heading(m_b: &Vector3<f64>, roll: f64, pitch: f64) -> f64 {
     (-yh).atan2(xh)
 }
 
-impl Estimator {
-    /// White noise of variance σ² per sample at interval Δt has density σ √Δt (per √Hz); take
-    /// the larger of that and the configured density, per sensor (the worst axis).
-    fn adapt_noise(&mut self, stats: &WindowStats) {
-        let dt = stats.duration_s / (stats.n - 1) as f64;
-        let gyro = stats.sd_w.max() * dt.sqrt();
-        let accel = stats.sd_f.max() * dt.sqrt();
-        let g = gyro.max(self.cfg.gyro_noise_rps);
-        let a = accel.max(self.cfg.accel_noise_mps2);
-        if g > self.cfg.gyro_noise_rps || a > self.cfg.accel_noise_mps2 {
-            tracing::info!(
-                gyro_noise_rps = g,
-                accel_noise_mps2 = a,
-                "IMU noisier than configured: process noise raised to the alignment window's"
-            );
-        }
-        self.noise.gyro = g * g;
-        self.noise.accel = a * a;
+/// White noise of variance σ² per sample at interval Δt has density σ √Δt (per √Hz); take
+/// the larger of that and the configured density, per sensor (the worst axis).
+fn adapt_noise(core: &mut FilterCore, stats: &WindowStats) {
+    let dt = stats.duration_s / (stats.n - 1) as f64;
+    let gyro = stats.sd_w.max() * dt.sqrt();
+    let accel = stats.sd_f.max() * dt.sqrt();
+    let (gyro_cfg, accel_cfg) = (core.cfg().gyro_noise_rps, core.cfg().accel_noise_mps2);
+    let g = gyro.max(gyro_cfg);
+    let a = accel.max(accel_cfg);
+    if g > gyro_cfg || a > accel_cfg {
+        tracing::info!(
+            gyro_noise_rps = g,
+            accel_noise_mps2 = a,
+            "IMU noisier than configured: process noise raised to the alignment window's"
+        );
     }
+    core.set_imu_noise(g, a);
+}
 
-    /// A GPS fix good enough to set the origin.
-    pub(crate) fn gps_good_for_origin(&self, g: &crate::sample::Gps) -> bool {
-        g.fix_type >= self.cfg.gps_min_fix
-            && g.lat_rad.is_finite()
-            && g.lon_rad.is_finite()
-            && g.alt_msl_m.is_finite()
-            && g.h_acc_m
-                .is_none_or(|h| h <= self.cfg.gps_origin_max_hacc_m)
+/// Align when the vehicle is still (or after the timeout) and GPS/mag are present. Returns
+/// `None` while not aligned, then `Some(adapted)`: whether the noise was adapted to the still
+/// window (the sources may adapt theirs).
+pub(crate) fn try_align(core: &mut FilterCore, leveller: &Leveller, t_us: u64) -> Option<bool> {
+    let stats = leveller.last?;
+    let cfg = core.cfg();
+    let elapsed_s = t_us.saturating_sub(core.first_imu_us().unwrap_or(t_us)) as f64 * 1e-6;
+    let timed_out = elapsed_s > cfg.align_timeout_s;
+    let is_static = stats.is_static(cfg.static_accel_sd_mps2, cfg.static_gyro_sd_rps);
+    let gps = core
+        .latest
+        .gps
+        .filter(|(_, g)| good_for_origin(cfg, g))
+        .map(|(_, g)| g);
+    let mag = core.latest.mag.filter(|_| cfg.use_mag);
+    let mag_ready = mag.is_some() || !cfg.use_mag;
+    if !(timed_out || is_static && gps.is_some() && mag_ready) {
+        return None;
     }
-
-    /// Align when the vehicle is still (or after the timeout) and GPS/mag are present.
-    pub(crate) fn try_align(&mut self, t_us: u64) {
-        let Some(stats) = self.leveller.last else {
-            return;
-        };
-        let elapsed_s = t_us.saturating_sub(self.first_imu_us.unwrap_or(t_us)) as f64 * 1e-6;
-        let timed_out = elapsed_s > self.cfg.align_timeout_s;
-        let is_static = stats.is_static(self.cfg.static_accel_sd_mps2, self.cfg.static_gyro_sd_rps);
-        let gps = self
-            .last_gps
-            .filter(|(_, g)| self.gps_good_for_origin(g))
-            .map(|(_, g)| g);
-        let mag = self.last_mag.map(|(_, m)| m).filter(|_| self.cfg.use_mag);
-        let mag_ready = mag.is_some() || !self.cfg.use_mag;
-        if !(timed_out || is_static && gps.is_some() && mag_ready) {
-            return;
-        }
-        let (roll, pitch) = stats.level();
-        if self.cfg.adapt_imu_noise && stats.n > 1 {
-            self.adapt_noise(&stats);
-            if let Some(v) = self.mag_spread.heading_var() {
-                if v > self.mag_heading_var {
-                    tracing::info!(
-                        mag_heading_sd_deg = v.sqrt().to_degrees(),
-                        "compass noisier than configured: heading noise raised to the still window's"
-                    );
-                    self.mag_heading_var = v;
-                }
-            }
-        }
-        let (lat, lon, alt) = match gps {
-            Some(g) => (g.lat_rad, g.lon_rad, g.alt_msl_m),
-            None => (0.0, 0.0, 0.0),
-        };
-        // Declination from the World Magnetic Model at the fix (0 without a position).
-        let decl = gps
-            .and_then(|_| crate::ins::wmm::field(lat, lon, alt, self.cfg.wmm_year))
-            .map(|f| f.declination_rad)
-            .unwrap_or(0.0);
-        let (yaw, yaw_sd) = match mag {
-            Some(m) => (
-                magnetic_heading(&m, roll, pitch) + decl,
-                self.cfg.yaw_init_sd_deg.to_radians(),
-            ),
-            None => (0.0, std::f64::consts::PI / 2.0),
-        };
-        let q = quat_from_euler(roll, pitch, yaw);
-        self.nominal.nav = crate::ins::mechanization::NavState {
-            lat_rad: lat,
-            lon_rad: lon,
-            h_m: alt,
-            v_ned: Vector3::zeros(),
-            q_nb: q,
-        };
-        self.nominal.declination_rad = decl;
-        // At rest the gyro reads its bias plus the earth rate resolved in the body frame.
-        self.nominal.gyro_bias = if is_static {
-            let w_ie_b = if self.cfg.earth_rate {
-                q.inverse() * crate::ins::earth::earth_rate_ned(lat)
-            } else {
-                Vector3::zeros()
-            };
-            stats.mean_w - w_ie_b
+    let (roll, pitch) = stats.level();
+    let adapted = cfg.adapt_imu_noise && stats.n > 1;
+    let (earth_rate, wmm_year, yaw_init_sd_deg) =
+        (cfg.earth_rate, cfg.wmm_year, cfg.yaw_init_sd_deg);
+    if adapted {
+        adapt_noise(core, &stats);
+    }
+    let (lat, lon, alt) = match gps {
+        Some(g) => (g.lat_rad, g.lon_rad, g.alt_msl_m),
+        None => (0.0, 0.0, 0.0),
+    };
+    // Declination from the World Magnetic Model at the fix (0 without a position).
+    let decl = gps
+        .and_then(|_| crate::ins::wmm::field(lat, lon, alt, wmm_year))
+        .map(|f| f.declination_rad)
+        .unwrap_or(0.0);
+    let (yaw, yaw_sd) = match mag {
+        Some(m) => (
+            magnetic_heading(&m, roll, pitch) + decl,
+            yaw_init_sd_deg.to_radians(),
+        ),
+        None => (0.0, std::f64::consts::PI / 2.0),
+    };
+    let q = quat_from_euler(roll, pitch, yaw);
+    let nav = crate::ins::mechanization::NavState {
+        lat_rad: lat,
+        lon_rad: lon,
+        h_m: alt,
+        v_ned: Vector3::zeros(),
+        q_nb: q,
+    };
+    // At rest the gyro reads its bias plus the earth rate resolved in the body frame.
+    let gyro_bias = if is_static {
+        let w_ie_b = if earth_rate {
+            q.inverse() * crate::ins::earth::earth_rate_ned(lat)
         } else {
             Vector3::zeros()
         };
-        // Position unknown (1 km, 100 m) until a fix sets it, with the baro bias.
-        self.init_covariance(1e3, 1e2, yaw_sd);
-        if let Some(g) = &gps {
-            self.position_prior_from_fix(g);
-            self.origin = Some(GeoOrigin {
-                lat_rad: lat,
-                lon_rad: lon,
-                alt_msl_m: alt,
-            });
-            self.health.has_origin = true;
-        } else if let Some((_, h_baro)) = self.last_baro {
-            // Without a fix the baro bias is relative to height 0.
-            self.nominal.baro_bias_m = h_baro;
+        stats.mean_w - w_ie_b
+    } else {
+        Vector3::zeros()
+    };
+    // Position unknown (1 km, 100 m) until a fix sets it, with the baro bias.
+    core.start(nav, decl, gyro_bias, (1e3, 1e2, yaw_sd));
+    let origin = gps.map(|g| {
+        position_prior_from_fix(core, &g);
+        GeoOrigin {
+            lat_rad: lat,
+            lon_rad: lon,
+            alt_msl_m: alt,
         }
-        self.aligned = true;
-        self.health.aligned = true;
-        self.history.clear();
-        self.event(
-            t_us,
-            Severity::Info,
-            format!(
-                "aligned{}: roll {:.1} pitch {:.1} yaw {:.1} deg (declination {:.1}), origin {}",
-                if timed_out && !is_static {
-                    " (moving, timeout)"
-                } else {
-                    ""
-                },
-                roll.to_degrees(),
-                pitch.to_degrees(),
-                crate::ins::rotation::wrap_pi(yaw).to_degrees(),
-                decl.to_degrees(),
-                match gps {
-                    Some(g) => format!(
-                        "{:.7} {:.7} {:.1} m MSL",
-                        g.lat_rad.to_degrees(),
-                        g.lon_rad.to_degrees(),
-                        g.alt_msl_m
-                    ),
-                    None => "none (no GPS)".to_string(),
-                }
-            ),
-        );
+    });
+    if origin.is_none() {
+        if let Some(h_baro) = core.latest.baro_h_m {
+            // Without a fix the baro bias is relative to height 0.
+            core.set_baro_bias(h_baro);
+        }
     }
+    core.finish_alignment(origin);
+    core.event(
+        t_us,
+        Severity::Info,
+        format!(
+            "aligned{}: roll {:.1} pitch {:.1} yaw {:.1} deg (declination {:.1}), origin {}",
+            if timed_out && !is_static {
+                " (moving, timeout)"
+            } else {
+                ""
+            },
+            roll.to_degrees(),
+            pitch.to_degrees(),
+            crate::ins::rotation::wrap_pi(yaw).to_degrees(),
+            decl.to_degrees(),
+            match gps {
+                Some(g) => format!(
+                    "{:.7} {:.7} {:.1} m MSL",
+                    g.lat_rad.to_degrees(),
+                    g.lon_rad.to_degrees(),
+                    g.alt_msl_m
+                ),
+                None => "none (no GPS)".to_string(),
+            }
+        ),
+    );
+    Some(adapted)
 }
 
 #[cfg(test)]

@@ -11,6 +11,7 @@
 pub mod aiding;
 pub mod align;
 pub mod config;
+pub mod core;
 pub mod estimator;
 pub mod events;
 pub mod fuse;

@@ -3,43 +3,70 @@
 //!
 //! With q_true = exp(δθ) ⊗ q̂: ν = rotvec(q_meas ⊗ q̂⁻¹) (NED, rad), H = [I₃ on δθ], R = σ² I.
 
-use crate::estimate::AidKind;
-use crate::filter::estimator::Estimator;
+use super::AidingSource;
+use crate::estimate::{AidKind, AidStatus};
+use crate::filter::config::{FilterConfig, FilterKind};
+use crate::filter::core::FilterCore;
 use crate::filter::state::{Hmat, ATT};
 use crate::ins::rotation::rotvec_from_quat;
-use crate::sample::Attitude;
+use crate::kalman::chi2;
+use crate::sample::{Attitude, SampleData};
 use nalgebra::{Matrix3, SVector};
 
-impl Estimator {
-    pub(crate) fn on_attitude(&mut self, t_us: u64, a: &Attitude) {
-        if !self.cfg.use_attitude
-            || !self.aligned
-            || self.kind() != crate::filter::config::FilterKind::Eskf
-        {
+#[derive(Debug, Clone)]
+pub(crate) struct AttitudeSource {
+    status: AidStatus,
+    /// χ² threshold, 3 degrees of freedom, at a fixed 0.9999 (a trusted, optional input).
+    gate: f64,
+}
+
+impl AttitudeSource {
+    pub(crate) fn new(_cfg: &FilterConfig) -> Self {
+        Self {
+            status: AidStatus::default(),
+            gate: chi2::quantile(0.9999, 3.0),
+        }
+    }
+
+    fn on_attitude(&mut self, core: &mut FilterCore, t_us: u64, a: &Attitude) {
+        if !core.cfg().use_attitude || !core.is_aligned() || core.kind() != FilterKind::Eskf {
             return;
         }
         if !a.q_nb.coords.iter().all(|v| v.is_finite()) {
-            self.counters.samples_ignored += 1;
+            core.ignored();
             return;
         }
-        let Some(nav) = self.state_for_update(t_us) else {
+        let Some(nav) = core.state_for_update(t_us) else {
             return;
         };
         let innov: SVector<f64, 3> = rotvec_from_quat(&(a.q_nb * nav.q_nb.inverse()));
         let mut h = Hmat::<3>::zeros();
         h.fixed_view_mut::<3, 3>(0, ATT)
             .copy_from(&Matrix3::identity());
-        let r = Matrix3::identity() * self.cfg.attitude_sd_deg.to_radians().powi(2);
+        let r = Matrix3::identity() * core.cfg().attitude_sd_deg.to_radians().powi(2);
         let (roll, pitch, yaw) = a.q_nb.euler_angles();
-        let gate = self.gates.attitude;
-        self.fuse(
-            AidKind::Attitude,
+        core.fuse(
+            &mut self.status,
             t_us,
             &SVector::<f64, 3>::new(roll, pitch, yaw),
             &innov,
             &h,
             &r,
-            gate,
+            self.gate,
         );
+    }
+}
+
+impl AidingSource for AttitudeSource {
+    fn on_sample(&mut self, core: &mut FilterCore, t_us: u64, data: &SampleData) -> bool {
+        let SampleData::Attitude(a) = data else {
+            return false;
+        };
+        self.on_attitude(core, t_us, a);
+        true
+    }
+
+    fn status(&self, aid: &mut [AidStatus; 10]) {
+        aid[AidKind::Attitude.index()] = self.status;
     }
 }

@@ -1,14 +1,19 @@
-//! Barometric height aiding.
+//! Barometric height aiding, with the baro-bias state.
 //!
 //! Pressure altitude from the ICAO standard atmosphere (troposphere; ICAO Doc 7488):
 //!   h_baro = (T₀/L) (1 − (p/p₀)^(R L / g₀)) = 44 330.77 m · (1 − (p / 101 325 Pa)^0.190 263)
 //! Model: h_baro = h + b_baro + n, n ~ N(0, σ²), h = −p_D, so
 //!   ν = h_baro − (ĥ + b̂),  H = [∂/∂δp_D = −1, ∂/∂δb_baro = +1].
+//! The reading is valid `age_us` before its stamp (the sender's baro filtering, stamped by the
+//! decoder from the `[delays]` table).
 
-use crate::estimate::AidKind;
-use crate::filter::estimator::Estimator;
+use super::AidingSource;
+use crate::estimate::{AidKind, AidStatus, Health};
+use crate::filter::config::{FilterConfig, FilterKind};
+use crate::filter::core::FilterCore;
 use crate::filter::state::{Hmat, BARO, POS};
-use crate::sample::Baro;
+use crate::kalman::chi2;
+use crate::sample::{Baro, SampleData};
 use nalgebra::{SMatrix, SVector};
 
 /// ISA pressure altitude, m, of a static pressure in Pa.
@@ -16,38 +21,67 @@ pub fn pressure_altitude_m(pressure_pa: f64) -> f64 {
     44_330.77 * (1.0 - (pressure_pa / 101_325.0).powf(0.190_263))
 }
 
-impl Estimator {
-    pub(crate) fn on_baro(&mut self, t_us: u64, b: &Baro) {
+#[derive(Debug, Clone)]
+pub(crate) struct BaroSource {
+    status: AidStatus,
+    /// χ² threshold, 1 degree of freedom.
+    gate: f64,
+}
+
+impl BaroSource {
+    pub(crate) fn new(cfg: &FilterConfig) -> Self {
+        Self {
+            status: AidStatus::default(),
+            gate: chi2::quantile(cfg.baro_gate_prob, 1.0),
+        }
+    }
+
+    fn on_baro(&mut self, core: &mut FilterCore, t_us: u64, b: &Baro) {
         if !(b.pressure_pa.is_finite() && b.pressure_pa > 1_000.0 && b.pressure_pa < 120_000.0) {
             tracing::warn!(t_us, p = b.pressure_pa, "baro sample out of range rejected");
-            self.counters.samples_ignored += 1;
+            core.ignored();
             return;
         }
         let h_baro = pressure_altitude_m(b.pressure_pa);
-        self.last_baro = Some((t_us, h_baro));
-        if !self.aligned || self.kind() != crate::filter::config::FilterKind::Eskf {
+        core.latest.baro_h_m = Some(h_baro);
+        if !core.is_aligned() || core.kind() != FilterKind::Eskf {
             return;
         }
-        // Valid `age_us` before its stamp (the sender's baro filtering, from the decoder).
-        let Some(nav) = self.state_for_update(t_us.saturating_sub(b.age_us)) else {
+        let Some(nav) = core.state_for_update(t_us.saturating_sub(b.age_us)) else {
             return;
         };
-        let predicted = nav.h_m + self.nominal.baro_bias_m;
+        let predicted = nav.h_m + core.nominal().baro_bias_m;
         let mut h = Hmat::<1>::zeros();
         h[(0, POS + 2)] = -1.0;
         h[(0, BARO)] = 1.0;
-        let r = SMatrix::<f64, 1, 1>::new(self.cfg.baro_sd_m.powi(2));
-        let gate = self.gates.baro;
-        self.fuse(
-            AidKind::Baro,
+        let r = SMatrix::<f64, 1, 1>::new(core.cfg().baro_sd_m.powi(2));
+        core.fuse(
+            &mut self.status,
             t_us,
             &SVector::<f64, 1>::new(h_baro),
             &SVector::<f64, 1>::new(h_baro - predicted),
             &h,
             &r,
-            gate,
+            self.gate,
         );
-        self.health.vertical_ok = self.status(AidKind::Baro).fused;
+    }
+}
+
+impl AidingSource for BaroSource {
+    fn on_sample(&mut self, core: &mut FilterCore, t_us: u64, data: &SampleData) -> bool {
+        let SampleData::Baro(b) = data else {
+            return false;
+        };
+        self.on_baro(core, t_us, b);
+        true
+    }
+
+    fn status(&self, aid: &mut [AidStatus; 10]) {
+        aid[AidKind::Baro.index()] = self.status;
+    }
+
+    fn health(&self, h: &mut Health) {
+        h.vertical_ok = self.status.fused;
     }
 }
 

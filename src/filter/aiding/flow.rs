@@ -8,41 +8,58 @@
 //!   H = (1/d) M [Ĉ_bn on δv, Ĉ_bn [v̂×] on δθ] (the distance's own error is left out).
 //! The distance comes from the message, else from the rangefinder's ground or the origin height.
 
-use crate::estimate::AidKind;
-use crate::filter::estimator::Estimator;
+use super::AidingSource;
+use crate::estimate::{AidKind, AidStatus};
+use crate::filter::config::FilterConfig;
+use crate::filter::core::FilterCore;
 use crate::filter::state::{Hmat, ATT, VEL};
 use crate::ins::rotation::skew;
-use crate::sample::OpticalFlow;
+use crate::kalman::chi2;
+use crate::sample::{OpticalFlow, SampleData};
 use nalgebra::{Matrix2, SMatrix, Vector2};
 
 /// Shortest distance (m) at which flow is used.
 const MIN_DISTANCE_M: f64 = 0.3;
 
-impl Estimator {
-    pub(crate) fn on_flow(&mut self, t_us: u64, f: &OpticalFlow) {
+#[derive(Debug, Clone)]
+pub(crate) struct FlowSource {
+    status: AidStatus,
+    /// χ² threshold, 2 degrees of freedom.
+    gate: f64,
+}
+
+impl FlowSource {
+    pub(crate) fn new(cfg: &FilterConfig) -> Self {
+        Self {
+            status: AidStatus::default(),
+            gate: chi2::quantile(cfg.aux_gate_prob, 2.0),
+        }
+    }
+
+    fn on_flow(&mut self, core: &mut FilterCore, t_us: u64, f: &OpticalFlow) {
         let valid = f.integration_s > 1e-3
             && f.flow_rad.iter().chain(&f.gyro_rad).all(|x| x.is_finite())
-            && f.quality >= self.cfg.flow_min_quality;
-        if !valid || !self.aux_ready() {
-            self.counters.samples_ignored += 1;
+            && f.quality >= core.cfg().flow_min_quality;
+        if !valid || !core.aux_ready() {
+            core.ignored();
             return;
         }
-        let Some(nav) = self.state_for_update(t_us) else {
+        let Some(nav) = core.state_for_update(t_us) else {
             return;
         };
         let (roll, pitch, _) = nav.q_nb.euler_angles();
         let tilt = roll.cos() * pitch.cos();
         let height = || {
-            let o = self.origin?;
+            let o = core.origin()?;
             let p = o.ned_of(nav.lat_rad, nav.lon_rad, nav.h_m);
-            Some(self.range_ground_d.unwrap_or(0.0) - p.z)
+            Some(core.ground_d().unwrap_or(0.0) - p.z)
         };
         let distance = f
             .distance_m
             .filter(|d| *d >= MIN_DISTANCE_M)
             .or_else(|| height().map(|h| h / tilt.max(0.5)));
         let Some(d) = distance.filter(|d| *d >= MIN_DISTANCE_M) else {
-            self.counters.samples_ignored += 1;
+            core.ignored();
             return;
         };
         let c_bn = nav.q_nb.inverse().to_rotation_matrix().into_inner();
@@ -56,8 +73,29 @@ impl Estimator {
         h.fixed_view_mut::<2, 3>(0, VEL).copy_from(&(m * c_bn));
         h.fixed_view_mut::<2, 3>(0, ATT)
             .copy_from(&(m * c_bn * skew(&nav.v_ned)));
-        let r = Matrix2::identity() * self.cfg.flow_sd_rps.powi(2);
-        let gate = self.gates.aux2;
-        self.fuse(AidKind::Flow, t_us, &z, &(z - predicted), &h, &r, gate);
+        let r = Matrix2::identity() * core.cfg().flow_sd_rps.powi(2);
+        core.fuse(
+            &mut self.status,
+            t_us,
+            &z,
+            &(z - predicted),
+            &h,
+            &r,
+            self.gate,
+        );
+    }
+}
+
+impl AidingSource for FlowSource {
+    fn on_sample(&mut self, core: &mut FilterCore, t_us: u64, data: &SampleData) -> bool {
+        let SampleData::Flow(f) = data else {
+            return false;
+        };
+        self.on_flow(core, t_us, f);
+        true
+    }
+
+    fn status(&self, aid: &mut [AidStatus; 10]) {
+        aid[AidKind::Flow.index()] = self.status;
     }
 }

@@ -1,4 +1,5 @@
-//! Magnetometer heading aiding with a declination state.
+//! Magnetometer heading aiding with a declination state; the compass's heading noise from
+//! its spread while the vehicle is still before alignment.
 //!
 //! The body field rotated to NED with the estimated attitude, m_n = Ĉ_nb m_b, points at
 //! horizontal angle α = atan2(m_E, m_N), which for the true attitude equals the declination D.
@@ -11,10 +12,14 @@
 //! shares the noise of m_E with ν, E[H ν] ≠ 0, and every update pushes tilt (and the
 //! accelerometer bias it trades with) the same way.
 
-use crate::estimate::AidKind;
-use crate::filter::estimator::Estimator;
+use super::AidingSource;
+use crate::estimate::{AidKind, AidStatus, Health};
+use crate::filter::config::{FilterConfig, FilterKind};
+use crate::filter::core::FilterCore;
 use crate::filter::state::{Hmat, ATT, DECL};
 use crate::ins::rotation::{skew, wrap_pi};
+use crate::kalman::chi2;
+use crate::sample::SampleData;
 use nalgebra::{RowVector3, SMatrix, SVector, Vector3};
 
 /// Minimum interval between fused magnetometer samples, µs (RAW_IMU carries the field at
@@ -24,7 +29,7 @@ const MAG_INTERVAL_US: u64 = 100_000;
 /// Running mean and variance of the magnetometer before alignment (exponential window of
 /// `MAG_SPREAD_N` samples), so that a noisy compass gets a heading noise to match.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct MagSpread {
+struct MagSpread {
     mean: Vector3<f64>,
     var: Vector3<f64>,
     n: u32,
@@ -33,7 +38,7 @@ pub(crate) struct MagSpread {
 const MAG_SPREAD_N: f64 = 200.0;
 
 impl MagSpread {
-    pub(crate) fn new() -> Self {
+    fn new() -> Self {
         Self {
             mean: Vector3::zeros(),
             var: Vector3::zeros(),
@@ -51,33 +56,56 @@ impl MagSpread {
 
     /// Heading noise variance (rad²) of single samples of a level compass: the horizontal
     /// spread over the horizontal field, σ_ψ ≈ √(σ_x² + σ_y²) / |B_h|. `None` with too few samples.
-    pub(crate) fn heading_var(&self) -> Option<f64> {
+    fn heading_var(&self) -> Option<f64> {
         let bh2 = self.mean.x * self.mean.x + self.mean.y * self.mean.y;
         (self.n >= 20 && bh2 > 1e-4).then(|| (self.var.x + self.var.y) / bh2)
     }
 }
 
-impl Estimator {
-    pub(crate) fn on_mag(&mut self, t_us: u64, m_b: &Vector3<f64>) {
+/// The compass: its status, fusion rate limit, still-window spread and heading noise.
+#[derive(Debug, Clone)]
+pub(crate) struct MagSource {
+    status: AidStatus,
+    last_fused_us: u64,
+    spread: MagSpread,
+    /// Heading noise variance used for fusion, rad² (`mag_heading_sd_deg`, raised at alignment
+    /// to what the still window shows when that is larger).
+    heading_var: f64,
+    /// χ² threshold, 1 degree of freedom.
+    gate: f64,
+}
+
+impl MagSource {
+    pub(crate) fn new(cfg: &FilterConfig) -> Self {
+        Self {
+            status: AidStatus::default(),
+            last_fused_us: 0,
+            spread: MagSpread::new(),
+            heading_var: cfg.mag_heading_sd_deg.to_radians().powi(2),
+            gate: chi2::quantile(cfg.mag_gate_prob, 1.0),
+        }
+    }
+
+    fn on_mag(&mut self, core: &mut FilterCore, t_us: u64, m_b: &Vector3<f64>) {
         let norm = m_b.norm();
         if !norm.is_finite() || !(0.05..5.0).contains(&norm) {
-            self.counters.samples_ignored += 1;
+            core.ignored();
             return;
         }
-        self.last_mag = Some((t_us, *m_b));
-        if !self.aligned {
-            self.mag_spread.push(m_b);
+        core.latest.mag = Some(*m_b);
+        if !core.is_aligned() {
+            self.spread.push(m_b);
         }
-        if !self.aligned
-            || !self.cfg.use_mag
-            || self.kind() != crate::filter::config::FilterKind::Eskf
-            || t_us < self.last_mag_fused_us + MAG_INTERVAL_US
+        if !core.is_aligned()
+            || !core.cfg().use_mag
+            || core.kind() != FilterKind::Eskf
+            || t_us < self.last_fused_us + MAG_INTERVAL_US
         {
             return;
         }
-        self.last_mag_fused_us = t_us;
-        let t_valid = t_us.saturating_sub((self.cfg.delays.mag_ms * 1e3) as u64);
-        let Some(nav) = self.state_for_update(t_valid) else {
+        self.last_fused_us = t_us;
+        let t_valid = t_us.saturating_sub((core.cfg().delays.mag_ms * 1e3) as u64);
+        let Some(nav) = core.state_for_update(t_valid) else {
             return;
         };
         let m_n = nav.q_nb * m_b;
@@ -86,7 +114,8 @@ impl Estimator {
             return;
         }
         let alpha = m_n.y.atan2(m_n.x);
-        let (sd, cd) = self.nominal.declination_rad.sin_cos();
+        let decl = core.nominal().declination_rad;
+        let (sd, cd) = decl.sin_cos();
         let horiz = horiz2.sqrt();
         let m_pred = Vector3::new(horiz * cd, horiz * sd, m_n.z);
         let j = RowVector3::new(-m_pred.y, m_pred.x, 0.0) / horiz2;
@@ -95,20 +124,52 @@ impl Estimator {
         h.fixed_view_mut::<1, 3>(0, ATT).copy_from(&h_att);
         h[(0, DECL)] = 1.0;
         // Heading noise plus the heading change over the delay's uncertainty (rad).
-        let yaw_rate = (nav.q_nb * self.body_rate()).z;
-        let timing = yaw_rate * self.cfg.delays.sd_ms * 1e-3;
-        let r = SMatrix::<f64, 1, 1>::new(self.mag_heading_var + timing * timing);
-        let innov = wrap_pi(alpha - self.nominal.declination_rad);
-        let gate = self.gates.mag;
-        let res = self.fuse(
-            AidKind::Mag,
+        let yaw_rate = (nav.q_nb * core.body_rate()).z;
+        let timing = yaw_rate * core.cfg().delays.sd_ms * 1e-3;
+        let r = SMatrix::<f64, 1, 1>::new(self.heading_var + timing * timing);
+        let innov = wrap_pi(alpha - decl);
+        core.fuse(
+            &mut self.status,
             t_us,
             &SVector::<f64, 1>::new(alpha),
             &SVector::<f64, 1>::new(innov),
             &h,
             &r,
-            gate,
+            self.gate,
         );
-        self.health.heading_ok = res.fused();
+    }
+}
+
+impl AidingSource for MagSource {
+    fn on_sample(&mut self, core: &mut FilterCore, t_us: u64, data: &SampleData) -> bool {
+        let SampleData::Mag(m) = data else {
+            return false;
+        };
+        self.on_mag(core, t_us, &m.field_gauss);
+        true
+    }
+
+    fn status(&self, aid: &mut [AidStatus; 10]) {
+        aid[AidKind::Mag.index()] = self.status;
+    }
+
+    fn health(&self, h: &mut Health) {
+        h.heading_ok = self.status.fused;
+    }
+
+    /// A noisy compass gets a heading noise to match its still-window spread.
+    fn on_aligned(&mut self, adapt_noise: bool) {
+        if !adapt_noise {
+            return;
+        }
+        if let Some(v) = self.spread.heading_var() {
+            if v > self.heading_var {
+                tracing::info!(
+                    mag_heading_sd_deg = v.sqrt().to_degrees(),
+                    "compass noisier than configured: heading noise raised to the still window's"
+                );
+                self.heading_var = v;
+            }
+        }
     }
 }

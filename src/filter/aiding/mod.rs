@@ -1,12 +1,80 @@
-//! Aiding sources, one file each: what the measurement is, its model (h, H, R), its gate,
-//! and how its status is kept. Each file adds an `on_<source>` handler to the estimator.
+//! Aiding sources, one type each, owning its state and its status records (after PX4 EKF2's
+//! one folder per source, split into control — when to start, stop, reset, time out — and
+//! fusion — the measurement model h, H, R and its gate).
+//!
+//! A source talks to the filter core (core.rs) only: it reads what the core tells it (aligned,
+//! configuration, origin, the state at its time of validity, the latest IMU), builds
+//! observation, Jacobian and noise, and calls the core's one gated update with its own status
+//! record. No source touches another's state; the estimator (estimator.rs) dispatches each
+//! sample to the source that takes it.
+//!
+//! Adding a source: a new file with a type implementing [`AidingSource`], and one line in
+//! [`all`].
+//! - `gps/`: GPS position and velocity (origin, latency learning, spoofing check, rejection
+//!   and reset control, fusion).
+//! - `mag`: compass heading with the declination state; its noise from the still window.
+//! - `baro`: barometric height with the baro-bias state.
+//! - `attitude`: the autopilot's own attitude (off by default).
+//! - `vision`, `odometry`, `wheels`, `range`, `flow`: auxiliary aiding.
+//! - `body_velocity`: the body-frame velocity model odometry and wheels share.
+
 pub mod attitude;
 pub mod baro;
+pub mod body_velocity;
 pub mod flow;
 pub mod gps;
-pub mod gps_consistency;
-pub mod gps_latency;
 pub mod mag;
 pub mod odometry;
 pub mod range;
 pub mod vision;
+pub mod wheels;
+
+use super::config::FilterConfig;
+use super::core::FilterCore;
+use crate::estimate::{AidStatus, Health};
+use crate::sample::SampleData;
+
+/// One aiding source, as the estimator sees it.
+pub(crate) trait AidingSource: SourceClone + std::fmt::Debug + Send + Sync {
+    /// Take `data` (stamped `t_us`) if it is this source's, returning whether it was.
+    fn on_sample(&mut self, core: &mut FilterCore, t_us: u64, data: &SampleData) -> bool;
+    /// Copy this source's status records into their slots (`AidKind::index`).
+    fn status(&self, aid: &mut [AidStatus; 10]);
+    /// Set this source's health flags.
+    fn health(&self, _h: &mut Health) {}
+    /// The filter has just aligned; `adapt_noise` when it adapted the IMU noise to the still
+    /// window (a source may adapt its own noise the same way).
+    fn on_aligned(&mut self, _adapt_noise: bool) {}
+}
+
+/// Cloning behind the trait object (every source is `Clone`).
+pub(crate) trait SourceClone {
+    fn clone_box(&self) -> Box<dyn AidingSource>;
+}
+
+impl<T: AidingSource + Clone + 'static> SourceClone for T {
+    fn clone_box(&self) -> Box<dyn AidingSource> {
+        Box::new(self.clone())
+    }
+}
+
+impl Clone for Box<dyn AidingSource> {
+    fn clone(&self) -> Self {
+        self.clone_box()
+    }
+}
+
+/// Every aiding source, registered here.
+pub(crate) fn all(cfg: &FilterConfig) -> Vec<Box<dyn AidingSource>> {
+    vec![
+        Box::new(gps::GpsSource::new(cfg)),
+        Box::new(baro::BaroSource::new(cfg)),
+        Box::new(mag::MagSource::new(cfg)),
+        Box::new(attitude::AttitudeSource::new(cfg)),
+        Box::new(vision::VisionSource::new(cfg)),
+        Box::new(odometry::OdometrySource::new(cfg)),
+        Box::new(wheels::WheelSource::new(cfg)),
+        Box::new(range::RangeSource::new(cfg)),
+        Box::new(flow::FlowSource::new(cfg)),
+    ]
+}

@@ -6,27 +6,44 @@
 //! is too coarse to serve), so z = r cos φ cos θ, ν = z − (g_D − p̂_D), H = [−1 on δp_D]
 //! (the tilt's own error is second order and left out).
 
-use crate::estimate::AidKind;
-use crate::filter::estimator::Estimator;
+use super::AidingSource;
+use crate::estimate::{AidKind, AidStatus};
+use crate::filter::config::FilterConfig;
+use crate::filter::core::FilterCore;
 use crate::filter::state::{Hmat, POS};
-use crate::sample::Range;
+use crate::kalman::chi2;
+use crate::sample::{Range, SampleData};
 use nalgebra::{SMatrix, SVector};
 
 /// Largest tilt (rad) at which a downward range is used.
 const MAX_TILT_RAD: f64 = 0.5;
 
-impl Estimator {
-    pub(crate) fn on_range(&mut self, t_us: u64, rg: &Range) {
-        let Some(origin) = self.origin else {
-            self.counters.samples_ignored += 1;
+#[derive(Debug, Clone)]
+pub(crate) struct RangeSource {
+    status: AidStatus,
+    /// χ² threshold, 1 degree of freedom.
+    gate: f64,
+}
+
+impl RangeSource {
+    pub(crate) fn new(cfg: &FilterConfig) -> Self {
+        Self {
+            status: AidStatus::default(),
+            gate: chi2::quantile(cfg.aux_gate_prob, 1.0),
+        }
+    }
+
+    fn on_range(&mut self, core: &mut FilterCore, t_us: u64, rg: &Range) {
+        let Some(origin) = core.origin() else {
+            core.ignored();
             return;
         };
         let valid = rg.range_m.is_finite() && rg.range_m >= 0.0 && rg.sigma_m > 0.0;
-        if !valid || !self.aux_ready() {
-            self.counters.samples_ignored += 1;
+        if !valid || !core.aux_ready() {
+            core.ignored();
             return;
         }
-        let Some(nav) = self.state_for_update(t_us) else {
+        let Some(nav) = core.state_for_update(t_us) else {
             return;
         };
         let p = origin.ned_of(nav.lat_rad, nav.lon_rad, nav.h_m);
@@ -49,20 +66,33 @@ impl Estimator {
                 }
                 h[(0, POS + 2)] = -1.0;
                 let z = rg.range_m * roll.cos() * pitch.cos();
-                let ground_d = *self.range_ground_d.get_or_insert(p.z + z);
+                let ground_d = core.ground_d_or(p.z + z);
                 (z, ground_d - p.z)
             }
         };
         let r = SMatrix::<f64, 1, 1>::new(rg.sigma_m.powi(2));
-        let gate = self.gates.aux1;
-        self.fuse(
-            AidKind::Range,
+        core.fuse(
+            &mut self.status,
             t_us,
             &SVector::<f64, 1>::new(z),
             &SVector::<f64, 1>::new(z - predicted),
             &h,
             &r,
-            gate,
+            self.gate,
         );
+    }
+}
+
+impl AidingSource for RangeSource {
+    fn on_sample(&mut self, core: &mut FilterCore, t_us: u64, data: &SampleData) -> bool {
+        let SampleData::Range(r) = data else {
+            return false;
+        };
+        self.on_range(core, t_us, r);
+        true
+    }
+
+    fn status(&self, aid: &mut [AidStatus; 10]) {
+        aid[AidKind::Range.index()] = self.status;
     }
 }

@@ -1,4 +1,4 @@
-//! Online estimate of the GPS latency (the age of a fix at its `time_usec`).
+//! The GPS latency in use and its online estimate (the age of a fix at its `time_usec`).
 //!
 //! Receivers and autopilots differ: ArduPilot's noise-free SITL reports the position ~80 ms
 //! old, its noisy SITL 180 ms, a real u-blox 100–250 ms. Fusing a fix at the wrong time of
@@ -19,9 +19,10 @@
 //! fits equally. (The same "best-fit lag" the recorded logs' README measures
 //! against truth, here against the inertial solution.)
 
-use crate::filter::estimator::Estimator;
+use super::horizontal_velocity;
+use crate::filter::core::FilterCore;
 use crate::filter::events::Severity;
-use crate::sample::{Gps, GpsVelocity};
+use crate::sample::Gps;
 use nalgebra::{Vector2, Vector3};
 
 /// Candidate delays, ms: 0 to 400 in 10 ms steps.
@@ -146,36 +147,52 @@ impl GpsLatency {
     }
 }
 
-impl Estimator {
-    /// Feed one fix to the latency estimate and adopt the estimate once it exists.
-    pub(crate) fn learn_gps_latency(&mut self, t_us: u64, g: &Gps) {
-        let z = match g.velocity {
-            GpsVelocity::SpeedCourse {
-                speed_mps,
-                course_rad,
-            } => Vector2::new(speed_mps * course_rad.cos(), speed_mps * course_rad.sin()),
-            GpsVelocity::Ned(v) => Vector2::new(v.x, v.y),
-            GpsVelocity::None => return,
+/// The GPS latency in use, ms (`[delays] gps_ms`, then the online estimate when enabled), and
+/// the estimator behind it.
+#[derive(Debug, Clone)]
+pub(crate) struct GpsDelay {
+    ms: f64,
+    est: GpsLatency,
+}
+
+impl GpsDelay {
+    pub(crate) fn new(start_ms: f64) -> Self {
+        Self {
+            ms: start_ms,
+            est: GpsLatency::new(),
+        }
+    }
+
+    /// A fix stamped `t_us` is valid the latency earlier, µs.
+    pub(crate) fn time_of_validity(&self, t_us: u64) -> u64 {
+        t_us.saturating_sub((self.ms * 1e3) as u64)
+    }
+
+    /// Feed one fix to the latency estimate (against the core's state history) and adopt the
+    /// estimate once it exists.
+    pub(crate) fn learn(&mut self, core: &mut FilterCore, t_us: u64, g: &Gps) {
+        let Some(z) = horizontal_velocity(g) else {
+            return;
         };
-        let history = &self.history;
+        let history = core.history();
         let step_us = (STEP_MS * 1e3) as u64;
         let v_back = |t: u64, out: &mut [Vector3<f64>]| history.velocities_back(t, step_us, out);
-        if !self.gps_latency.observe(t_us, &z, v_back) {
+        if !self.est.observe(t_us, &z, v_back) {
             return;
         }
-        let Some(ms) = self.gps_latency.estimate_ms(self.gps_delay_ms) else {
+        let Some(ms) = self.est.estimate_ms(self.ms) else {
             return;
         };
-        if ms != self.gps_delay_ms {
-            self.event(
+        if ms != self.ms {
+            core.event(
                 t_us,
                 Severity::Info,
                 format!(
                     "GPS latency re-estimated from the fixes: {ms:.0} ms (was {:.0} ms)",
-                    self.gps_delay_ms
+                    self.ms
                 ),
             );
-            self.gps_delay_ms = ms;
+            self.ms = ms;
         }
     }
 }

@@ -4,8 +4,54 @@
 //! position slowly rarely keeps both consistent). Horizontal, NED north/east, metres.
 //!   d = (p(t) − p(t − W)) − ∫ v dt   (trapezoid over the fixes in the window)
 
-use nalgebra::Vector2;
+use super::horizontal_velocity;
+use crate::filter::config::FilterConfig;
+use crate::sample::Gps;
+use nalgebra::{Vector2, Vector3};
 use std::collections::VecDeque;
+
+/// The spoofing check as the GPS source runs it: the window below, tripped above
+/// `gps_consistency_max_m` and released below a third of it.
+#[derive(Debug, Clone)]
+pub(crate) struct SpoofCheck {
+    window: GpsConsistency,
+    /// Tripped: GPS position is refused.
+    tripped: bool,
+}
+
+impl SpoofCheck {
+    pub(crate) fn new(window_s: f64) -> Self {
+        Self {
+            window: GpsConsistency::new(window_s),
+            tripped: false,
+        }
+    }
+
+    /// The position–velocity discrepancy (m) of fix `g` at NED position `z` when it exceeds
+    /// the configured limit.
+    pub(crate) fn check(
+        &mut self,
+        cfg: &FilterConfig,
+        t_us: u64,
+        z: &Vector3<f64>,
+        g: &Gps,
+    ) -> Option<f64> {
+        let v = horizontal_velocity(g)?;
+        if cfg.gps_consistency_max_m <= 0.0 || !v.iter().all(|x| x.is_finite()) {
+            return None;
+        }
+        let d = self.window.push(t_us, Vector2::new(z.x, z.y), v)?;
+        // Hysteresis: once tripped, the refusal holds until the discrepancy falls to a third of
+        // the limit, so a ramp that keeps going just under the limit stays refused.
+        let limit = if self.tripped {
+            cfg.gps_consistency_max_m / 3.0
+        } else {
+            cfg.gps_consistency_max_m
+        };
+        self.tripped = d > limit;
+        self.tripped.then_some(d)
+    }
+}
 
 #[derive(Debug, Clone)]
 pub struct GpsConsistency {

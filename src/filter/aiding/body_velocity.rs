@@ -1,0 +1,23 @@
+//! The body-frame velocity model shared by odometry and wheel speed.
+//!
+//! z = C_bn v_n + n (body FRD, m/s). With C_nb,true = (I + [δθ×]) Ĉ_nb,
+//! C_bn,true = Ĉ_bn (I − [δθ×]), so to first order
+//!   z = Ĉ_bn v̂ + Ĉ_bn δv + Ĉ_bn [v̂×] δθ,   ν = z − Ĉ_bn v̂,   H = [Ĉ_bn on δv, Ĉ_bn [v̂×] on δθ]
+//! (Groves §16.3.2 for the odometer; wheel speed uses the first row only).
+
+use crate::filter::core::FilterCore;
+use crate::filter::state::{Hmat, ATT, VEL};
+use crate::ins::rotation::skew;
+use nalgebra::SVector;
+
+/// Body velocity predicted at `t_us` (body FRD, m/s) and its Jacobian rows.
+pub(crate) fn model(core: &mut FilterCore, t_us: u64) -> Option<(SVector<f64, 3>, Hmat<3>)> {
+    let nav = core.state_for_update(t_us)?;
+    let c_bn = nav.q_nb.inverse().to_rotation_matrix().into_inner();
+    let v_b = c_bn * nav.v_ned;
+    let mut h = Hmat::<3>::zeros();
+    h.fixed_view_mut::<3, 3>(0, VEL).copy_from(&c_bn);
+    h.fixed_view_mut::<3, 3>(0, ATT)
+        .copy_from(&(c_bn * skew(&nav.v_ned)));
+    Some((v_b, h))
+}

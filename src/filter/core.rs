@@ -1,0 +1,547 @@
+//! The filter core: the one owner of the nominal state, the error covariance, the state history,
+//! the counters and the event sink, and the one gated update.
+//!
+//! Per IMU sample it runs the strapdown mechanization on the nominal state and (at the
+//! covariance rate) the error-covariance prediction (predict.rs); an IMU gap is bridged at
+//! constant velocity with the covariance inflated. Aiding sources (aiding/) never hold the
+//! state: they ask the core for the state at their measurement's time of validity
+//! (`state_for_update`), build observation, Jacobian and noise, and hand them to `fuse`, which
+//! runs `kalman::update::gated_update`, injects the estimated error into the nominal state and
+//! the whole history, and records the source's status (fuse.rs). What the core tells sources:
+//! whether it is aligned, its configuration, origin, nominal state and covariance, the latest
+//! bias-corrected IMU, and the few facts that belong to no single source (`Latest`, the ground
+//! under a downward rangefinder, when absolute position was last fused).
+//!
+//! This module imports nothing of aiding/, align.rs or estimator.rs: they sit above it.
+
+use super::config::{FilterConfig, FilterKind};
+use super::events::{Event, Severity};
+use super::fuse::record_status;
+use super::history::History;
+use super::nominal::Nominal;
+use super::predict::{propagate_cov, ProcessNoise};
+use super::state::{Cov, ErrVec, Hmat, ATT, BA, BARO, BG, DECL, GPSB, POS, VEL};
+use crate::estimate::{AidStatus, GeoOrigin, Health};
+use crate::ins::mechanization::{increments, propagate, MechanizationOptions, NavState};
+use crate::kalman::update::{gated_update, UpdateResult};
+use crate::sample::{Gps, Imu};
+use nalgebra::{SMatrix, SVector, Vector3};
+
+/// Counters of what the estimator did with its input.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    pub imu_steps: u64,
+    pub imu_rejected: u64,
+    pub imu_gaps: u64,
+    pub samples_ignored: u64,
+    pub samples_too_old: u64,
+}
+
+/// The latest raw reading of each alignment input, as the sources saw them (alignment and the
+/// GPS origin's baro-bias prior read them; no source reads another's private state).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Latest {
+    /// The last valid, new GPS fix (stamp µs, fix).
+    pub gps: Option<(u64, Gps)>,
+    /// The last plausible magnetometer field, body FRD, gauss.
+    pub mag: Option<Vector3<f64>>,
+    /// The last plausible baro pressure altitude, m.
+    pub baro_h_m: Option<f64>,
+}
+
+/// What one IMU sample did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum ImuStep {
+    /// Rejected (non-finite or out of order), or the first sample, or an IMU gap bridged.
+    Nothing,
+    /// Not aligned yet: the sample is for the alignment.
+    Unaligned,
+    /// The aligned solution advanced.
+    Advanced,
+}
+
+/// Covariance prediction interval, s: the filter runs at 50 Hz, the mechanization every IMU
+/// step (as PX4 EKF2 runs its filter at a lower rate than its IMU; no accuracy lost on the logs).
+const COV_INTERVAL_S: f64 = 0.02;
+/// 1-σ of the unknown acceleration over an IMU gap, m/s² per axis.
+const GAP_ACCEL_SD_MPS2: f64 = 2.0;
+/// 1-σ of the unknown change of body rate over an IMU gap, rad/s per axis.
+const GAP_RATE_SD_RPS: f64 = 0.1;
+
+#[derive(Debug, Clone)]
+pub(crate) struct FilterCore {
+    cfg: FilterConfig,
+    mech: MechanizationOptions,
+    noise: ProcessNoise,
+    nominal: Nominal,
+    p: Cov,
+    history: History,
+    origin: Option<GeoOrigin>,
+    /// The origin comes from a GPS fix (a vision-only origin does not count).
+    has_origin: bool,
+    aligned: bool,
+    first_imu_us: Option<u64>,
+    last_imu: Option<(u64, Imu)>,
+    /// Covariance prediction pending: accumulated time and ∫ f_n dt since the last one.
+    cov_dt: f64,
+    cov_fn_dt: Vector3<f64>,
+    /// Heading turned through since the last covariance prediction, |Δψ| summed, rad.
+    cov_turn_rad: f64,
+    /// When an absolute position (GPS, vision) was last fused, µs.
+    last_pos_fused_us: u64,
+    /// Down coordinate of the flat ground under a downward rangefinder (local NED, m).
+    ground_d: Option<f64>,
+    pub(crate) latest: Latest,
+    counters: Counters,
+    events: Vec<Event>,
+}
+
+impl FilterCore {
+    pub(crate) fn new(cfg: FilterConfig) -> Self {
+        let mech = MechanizationOptions {
+            earth_rate: cfg.earth_rate,
+            transport_rate: cfg.earth_rate,
+            constant_gravity: if cfg.wgs84_gravity {
+                None
+            } else {
+                Some(9.80665)
+            },
+        };
+        let nav = NavState {
+            lat_rad: 0.0,
+            lon_rad: 0.0,
+            h_m: 0.0,
+            v_ned: Vector3::zeros(),
+            q_nb: nalgebra::UnitQuaternion::identity(),
+        };
+        Self {
+            noise: ProcessNoise::from_config(&cfg),
+            history: History::new(cfg.history_s),
+            cfg,
+            mech,
+            nominal: Nominal {
+                nav,
+                gyro_bias: Vector3::zeros(),
+                accel_bias: Vector3::zeros(),
+                baro_bias_m: 0.0,
+                declination_rad: 0.0,
+                gps_bias_m: Vector3::zeros(),
+            },
+            p: Cov::identity(),
+            origin: None,
+            has_origin: false,
+            aligned: false,
+            first_imu_us: None,
+            last_imu: None,
+            cov_dt: 0.0,
+            cov_fn_dt: Vector3::zeros(),
+            cov_turn_rad: 0.0,
+            last_pos_fused_us: 0,
+            ground_d: None,
+            latest: Latest::default(),
+            counters: Counters::default(),
+            events: Vec::new(),
+        }
+    }
+
+    // ---- what the core tells the sources ----
+
+    pub(crate) fn cfg(&self) -> &FilterConfig {
+        &self.cfg
+    }
+
+    pub(crate) fn kind(&self) -> FilterKind {
+        self.cfg.kind
+    }
+
+    pub(crate) fn is_aligned(&self) -> bool {
+        self.aligned
+    }
+
+    /// Whether auxiliary aiding may be fused now.
+    pub(crate) fn aux_ready(&self) -> bool {
+        self.aligned && self.cfg.use_aux_aiding && self.kind() == FilterKind::Eskf
+    }
+
+    pub(crate) fn nominal(&self) -> &Nominal {
+        &self.nominal
+    }
+
+    pub(crate) fn covariance(&self) -> &Cov {
+        &self.p
+    }
+
+    pub(crate) fn history(&self) -> &History {
+        &self.history
+    }
+
+    pub(crate) fn origin(&self) -> Option<GeoOrigin> {
+        self.origin
+    }
+
+    pub(crate) fn first_imu_us(&self) -> Option<u64> {
+        self.first_imu_us
+    }
+
+    pub(crate) fn last_imu(&self) -> Option<(u64, Imu)> {
+        self.last_imu
+    }
+
+    pub(crate) fn last_pos_fused_us(&self) -> u64 {
+        self.last_pos_fused_us
+    }
+
+    pub(crate) fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// The core's own health flags (aligned, origin); sources add theirs.
+    pub(crate) fn health(&self) -> Health {
+        Health {
+            aligned: self.aligned,
+            has_origin: self.has_origin,
+            ..Health::default()
+        }
+    }
+
+    /// Bias-corrected body rate of the latest IMU sample, rad/s.
+    pub(crate) fn body_rate(&self) -> Vector3<f64> {
+        self.last_imu
+            .map(|(_, imu)| imu.gyro_rps - self.nominal.gyro_bias)
+            .unwrap_or_else(Vector3::zeros)
+    }
+
+    /// Bias-corrected specific force of the latest IMU sample, body FRD, m/s².
+    pub(crate) fn body_accel(&self) -> Vector3<f64> {
+        self.last_imu
+            .map(|(_, imu)| imu.accel_mps2 - self.nominal.accel_bias)
+            .unwrap_or_else(Vector3::zeros)
+    }
+
+    /// Kinematic acceleration of the latest IMU sample, NED, m/s²: a = C_nb f_b + g.
+    pub(crate) fn accel_ned(&self) -> Vector3<f64> {
+        self.nominal.nav.q_nb * self.body_accel()
+            + crate::ins::mechanization::gravity(&self.nominal.nav, &self.mech)
+    }
+
+    /// Down coordinate of the flat ground under a downward rangefinder, once known (NED, m).
+    pub(crate) fn ground_d(&self) -> Option<f64> {
+        self.ground_d
+    }
+
+    /// The ground's down coordinate, fixed to `d` by the first caller (NED, m).
+    pub(crate) fn ground_d_or(&mut self, d: f64) -> f64 {
+        *self.ground_d.get_or_insert(d)
+    }
+
+    // ---- bookkeeping ----
+
+    pub(crate) fn ignored(&mut self) {
+        self.counters.samples_ignored += 1;
+    }
+
+    /// Absolute position was fused at `t_us` (ends dead reckoning).
+    pub(crate) fn position_fused(&mut self, t_us: u64) {
+        self.last_pos_fused_us = t_us;
+    }
+
+    pub(crate) fn event(&mut self, t_us: u64, severity: Severity, text: String) {
+        match severity {
+            Severity::Critical | Severity::Error => {
+                tracing::error!(t_s = t_us as f64 * 1e-6, "{text}")
+            }
+            Severity::Warning => tracing::warn!(t_s = t_us as f64 * 1e-6, "{text}"),
+            _ => tracing::info!(t_s = t_us as f64 * 1e-6, "{text}"),
+        }
+        self.events.push(Event {
+            t_us,
+            severity,
+            text,
+        });
+    }
+
+    pub(crate) fn drain_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
+    // ---- the inertial timeline ----
+
+    /// One IMU sample at its time of validity `t_us`.
+    pub(crate) fn imu_step(&mut self, t_us: u64, imu: &Imu) -> ImuStep {
+        if !(imu.gyro_rps.iter().all(|v| v.is_finite())
+            && imu.accel_mps2.iter().all(|v| v.is_finite()))
+        {
+            self.counters.imu_rejected += 1;
+            tracing::warn!(t_us, "IMU sample with non-finite values rejected");
+            return ImuStep::Nothing;
+        }
+        self.first_imu_us.get_or_insert(t_us);
+        let Some((t_prev, prev)) = self.last_imu else {
+            self.last_imu = Some((t_us, *imu));
+            return ImuStep::Nothing;
+        };
+        if t_us <= t_prev {
+            self.counters.imu_rejected += 1;
+            return ImuStep::Nothing;
+        }
+        let dt = (t_us - t_prev) as f64 * 1e-6;
+        self.last_imu = Some((t_us, *imu));
+        if dt > self.cfg.imu_max_gap_s {
+            self.counters.imu_gaps += 1;
+            self.event(
+                t_us,
+                Severity::Warning,
+                format!("IMU gap of {dt:.3} s: bridged at constant velocity, covariance inflated"),
+            );
+            if self.aligned {
+                self.bridge_gap(t_us, dt.min(10.0));
+            }
+            return ImuStep::Nothing;
+        }
+        if !self.aligned {
+            return ImuStep::Unaligned;
+        }
+        let bg = self.nominal.gyro_bias;
+        let ba = self.nominal.accel_bias;
+        let inc = increments(
+            &(prev.gyro_rps - bg),
+            &(prev.accel_mps2 - ba),
+            &(imu.gyro_rps - bg),
+            &(imu.accel_mps2 - ba),
+            dt,
+        );
+        let q_before = self.nominal.nav.q_nb;
+        self.nominal.nav = propagate(&self.nominal.nav, &inc, &self.mech);
+        // Specific force in NED for the covariance prediction (interval-mean attitude).
+        self.cov_fn_dt += q_before * inc.f_mean * dt;
+        // Heading change: the rotation increment's NED-down component (rad).
+        self.cov_turn_rad += (q_before * inc.phi).z.abs();
+        self.cov_dt += dt;
+        if self.cov_dt >= COV_INTERVAL_S - 1e-9 {
+            self.flush_cov();
+        }
+        self.history.push(t_us, self.nominal.nav);
+        self.counters.imu_steps += 1;
+        ImuStep::Advanced
+    }
+
+    /// Cross an IMU gap of `dt` s: the vehicle keeps moving, so carry the position at constant
+    /// velocity (NED, m) and add the uncertainty of an unknown acceleration of 1-σ
+    /// `GAP_ACCEL_SD_MPS2` per axis over the gap (velocity a·T, position ½ a T², correlated),
+    /// on top of the process noise.
+    fn bridge_gap(&mut self, t_us: u64, dt: f64) {
+        self.flush_cov();
+        let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
+        let turn = (self.nominal.nav.q_nb * self.body_rate()).z.abs() * dt;
+        propagate_cov(&mut self.p, &c_nb, &Vector3::zeros(), dt, turn, &self.noise);
+        let mut dx = ErrVec::zeros();
+        dx.fixed_rows_mut::<3>(POS)
+            .copy_from(&(self.nominal.nav.v_ned * dt));
+        self.nominal.inject(&dx);
+        // Attitude at the last body rate (rad), with an unknown rate change of
+        // `GAP_RATE_SD_RPS` per axis.
+        let rate = self.body_rate();
+        self.nominal.nav.q_nb *= crate::ins::rotation::quat_from_rotvec(&(rate * dt));
+        let a2 = GAP_ACCEL_SD_MPS2 * GAP_ACCEL_SD_MPS2;
+        for i in 0..3 {
+            self.p[(ATT + i, ATT + i)] += (GAP_RATE_SD_RPS * dt).powi(2);
+            self.p[(POS + i, POS + i)] += a2 * dt.powi(4) / 4.0;
+            self.p[(VEL + i, VEL + i)] += a2 * dt * dt;
+            self.p[(POS + i, VEL + i)] += a2 * dt.powi(3) / 2.0;
+            self.p[(VEL + i, POS + i)] += a2 * dt.powi(3) / 2.0;
+        }
+        // The history no longer connects to the new state.
+        self.history.clear();
+        self.history.push(t_us, self.nominal.nav);
+    }
+
+    /// Bring the covariance prediction up to the latest IMU time.
+    fn flush_cov(&mut self) {
+        if self.cov_dt <= 0.0 {
+            return;
+        }
+        let f_n = self.cov_fn_dt / self.cov_dt;
+        let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
+        propagate_cov(
+            &mut self.p,
+            &c_nb,
+            &f_n,
+            self.cov_dt,
+            self.cov_turn_rad,
+            &self.noise,
+        );
+        // The GPS bias's expected value decays with the same first-order Gauss–Markov model as
+        // its covariance (predict.rs): E[b(t+T)] = e^(−T/τ) b(t), NED m (Brown & Hwang §4.2).
+        self.nominal.gps_bias_m *= self.noise.gps_bias_decay(self.cov_dt);
+        self.cov_dt = 0.0;
+        self.cov_fn_dt = Vector3::zeros();
+        self.cov_turn_rad = 0.0;
+    }
+
+    // ---- the one update ----
+
+    /// The state at a measurement's time of validity; `None` (counted) when the time is older
+    /// than the history.
+    pub(crate) fn state_at(&mut self, t_us: u64) -> Option<NavState> {
+        let st = self.history.at(t_us);
+        if st.is_none() {
+            self.counters.samples_too_old += 1;
+        }
+        st
+    }
+
+    /// The state at a measurement's time of validity, with the covariance brought up to date
+    /// first; `None` (counted) when the time is older than the history.
+    pub(crate) fn state_for_update(&mut self, t_us: u64) -> Option<NavState> {
+        self.flush_cov();
+        self.state_at(t_us)
+    }
+
+    /// Inject an estimated error into the nominal state and the whole state history.
+    pub(crate) fn apply_correction(&mut self, dx: &ErrVec) {
+        self.nominal.inject(dx);
+        let (lat, h) = (self.nominal.nav.lat_rad, self.nominal.nav.h_m);
+        self.history.correct(dx, lat, h);
+    }
+
+    /// Fuse an m-dimensional measurement with innovation `innov` = z − h(x̂), Jacobian `h`
+    /// and covariance `r`, gated at χ² threshold `gate`, recording the outcome in the
+    /// source's `status`. Returns the update result.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn fuse<const M: usize>(
+        &mut self,
+        status: &mut AidStatus,
+        t_us: u64,
+        observation: &SVector<f64, M>,
+        innov: &SVector<f64, M>,
+        h: &Hmat<M>,
+        r: &SMatrix<f64, M, M>,
+        gate: f64,
+    ) -> UpdateResult<M> {
+        let mut dx = ErrVec::zeros();
+        let res = gated_update(&mut dx, &mut self.p, innov, h, r, gate);
+        if res.fused() {
+            self.apply_correction(&dx);
+        }
+        record_status(status, t_us, observation, &res);
+        res
+    }
+
+    // ---- resets and priors ----
+
+    /// Reset the covariance rows/columns of a block to a diagonal variance.
+    pub(crate) fn reset_block(&mut self, start: usize, len: usize, var: f64) {
+        for i in start..start + len {
+            for j in 0..self.p.ncols() {
+                self.p[(i, j)] = 0.0;
+                self.p[(j, i)] = 0.0;
+            }
+            self.p[(i, i)] = var;
+        }
+    }
+
+    /// Set the covariance of error states `i` and `j` (both halves).
+    pub(crate) fn set_cross_cov(&mut self, i: usize, j: usize, c: f64) {
+        self.p[(i, j)] = c;
+        self.p[(j, i)] = c;
+    }
+
+    /// Set the GPS bias estimate (NED, m).
+    pub(crate) fn set_gps_bias(&mut self, b: Vector3<f64>) {
+        self.nominal.gps_bias_m = b;
+    }
+
+    /// Set the baro bias estimate (baro height minus true height, m).
+    pub(crate) fn set_baro_bias(&mut self, b: f64) {
+        self.nominal.baro_bias_m = b;
+    }
+
+    /// Put the origin at a GPS fix and the position there; the history restarts.
+    pub(crate) fn set_origin_at(&mut self, o: GeoOrigin) {
+        self.origin = Some(o);
+        self.has_origin = true;
+        self.nominal.nav.lat_rad = o.lat_rad;
+        self.nominal.nav.lon_rad = o.lon_rad;
+        self.nominal.nav.h_m = o.alt_msl_m;
+        self.history.clear();
+    }
+
+    /// The origin, or (without one) a new one at the current position (vision without GPS).
+    pub(crate) fn origin_or_here(&mut self) -> GeoOrigin {
+        *self.origin.get_or_insert(GeoOrigin {
+            lat_rad: self.nominal.nav.lat_rad,
+            lon_rad: self.nominal.nav.lon_rad,
+            alt_msl_m: self.nominal.nav.h_m,
+        })
+    }
+
+    // ---- alignment (align.rs decides, the core applies) ----
+
+    /// Raise the IMU process noise to `gyro`, `accel` (densities, per √Hz).
+    pub(crate) fn set_imu_noise(&mut self, gyro: f64, accel: f64) {
+        self.noise.gyro = gyro * gyro;
+        self.noise.accel = accel * accel;
+    }
+
+    /// Start the aligned solution: the navigation state, declination and gyro bias, and the
+    /// initial covariance (position 1-σ `pos_sd`, height `alt_sd`, m; heading `yaw_sd_rad`).
+    pub(crate) fn start(
+        &mut self,
+        nav: NavState,
+        declination_rad: f64,
+        gyro_bias: Vector3<f64>,
+        (pos_sd, alt_sd, yaw_sd_rad): (f64, f64, f64),
+    ) {
+        self.nominal.nav = nav;
+        self.nominal.declination_rad = declination_rad;
+        self.nominal.gyro_bias = gyro_bias;
+        self.init_covariance(pos_sd, alt_sd, yaw_sd_rad);
+    }
+
+    /// Mark the solution aligned, with origin `o` when a fix was there; the history restarts.
+    pub(crate) fn finish_alignment(&mut self, o: Option<GeoOrigin>) {
+        if let Some(o) = o {
+            self.origin = Some(o);
+            self.has_origin = true;
+        }
+        self.aligned = true;
+        self.history.clear();
+    }
+
+    /// Begin the history at the aligned state.
+    pub(crate) fn start_history(&mut self, t_us: u64) {
+        self.history.push(t_us, self.nominal.nav);
+    }
+
+    /// Initial covariance after alignment.
+    fn init_covariance(&mut self, pos_sd: f64, alt_sd: f64, yaw_sd_rad: f64) {
+        let c = &self.cfg;
+        let tilt = c.tilt_init_sd_deg.to_radians();
+        let mut p = Cov::zeros();
+        for i in 0..2 {
+            p[(POS + i, POS + i)] = pos_sd * pos_sd;
+            p[(ATT + i, ATT + i)] = tilt * tilt;
+        }
+        p[(POS + 2, POS + 2)] = alt_sd * alt_sd;
+        p[(ATT + 2, ATT + 2)] = yaw_sd_rad * yaw_sd_rad;
+        for i in 0..3 {
+            p[(VEL + i, VEL + i)] = 0.5f64.powi(2);
+            p[(BG + i, BG + i)] = c.gyro_bias_init_sd_rps.powi(2);
+            p[(BA + i, BA + i)] = c.accel_bias_init_sd_mps2.powi(2);
+        }
+        p[(BARO, BARO)] = alt_sd * alt_sd;
+        // The declination state also carries the compass residual at the present heading:
+        // mean square A²/2 for a residual of amplitude A (predict.rs).
+        p[(DECL, DECL)] = c.declination_init_sd_deg.to_radians().powi(2)
+            + c.mag_residual_deg.to_radians().powi(2) / 2.0;
+        for i in 0..3 {
+            let sd = if i < 2 {
+                c.gps_bias_sd_m
+            } else {
+                c.gps_bias_vert_sd_m
+            };
+            p[(GPSB + i, GPSB + i)] = sd * sd;
+        }
+        self.p = p;
+    }
+}
