@@ -3,7 +3,7 @@
 //!
 //! With q_true = exp(δθ) ⊗ q̂: ν = rotvec(q_meas ⊗ q̂⁻¹) (NED, rad), H = [I₃ on δθ], R = σ² I.
 
-use super::AidingSource;
+use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::{FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;

@@ -7,7 +7,7 @@
 //! The reading is valid `age_us` before its stamp (the sender's baro filtering, stamped by the
 //! decoder from the `[delays]` table).
 
-use super::AidingSource;
+use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus, Health};
 use crate::filter::config::{FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;

@@ -8,7 +8,7 @@
 //!   H = (1/d) M [Ĉ_bn on δv, Ĉ_bn [v̂×] on δθ] (the distance's own error is left out).
 //! The distance comes from the message, else from the rangefinder's ground or the origin height.
 
-use super::AidingSource;
+use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;

@@ -12,7 +12,7 @@
 //! shares the noise of m_E with ν, E[H ν] ≠ 0, and every update pushes tilt (and the
 //! accelerometer bias it trades with) the same way.
 
-use super::AidingSource;
+use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus, Health};
 use crate::filter::config::{FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;

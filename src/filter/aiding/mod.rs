@@ -17,6 +17,7 @@
 //! - `attitude`: the autopilot's own attitude (off by default).
 //! - `vision`, `odometry`, `wheels`, `range`, `flow`: auxiliary aiding.
 //! - `body_velocity`: the body-frame velocity model odometry and wheels share.
+//! - `source`: the `AidingSource` trait, the interface between a source and the estimator.
 
 pub mod attitude;
 pub mod baro;
@@ -26,43 +27,13 @@ pub mod gps;
 pub mod mag;
 pub mod odometry;
 pub mod range;
+pub mod source;
 pub mod vision;
 pub mod wheels;
 
+pub(crate) use source::AidingSource;
+
 use super::config::FilterConfig;
-use super::core::FilterCore;
-use crate::estimate::{AidStatus, Health};
-use crate::sample::SampleData;
-
-/// One aiding source, as the estimator sees it.
-pub(crate) trait AidingSource: SourceClone + std::fmt::Debug + Send + Sync {
-    /// Take `data` (stamped `t_us`) if it is this source's, returning whether it was.
-    fn on_sample(&mut self, core: &mut FilterCore, t_us: u64, data: &SampleData) -> bool;
-    /// Copy this source's status records into their slots (`AidKind::index`).
-    fn status(&self, aid: &mut [AidStatus; 10]);
-    /// Set this source's health flags.
-    fn health(&self, _h: &mut Health) {}
-    /// The filter has just aligned; `adapt_noise` when it adapted the IMU noise to the still
-    /// window (a source may adapt its own noise the same way).
-    fn on_aligned(&mut self, _adapt_noise: bool) {}
-}
-
-/// Cloning behind the trait object (every source is `Clone`).
-pub(crate) trait SourceClone {
-    fn clone_box(&self) -> Box<dyn AidingSource>;
-}
-
-impl<T: AidingSource + Clone + 'static> SourceClone for T {
-    fn clone_box(&self) -> Box<dyn AidingSource> {
-        Box::new(self.clone())
-    }
-}
-
-impl Clone for Box<dyn AidingSource> {
-    fn clone(&self) -> Self {
-        self.clone_box()
-    }
-}
 
 /// Every aiding source, registered here.
 pub(crate) fn all(cfg: &FilterConfig) -> Vec<Box<dyn AidingSource>> {

@@ -1,7 +1,8 @@
 //! Odometry aiding: ODOMETRY's body velocity (body FRD, m/s) through the body-velocity model
 //! (body_velocity.rs): ν = z − Ĉ_bn v̂, H = [Ĉ_bn on δv, Ĉ_bn [v̂×] on δθ], R = σ² I.
 
-use super::{body_velocity, AidingSource};
+use super::body_velocity;
+use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;

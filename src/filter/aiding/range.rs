@@ -6,7 +6,7 @@
 //! is too coarse to serve), so z = r cos φ cos θ, ν = z − (g_D − p̂_D), H = [−1 on δp_D]
 //! (the tilt's own error is second order and left out).
 
-use super::AidingSource;
+use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;

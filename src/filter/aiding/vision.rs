@@ -4,7 +4,7 @@
 //! nominal position, so vision alone can aid an indoor flight.
 //!   ν = z_ned − p̂_ned(t),  H = [I₃ on δp],  R = diag(σ²) from the message (or the decoder's default).
 
-use super::AidingSource;
+use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;

@@ -1,7 +1,8 @@
 //! Wheel-speed aiding: forward speed along body x (WHEEL_DISTANCE differenced, m/s), the first
 //! row of the body-velocity model (body_velocity.rs): ν = z − (Ĉ_bn v̂)_x, R = σ².
 
-use super::{body_velocity, AidingSource};
+use super::body_velocity;
+use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;

@@ -4,7 +4,7 @@
 //! position slowly rarely keeps both consistent). Horizontal, NED north/east, metres.
 //!   d = (p(t) − p(t − W)) − ∫ v dt   (trapezoid over the fixes in the window)
 
-use super::horizontal_velocity;
+use super::fusion::horizontal_velocity;
 use crate::filter::config::FilterConfig;
 use crate::sample::Gps;
 use nalgebra::{Vector2, Vector3};

@@ -7,7 +7,6 @@
 //!   z = (s cos χ, s sin χ) (NED north/east, m/s),  H = [I₂ on δv_N,E]  (3-D when NED is sent).
 //! Both noises add the motion over the delay's uncertainty (`[delays] sd_ms`).
 
-use super::GpsGates;
 use crate::estimate::AidStatus;
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;
@@ -15,6 +14,29 @@ use crate::filter::state::{ErrVec, Hmat, BARO, GPSB, POS, VEL};
 use crate::kalman::update::UpdateResult;
 use crate::sample::{Gps, GpsVelocity};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+
+/// χ² thresholds of the GPS updates, from `gps_gate_prob`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct GpsGates {
+    pub pos: f64,
+    pub vel2: f64,
+    pub vel3: f64,
+}
+
+/// The fix's horizontal velocity (NED north/east, m/s), when it has one.
+pub(crate) fn horizontal_velocity(g: &Gps) -> Option<Vector2<f64>> {
+    match g.velocity {
+        GpsVelocity::SpeedCourse {
+            speed_mps,
+            course_rad,
+        } => Some(Vector2::new(
+            speed_mps * course_rad.cos(),
+            speed_mps * course_rad.sin(),
+        )),
+        GpsVelocity::Ned(v) => Some(Vector2::new(v.x, v.y)),
+        GpsVelocity::None => None,
+    }
+}
 
 /// Variances (horizontal, vertical; m²) of the white part of a fix's position error: what
 /// the receiver's reported accuracy leaves beyond the wandering bias state, floored.

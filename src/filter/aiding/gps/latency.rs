@@ -19,7 +19,7 @@
 //! fits equally. (The same "best-fit lag" the recorded logs' README measures
 //! against truth, here against the inertial solution.)
 
-use super::horizontal_velocity;
+use super::fusion::horizontal_velocity;
 use crate::filter::core::FilterCore;
 use crate::filter::events::Severity;
 use crate::sample::Gps;

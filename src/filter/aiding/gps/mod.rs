@@ -20,21 +20,13 @@ pub mod fusion;
 pub mod latency;
 pub mod origin;
 
-use super::AidingSource;
+use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus, Health};
 use crate::filter::config::{FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;
 use crate::kalman::chi2;
-use crate::sample::{Gps, GpsVelocity, SampleData};
-use nalgebra::Vector2;
-
-/// χ² thresholds of the GPS updates, from `gps_gate_prob`.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct GpsGates {
-    pub pos: f64,
-    pub vel2: f64,
-    pub vel3: f64,
-}
+use crate::sample::{Gps, SampleData};
+use fusion::GpsGates;
 
 #[derive(Debug, Clone)]
 pub(crate) struct GpsSource {
@@ -134,21 +126,6 @@ impl GpsSource {
                 fusion::fuse_velocity(core, &mut self.vel, &self.gates, t_us, g, &v_now);
             }
         }
-    }
-}
-
-/// The fix's horizontal velocity (NED north/east, m/s), when it has one.
-pub(crate) fn horizontal_velocity(g: &Gps) -> Option<Vector2<f64>> {
-    match g.velocity {
-        GpsVelocity::SpeedCourse {
-            speed_mps,
-            course_rad,
-        } => Some(Vector2::new(
-            speed_mps * course_rad.cos(),
-            speed_mps * course_rad.sin(),
-        )),
-        GpsVelocity::Ned(v) => Some(Vector2::new(v.x, v.y)),
-        GpsVelocity::None => None,
     }
 }
 

@@ -1,0 +1,37 @@
+//! The interface between an aiding source and the estimator: a source takes the samples that
+//! are its own, fuses them through the filter core, and reports its status records and health
+//! flags. Sources are registered in `aiding::all`.
+
+use crate::estimate::{AidStatus, Health};
+use crate::filter::core::FilterCore;
+use crate::sample::SampleData;
+
+/// One aiding source, as the estimator sees it.
+pub(crate) trait AidingSource: SourceClone + std::fmt::Debug + Send + Sync {
+    /// Take `data` (stamped `t_us`) if it is this source's, returning whether it was.
+    fn on_sample(&mut self, core: &mut FilterCore, t_us: u64, data: &SampleData) -> bool;
+    /// Copy this source's status records into their slots (`AidKind::index`).
+    fn status(&self, aid: &mut [AidStatus; 10]);
+    /// Set this source's health flags.
+    fn health(&self, _h: &mut Health) {}
+    /// The filter has just aligned; `adapt_noise` when it adapted the IMU noise to the still
+    /// window (a source may adapt its own noise the same way).
+    fn on_aligned(&mut self, _adapt_noise: bool) {}
+}
+
+/// Cloning behind the trait object (every source is `Clone`).
+pub(crate) trait SourceClone {
+    fn clone_box(&self) -> Box<dyn AidingSource>;
+}
+
+impl<T: AidingSource + Clone + 'static> SourceClone for T {
+    fn clone_box(&self) -> Box<dyn AidingSource> {
+        Box::new(self.clone())
+    }
+}
+
+impl Clone for Box<dyn AidingSource> {
+    fn clone(&self) -> Self {
+        self.clone_box()
+    }
+}
