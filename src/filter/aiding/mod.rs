@@ -8,8 +8,8 @@
 //! record. No source touches another's state; the estimator (estimator.rs) dispatches each
 //! sample to the source that takes it.
 //!
-//! Adding a source: a new file with a type implementing [`AidingSource`], and one line in
-//! [`all`].
+//! Adding a source: a new file with a type implementing `AidingSource`, and one line in
+//! `all` below.
 //! - `gps/`: GPS position and velocity (origin, latency learning, spoofing check, rejection
 //!   and reset control, fusion).
 //! - `mag`: compass heading with the declination state; its noise from the still window.
