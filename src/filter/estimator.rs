@@ -12,6 +12,7 @@ use super::config::FilterConfig;
 use super::core::{FilterCore, ImuStep};
 use super::events::Event;
 use super::state::{Cov, BA, BARO, BG, DECL};
+use super::timing::Delays;
 use crate::estimate::{AidStatus, Estimate};
 use crate::sample::{Imu, Sample, SampleData};
 use nalgebra::Vector3;
@@ -68,7 +69,7 @@ impl Estimator {
                 // sender's anti-aliasing low-pass); the inertial timeline runs on that time.
                 let t = s
                     .t_us
-                    .saturating_sub((self.core.cfg().delays.imu_ms * 1e3) as u64);
+                    .saturating_sub(Delays::us(self.core.cfg().delays.imu_ms));
                 return self.on_imu(t, imu);
             }
             // Truth and the autopilot's own estimate are for scoring only.

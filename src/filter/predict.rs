@@ -54,7 +54,7 @@ impl ProcessNoise {
     }
 
     /// The GPS bias's first-order Gauss–Markov decay over `dt` s, φ = e^(−T/τ) (the same for
-    /// its mean, estimator.rs, and its covariance, below).
+    /// its mean, core.rs, and its covariance, below).
     pub fn gps_bias_decay(&self, dt: f64) -> f64 {
         (-dt / self.gps_bias_tau_s).exp()
     }

@@ -51,7 +51,8 @@ impl Default for Delays {
 }
 
 impl Delays {
-    /// A delay in ms as whole µs (negative delays count as 0), the unit of the timelines.
+    /// A delay in ms as whole µs (truncated; negative delays count as 0), the unit of the
+    /// timelines: every stamp-to-validity shift goes through here.
     pub fn us(ms: f64) -> u64 {
         (ms.max(0.0) * 1e3) as u64
     }

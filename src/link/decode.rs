@@ -714,7 +714,7 @@ impl Ctx<'_> {
                 let b = Baro {
                     pressure_pa: f64::from(d.press_abs) * 100.0,
                     temperature_c: Some(f64::from(d.temperature) * 0.01),
-                    age_us: (delay_ms.max(0.0) * 1e3) as u64,
+                    age_us: Delays::us(delay_ms),
                 };
                 self.push(t, 0, SampleData::Baro(b));
             }

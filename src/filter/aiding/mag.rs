@@ -17,6 +17,7 @@ use crate::estimate::{AidKind, AidStatus, Health};
 use crate::filter::config::{FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;
 use crate::filter::state::{Hmat, ATT, DECL};
+use crate::filter::timing::Delays;
 use crate::ins::rotation::{skew, wrap_pi};
 use crate::kalman::chi2;
 use crate::sample::SampleData;
@@ -104,7 +105,7 @@ impl MagSource {
             return;
         }
         self.last_fused_us = t_us;
-        let t_valid = t_us.saturating_sub((core.cfg().delays.mag_ms * 1e3) as u64);
+        let t_valid = t_us.saturating_sub(Delays::us(core.cfg().delays.mag_ms));
         let Some(nav) = core.state_for_update(t_valid) else {
             return;
         };

@@ -22,6 +22,7 @@
 use super::fusion::horizontal_velocity;
 use crate::filter::core::FilterCore;
 use crate::filter::events::Severity;
+use crate::filter::timing::Delays;
 use crate::sample::Gps;
 use nalgebra::{Vector2, Vector3};
 
@@ -165,7 +166,7 @@ impl GpsDelay {
 
     /// A fix stamped `t_us` is valid the latency earlier, µs.
     pub(crate) fn time_of_validity(&self, t_us: u64) -> u64 {
-        t_us.saturating_sub((self.ms * 1e3) as u64)
+        t_us.saturating_sub(Delays::us(self.ms))
     }
 
     /// Feed one fix to the latency estimate (against the core's state history) and adopt the
