@@ -35,8 +35,13 @@ enum Command {
 }
 
 fn main() -> anyhow::Result<()> {
-    cli::logging::init();
-    match Cli::parse().command {
+    let command = Cli::parse().command;
+    match &command {
+        // `mavins sim` keeps its first screen for the error table and the events.
+        Command::Sim(_) => cli::sim::init_logging(),
+        _ => cli::logging::init(),
+    }
+    match command {
         Command::Inspect(a) => cli::inspect::run(a),
         Command::Replay(a) => cli::replay::run(a),
         Command::Demo(a) => cli::demo::run(a),

@@ -61,17 +61,45 @@ pub fn replay_file(
     cfg: &Config,
     opts: &ReplayOptions,
 ) -> Result<ReplayResult, ReplayError> {
+    replay_file_observed(path, cfg, opts, &mut |_| {})
+}
+
+/// Replay a tlog file, handing every pipeline output to `ob` too (the report page's
+/// [`crate::report::series::SeriesCollector`]).
+pub fn replay_file_observed(
+    path: &Path,
+    cfg: &Config,
+    opts: &ReplayOptions,
+    ob: &mut dyn FnMut(&Emitted<'_>),
+) -> Result<ReplayResult, ReplayError> {
     let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     let reader = TlogReader::open(path)?;
-    replay_reader(reader, size, cfg, opts)
+    replay_reader_observed(reader, size, cfg, opts, ob)
 }
 
 /// Replay from any tlog byte source (`size` only drives the progress log).
 pub fn replay_reader<R: Read>(
+    reader: TlogReader<R>,
+    size: u64,
+    cfg: &Config,
+    opts: &ReplayOptions,
+) -> Result<ReplayResult, ReplayError> {
+    replay_reader_observed(reader, size, cfg, opts, &mut |_| {})
+}
+
+/// Hand `em` to the observer `ob`, then on to the replay's own handling.
+fn tap<'a>(ob: &mut dyn FnMut(&Emitted<'_>), em: Emitted<'a>) -> Emitted<'a> {
+    ob(&em);
+    em
+}
+
+/// [`replay_reader`] with every pipeline output also handed to the observer `ob`.
+pub fn replay_reader_observed<R: Read>(
     mut reader: TlogReader<R>,
     size: u64,
     cfg: &Config,
     opts: &ReplayOptions,
+    ob: &mut dyn FnMut(&Emitted<'_>),
 ) -> Result<ReplayResult, ReplayError> {
     let rate = if opts.csv_rate_hz > 0.0 {
         opts.csv_rate_hz
@@ -114,26 +142,31 @@ pub fn replay_reader<R: Read>(
             }
         }
         msgs.clear();
-        pipeline.push(frame.rx_us, &frame.header, &frame.msg, &mut |em| match em {
-            Emitted::Sample(s) => track.add_sample(s),
-            Emitted::Event(ev) => {
-                events.push(ev.clone());
-                outputs.on_event(ev, &mut msgs);
-            }
-            Emitted::Estimate(est) => {
-                if est.t_us >= next_csv_us {
-                    track.add_estimate(est);
-                    if let Some(c) = csv.as_mut() {
-                        if let Err(e) = c.write(est) {
-                            io_err.get_or_insert((opts.csv.clone().unwrap_or_default(), e));
-                        }
-                    }
-                    estimates_written += 1;
-                    next_csv_us = crate::output::next_multiple(est.t_us, csv_period_us);
+        pipeline.push(
+            frame.rx_us,
+            &frame.header,
+            &frame.msg,
+            &mut |em| match tap(ob, em) {
+                Emitted::Sample(s) => track.add_sample(s),
+                Emitted::Event(ev) => {
+                    events.push(ev.clone());
+                    outputs.on_event(ev, &mut msgs);
                 }
-                outputs.on_estimate(est, &mut msgs);
-            }
-        });
+                Emitted::Estimate(est) => {
+                    if est.t_us >= next_csv_us {
+                        track.add_estimate(est);
+                        if let Some(c) = csv.as_mut() {
+                            if let Err(e) = c.write(est) {
+                                io_err.get_or_insert((opts.csv.clone().unwrap_or_default(), e));
+                            }
+                        }
+                        estimates_written += 1;
+                        next_csv_us = crate::output::next_multiple(est.t_us, csv_period_us);
+                    }
+                    outputs.on_estimate(est, &mut msgs);
+                }
+            },
+        );
         if let (Some(w), Some(ap)) = (out_tlog.as_mut(), pipeline.decoder().autopilot()) {
             let header = MavHeader {
                 system_id: ap.system_id.into(),

@@ -5,8 +5,9 @@ use anyhow::Context;
 use mavins::config::Config;
 use mavins::estimate::AidKind;
 use mavins::filter::FilterKind;
-use mavins::replay::{replay_file, ReplayOptions, ReplayResult};
+use mavins::replay::{replay_file_observed, ReplayOptions, ReplayResult};
 use mavins::report::score::score;
+use mavins::report::series::SeriesCollector;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -28,6 +29,9 @@ pub struct Args {
     /// Aiding scheme, overriding the config: eskf (default), reset (Fig. 6.20), ins (unaided).
     #[arg(long, value_enum)]
     pub filter: Option<FilterKind>,
+    /// Write the report page DIR/index.html (track, errors, innovations, NEES, events, tables).
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
 }
 
 pub fn load_config(
@@ -49,11 +53,44 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         out_tlog: a.out_tlog.clone(),
     };
     let started = std::time::Instant::now();
-    let res = replay_file(&a.tlog, &cfg, &opts)
-        .with_context(|| format!("replaying {}", a.tlog.display()))?;
+    let mut series = SeriesCollector::new();
+    let res = replay_file_observed(&a.tlog, &cfg, &opts, &mut |em| {
+        if a.report.is_some() {
+            series.push(em)
+        }
+    })
+    .with_context(|| format!("replaying {}", a.tlog.display()))?;
     let wall = started.elapsed().as_secs_f64();
     print_summary(&a, &cfg, &res, wall);
+    if let Some(dir) = &a.report {
+        let title = format!("mavins replay of {}", a.tlog.display());
+        let facts = [format!(
+            "{:?} filter; {} IMU steps; {} frames read, {} bytes skipped",
+            cfg.filter.kind, res.counters.imu_steps, res.read.frames, res.read.skipped_bytes
+        )];
+        let page = write_report(dir, &title, &facts, &res, &series)?;
+        println!("report: {}", page.display());
+    }
     Ok(())
+}
+
+/// The report page of a replay (`--report DIR`), scored as the text summary is.
+pub fn write_report(
+    dir: &std::path::Path,
+    title: &str,
+    facts: &[String],
+    res: &ReplayResult,
+    series: &SeriesCollector,
+) -> anyhow::Result<PathBuf> {
+    let series = series.finish();
+    let sc = score(&res.track);
+    let input = mavins::report::html::PageInput {
+        title,
+        facts,
+        series: &series,
+        score: sc.as_ref(),
+    };
+    Ok(mavins::report::html::write_page(dir, &input)?)
 }
 
 fn print_summary(a: &Args, cfg: &Config, res: &ReplayResult, wall_s: f64) {

@@ -1,13 +1,20 @@
 //! `mavins sim`: the built-in simulated vehicle and the estimator together over real loopback
 //! UDP, the estimates streamed to a ground station and scored against exact truth; `--tlog FILE`
-//! for the same flight in fast mode (no sockets); `--compare` for the scenario × filter table.
+//! for the same flight in fast mode (no sockets); `--compare` for the scenario × filter table;
+//! `--report DIR` for the report page of the flight.
+//!
+//! The terminal shows the once-a-second error table with the estimator's events between its
+//! lines, warnings, and at the end the summary and where the report page is; the rest of the
+//! logging (stream requests and their ACKs, links, the session's message counts) appears with
+//! `RUST_LOG=info`.
 
 use anyhow::Context;
 use mavins::daemon::Endpoint;
 use mavins::estimate::Estimate;
 use mavins::filter::FilterKind;
-use mavins::replay::{replay_file, ReplayOptions};
+use mavins::replay::{replay_file_observed, ReplayOptions};
 use mavins::report::score::{score, Rmse, Score, RMSE_COLUMNS};
+use mavins::report::series::SeriesCollector;
 use mavins::simrun::compare::{compare, markdown, CompareOptions};
 use mavins::simrun::exact::NavErrors;
 use mavins::simrun::live::{run_live, LiveOptions};
@@ -18,7 +25,10 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+// `--udpout` and `--bind` belong to the standalone `mavins-sitl`: `mavins sim` sends the vehicle to
+// its own port; they stay parsed (to refuse them with a message) but are not offered.
 #[derive(clap::Args)]
+#[command(mut_arg("udpout", |a| a.hide(true)), mut_arg("bind", |a| a.hide(true)))]
 pub struct Args {
     #[command(flatten)]
     pub sim: SimArgs,
@@ -49,13 +59,17 @@ pub struct Args {
     /// Scenarios of --compare.
     #[arg(long, value_delimiter = ',', default_value = "box,fig8,plane")]
     pub compare_scenarios: Vec<Scenario>,
+    /// Write the report page DIR/index.html (and, live, the flight's recording DIR/flight.tlog
+    /// unless --record names another file).
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    if a.sim.udpout.is_some() {
+    if a.sim.udpout.is_some() || a.sim.bind != default_bind() {
         anyhow::bail!(
-            "--udpout is for the standalone mavins-sitl; mavins sim sends the vehicle to its own \
-             port (--listen) and the estimates to --gcs"
+            "--udpout and --bind are for the standalone mavins-sitl; mavins sim sends the vehicle \
+             to its own port (--listen) and the estimates to --gcs"
         );
     }
     let cfg = super::replay::load_config(a.config.as_deref(), a.filter)?;
@@ -88,6 +102,10 @@ fn run_compare(a: &Args, cfg: &mavins::config::Config) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn default_bind() -> SocketAddr {
+    SocketAddr::from(([0, 0, 0, 0], 0))
+}
+
 fn run_fast(a: &Args, cfg: &mavins::config::Config, path: &std::path::Path) -> anyhow::Result<()> {
     let sim = a.sim.config();
     // Straight to the file and replayed from it: a long flight never has to fit in memory.
@@ -96,8 +114,14 @@ fn run_fast(a: &Args, cfg: &mavins::config::Config, path: &std::path::Path) -> a
         csv_rate_hz: 50.0,
         ..ReplayOptions::default()
     };
-    let res =
-        replay_file(path, cfg, &opts).with_context(|| format!("replaying {}", path.display()))?;
+    // The estimator's events are printed as they happen (see `init_logging`).
+    let mut series = SeriesCollector::new();
+    let res = replay_file_observed(path, cfg, &opts, &mut |em| {
+        if a.report.is_some() {
+            series.push(em)
+        }
+    })
+    .with_context(|| format!("replaying {}", path.display()))?;
     println!(
         "{} seed {}: {:.1} s of flight, {} frames written to {}, {} IMU steps, {} events",
         sim.scenario,
@@ -108,24 +132,52 @@ fn run_fast(a: &Args, cfg: &mavins::config::Config, path: &std::path::Path) -> a
         res.counters.imu_steps,
         res.events.len()
     );
-    for e in &res.events {
-        println!("  {:>8.2} s  {}", e.t_us as f64 * 1e-6, e.text);
-    }
     match score(&res.track) {
         Some(s) => print!("{}", summary_table(&s)),
         None => println!("the estimator never aligned: no accuracy table"),
     }
+    if let Some(dir) = &a.report {
+        let title = format!("mavins sim: {} seed {} (fast mode)", sim.scenario, sim.seed);
+        let page = super::replay::write_report(dir, &title, &flight_facts(a, cfg), &res, &series)?;
+        println!("report: {}", page.display());
+    }
     Ok(())
 }
 
+/// The facts under the report page's title.
+fn flight_facts(a: &Args, cfg: &mavins::config::Config) -> Vec<String> {
+    let sim = a.sim.config();
+    vec![
+        format!(
+            "built-in simulated vehicle: scenario {}, seed {}, {:?} noise, {:.0} s",
+            sim.scenario,
+            sim.seed,
+            a.sim.noise,
+            sim.duration()
+        ),
+        format!("{:?} filter", cfg.filter.kind),
+    ]
+}
+
 fn run_udp(a: &Args, cfg: mavins::config::Config) -> anyhow::Result<()> {
+    // The report page is drawn from the session's recording: every frame in, in order, is what
+    // the live pipeline saw, so its replay is the same run with every sample at hand.
+    let record = match (&a.record, &a.report) {
+        (Some(p), _) => Some(p.clone()),
+        (None, Some(dir)) => {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("creating the report directory {}", dir.display()))?;
+            Some(dir.join("flight.tlog"))
+        }
+        (None, None) => None,
+    };
     let opts = LiveOptions {
         sim: a.sim.config(),
         speedup: a.sim.speedup,
         vehicle_bind: a.sim.bind,
         listen: a.listen,
         gcs: a.gcs.clone(),
-        record: a.record.clone(),
+        record: record.clone(),
         report_every_s: a.report_every,
     };
     let rt = tokio::runtime::Builder::new_current_thread()
@@ -133,11 +185,24 @@ fn run_udp(a: &Args, cfg: mavins::config::Config) -> anyhow::Result<()> {
         .build()
         .context("starting the tokio runtime")?;
     let stop = Arc::new(AtomicBool::new(false));
+    let sim = a.sim.config();
+    println!(
+        "mavins sim: {} seed {}, {:.0} s of flight at {}x; estimates to {}",
+        sim.scenario,
+        sim.seed,
+        sim.duration(),
+        a.sim.speedup,
+        a.gcs
+            .iter()
+            .map(|g| g.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     let report = rt.block_on(async {
         let flag = stop.clone();
         tokio::spawn(async move {
             if tokio::signal::ctrl_c().await.is_ok() {
-                tracing::info!("Ctrl-C: stopping the vehicle");
+                tracing::warn!("Ctrl-C: stopping the vehicle");
                 flag.store(true, Ordering::Relaxed);
             }
         });
@@ -145,23 +210,149 @@ fn run_udp(a: &Args, cfg: mavins::config::Config) -> anyhow::Result<()> {
             "{:>7} {:>9} {:>8} {:>9} {:>8} {:>8} {:>8}  flags",
             "t s", "horiz m", "3σ", "down m", "3σ", "att °", "3σ"
         );
-        run_live(cfg, opts, stop.clone(), &mut print_line).await
+        run_live(cfg.clone(), opts, stop.clone(), &mut print_line).await
     })?;
     let v = &report.vehicle;
+    let sess = &report.session;
+    // The session's full account (links, message counts, stream requests) is for RUST_LOG=info.
+    tracing::info!("session summary:\n{sess}");
     println!(
-        "vehicle: {:.1} s of flight{}, {} frames sent ({} refused), {} received",
+        "\nvehicle: {:.1} s of flight{}, {} frames sent ({} refused); mavins: {} estimates, {} events ({} warnings), {} frames in, {} out",
         v.sim_time_s,
         if report.stopped { " (stopped)" } else { "" },
         v.frames_sent,
         v.frames_refused,
-        v.frames_received
+        sess.estimates,
+        sess.events.len(),
+        sess.events
+            .iter()
+            .filter(|e| e.severity <= mavins::filter::Severity::Warning)
+            .count(),
+        sess.frames_in,
+        sess.frames_out
     );
-    print!("{}", report.session);
     match score(&report.track) {
         Some(s) => print!("{}", summary_table(&s)),
         None => println!("no estimate was published: no accuracy table"),
     }
+    match (&a.report, &record) {
+        (Some(dir), Some(rec)) => {
+            let opts = ReplayOptions {
+                csv_rate_hz: 50.0,
+                ..ReplayOptions::default()
+            };
+            let mut series = SeriesCollector::new();
+            // The replay repeats the flight's events: they were printed already.
+            QUIET.store(true, Ordering::Relaxed);
+            let res = replay_file_observed(rec, &cfg, &opts, &mut |em| series.push(em))
+                .with_context(|| format!("replaying the recording {}", rec.display()));
+            QUIET.store(false, Ordering::Relaxed);
+            let res = res?;
+            let title = format!(
+                "mavins sim: {} seed {} (live over loopback UDP)",
+                sim.scenario, sim.seed
+            );
+            let mut facts = flight_facts(a, &cfg);
+            facts.push(format!(
+                "drawn from the session's recording {} (`mavins replay` of it prints these tables)",
+                rec.display()
+            ));
+            let page = super::replay::write_report(dir, &title, &facts, &res, &series)?;
+            println!("report: {}", page.display());
+        }
+        _ => {
+            if let Some(rec) = &record {
+                println!("recording: {}", rec.display());
+            }
+            println!(
+                "(--report DIR writes the report page: track, errors, innovations, NEES, events)"
+            );
+        }
+    }
     Ok(())
+}
+
+/// Set while the recording is replayed for the report page: its events are not printed again.
+static QUIET: AtomicBool = AtomicBool::new(false);
+
+/// Logging for `mavins sim`. With `RUST_LOG` set, the usual subscriber. Otherwise the terminal
+/// shows warnings and errors, and the estimator's events (alignment, GPS rejected, resets, …) as
+/// lines of the error table, at their autopilot time; everything else waits for `RUST_LOG=info`.
+pub fn init_logging() {
+    use tracing_subscriber::filter::{filter_fn, LevelFilter};
+    use tracing_subscriber::prelude::*;
+    if std::env::var_os("RUST_LOG").is_some() {
+        return super::logging::init();
+    }
+    let fmt = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .without_time()
+        .with_target(false)
+        .with_filter(LevelFilter::WARN)
+        .with_filter(filter_fn(|m| m.target() != ESTIMATOR_TARGET));
+    let events = EventLines.with_filter(filter_fn(|m| {
+        m.target() == ESTIMATOR_TARGET && *m.level() <= tracing::Level::INFO
+    }));
+    let _ = tracing_subscriber::registry()
+        .with(fmt)
+        .with(events)
+        .try_init();
+}
+
+/// Where `Estimator` logs its events (each with a `t_s` field, autopilot seconds).
+const ESTIMATOR_TARGET: &str = "mavins::filter::estimator";
+
+/// Prints the estimator's events on stdout, between the lines of the error table.
+struct EventLines;
+
+impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for EventLines {
+    fn on_event(
+        &self,
+        event: &tracing::Event<'_>,
+        _ctx: tracing_subscriber::layer::Context<'_, S>,
+    ) {
+        if QUIET.load(Ordering::Relaxed) {
+            return;
+        }
+        let mut v = EventFields::default();
+        event.record(&mut v);
+        let level = *event.metadata().level();
+        let tag = if level <= tracing::Level::WARN {
+            "WARNING"
+        } else {
+            "event"
+        };
+        match v.t_s {
+            Some(t) => println!("{t:>7.1}  {tag}: {}", v.message),
+            None => println!("{:>7}  {tag}: {}", "", v.message),
+        }
+    }
+}
+
+#[derive(Default)]
+struct EventFields {
+    message: String,
+    t_s: Option<f64>,
+}
+
+impl tracing::field::Visit for EventFields {
+    fn record_f64(&mut self, field: &tracing::field::Field, value: f64) {
+        if field.name() == "t_s" {
+            self.t_s = Some(value);
+        }
+    }
+    fn record_str(&mut self, field: &tracing::field::Field, value: &str) {
+        if field.name() == "message" {
+            self.message = value.to_string();
+        }
+    }
+    fn record_debug(&mut self, field: &tracing::field::Field, value: &dyn std::fmt::Debug) {
+        match field.name() {
+            "message" => self.message = format!("{value:?}"),
+            "t_s" => self.t_s = format!("{value:?}").parse().ok(),
+            _ => {}
+        }
+    }
 }
 
 /// One line per report period: errors against truth and the filter's 3σ.

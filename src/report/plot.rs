@@ -1,6 +1,7 @@
 //! Small SVG plotting helper over `plotters`: a figure with a title, axis labels and several
 //! named series, drawn either on linear axes (time series, with optional ±3σ bands) or on
-//! log-log axes (Allan deviation). Shared by the demos, calibration and the reports.
+//! log-log axes (Allan deviation), to a file or as SVG text. Shared by the demos, calibration and
+//! the reports.
 //!
 //! ```no_run
 //! use mavins::report::plot::{Figure, Series};
@@ -212,7 +213,19 @@ impl Figure {
                 source,
             })?;
         }
-        let root = SVGBackend::new(path, self.size).into_drawing_area();
+        self.render(SVGBackend::new(path, self.size), ranges)
+    }
+
+    /// The figure as SVG text (for pages that inline their figures).
+    pub fn svg_string(&self) -> Result<String, PlotError> {
+        let ranges = self.ranges()?;
+        let mut out = String::new();
+        self.render(SVGBackend::with_string(&mut out, self.size), ranges)?;
+        Ok(out)
+    }
+
+    fn render(&self, backend: SVGBackend<'_>, ranges: Ranges) -> Result<(), PlotError> {
+        let root = backend.into_drawing_area();
         let draw_err =
             |e: &dyn std::fmt::Display| PlotError::Draw(self.title.clone(), e.to_string());
         root.fill(&WHITE).map_err(|e| draw_err(&e))?;

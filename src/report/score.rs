@@ -92,14 +92,19 @@ pub struct Score {
 
 /// Interpolate truth at receipt time `rx` (µs); `None` outside the truth record.
 fn truth_at(truth: &[TruthRow], rx: f64) -> Option<TruthRow> {
+    // Truth comes at ~50–100 Hz: a hole longer than 0.5 s is not interpolated across.
+    truth_at_within(truth, rx, 5e5)
+}
+
+/// Interpolate truth at receipt time `rx` (µs) between rows at most `max_span_us` apart.
+pub(crate) fn truth_at_within(truth: &[TruthRow], rx: f64, max_span_us: f64) -> Option<TruthRow> {
     let idx = truth.partition_point(|t| (t.rx_us as f64) <= rx);
     if idx == 0 || idx >= truth.len() {
         return None;
     }
     let (a, b) = (&truth[idx - 1], &truth[idx]);
     let span = (b.rx_us - a.rx_us) as f64;
-    // Truth comes at ~50–100 Hz: a hole longer than 0.5 s is not interpolated across.
-    if span > 5e5 {
+    if span > max_span_us {
         return None;
     }
     let w = if span > 0.0 {
