@@ -1,7 +1,7 @@
 //! Input vocabulary: what the estimator core consumes.
 //!
 //! Every `Sample` is in SI units and carries the autopilot's own timestamp mapped to one
-//! monotonic microsecond timeline (`t_us`, autopilot boot time). Frames follow DESIGN.md:
+//! monotonic microsecond timeline (`t_us`, autopilot boot time). Frames follow docs/estimator.md:
 //! navigation frame NED, body frame FRD, quaternions rotate body → NED (Hamilton, scalar first).
 //! Latitude/longitude are f64 radians; every altitude says which datum it is on.
 

@@ -1,5 +1,5 @@
 //! Decode every recorded flight in tests/data and check the samples against the figures in the
-//! tlogs README (rates, static means, GPS against simulator truth) and the decoder's guarantees
+//! tests/data/README.md (rates, static means, GPS against simulator truth) and the decoder's guarantees
 //! (monotonic time per stream, ground-station frames ignored).
 
 use std::collections::HashMap;
@@ -200,7 +200,7 @@ fn mean(xs: &[f64]) -> f64 {
 
 #[test]
 fn static_means_match_gravity_earth_field_and_site_pressure() {
-    // README: z ≈ −1001 mG at rest → 9.816 m/s²; |B| ≈ 573 mGauss; press_abs 945.03 hPa.
+    // tests/data/README.md: z ≈ −1001 mG at rest → 9.816 m/s²; |B| ≈ 573 mGauss; press_abs 945.03 hPa.
     let (acc, mag, baro) = static_series(&decode("static.tlog"));
     assert_between("static |accel| m/s²", mean(&acc), 9.78, 9.83);
     assert_between("static |B| gauss", mean(&mag), 0.56, 0.59);

@@ -116,7 +116,7 @@ fn recorded_flights_match_pymavlink() {
             field(&text, "skipped").starts_with("0 bytes, 0 CRC errors"),
             "{name}"
         );
-        // The rate column: RAW_IMU ~198 Hz (ArduPilot), HIGHRES_IMU ~197 Hz (PX4), per the tlogs README.
+        // The rate column: RAW_IMU ~198 Hz (ArduPilot), HIGHRES_IMU ~197 Hz (PX4), per tests/data/README.md.
         let imu = if name.starts_with("px4") {
             "HIGHRES_IMU"
         } else {

@@ -1,6 +1,6 @@
 //! `mavins replay` on the recorded SITL flights, scored against simulator truth and against the
 //! autopilot's own EKF in the same run (the numbers in tests/data come from real ArduCopter and
-//! PX4 SITL; see README "Accuracy").
+//! PX4 SITL; see docs/accuracy.md).
 
 use mavins::config::Config;
 use mavins::estimate::AidKind;

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Prints the README's accuracy table: `mavins replay` on every tlog in tests/data, mavins and the
+# Prints the accuracy table of docs/accuracy.md: `mavins replay` on every tlog in tests/data, mavins and the
 # autopilot's own EKF from the same run, airborne samples (whole log for the static logs).
 # Usage: tools/accuracy_table.sh [extra replay args, e.g. --filter reset]
 set -euo pipefail

@@ -1,7 +1,7 @@
 //! MAVLink messages → [`Sample`]s in SI units on one monotonic autopilot timeline.
 //!
 //! Units (MAVLink common.xml field definitions unless stated; ArduPilot/PX4 quirks from
-//! tests/data's README):
+//! tests/data/README.md):
 //!
 //! | message | fields | conversion |
 //! |---|---|---|
@@ -671,7 +671,7 @@ impl Ctx<'_> {
                     temperature_c: Some(f64::from(d.temperature)),
                 };
                 // PX4: gauss, mag bits set only when a new mag sample went in; ArduPilot: mGauss × 1000
-                // with every bit always set (tests/data README).
+                // with every bit always set (tests/data/README.md).
                 let scale = match self.kind() {
                     Some(AutopilotKind::ArduPilot) => self.dec.cfg.highres_mag_scale_ardupilot,
                     _ => 1.0,

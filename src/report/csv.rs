@@ -1,5 +1,5 @@
 //! The replay CSV: a header and one row per output estimate. The first 29 columns are fixed
-//! (see README); yaw is in (−180, 180] degrees; `sd_*` are 1-σ from the filter covariance, the
+//! (docs/replay.md); yaw is in (−180, 180] degrees; `sd_*` are 1-σ from the filter covariance, the
 //! attitude ones as roll/pitch/yaw σ (the NED attitude-error covariance mapped to Euler angles).
 
 use crate::estimate::{AidKind, Estimate};

@@ -4,7 +4,7 @@
 //! valid at `t_us` is compared with `Simulator::truth_at(t_us · 1e-6)` directly: no receipt-time
 //! mapping and no interpolation of a 50 Hz truth stream.
 //!
-//! Sign convention (the filter's error state, DESIGN.md): error = truth − estimate; position and
+//! Sign convention (the filter's error state, docs/estimator.md): error = truth − estimate; position and
 //! velocity NED (m, m/s), attitude δθ = rotvec(q_true ⊗ q̂⁻¹) about NED axes (rad).
 
 use crate::estimate::{Estimate, NavCovariance};
