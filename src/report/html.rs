@@ -224,25 +224,32 @@ fn accuracy_tables(h: &mut String, sc: &Score) {
     h.push_str("</table>\n");
     let c = &sc.consistency;
     h.push_str("<table id=\"coverage\"><tr><th>airborne</th><th>position</th><th>velocity</th><th>attitude</th></tr>\n");
-    let _ = writeln!(
+    let row = |h: &mut String, key: &str, label: &str, v: [String; 3]| {
+        let _ = writeln!(
+            h,
+            "<tr data-row=\"{key}\"><th>{label}</th><td>{}</td><td>{}</td><td>{}</td></tr>",
+            v[0], v[1], v[2]
+        );
+    };
+    row(
         h,
-        "<tr data-row=\"within 3-sigma %\"><th>truth within mavins 3σ, %</th><td>{}</td><td>{}</td><td>{}</td></tr>",
-        pct(c.within_3sigma[0]),
-        pct(c.within_3sigma[1]),
-        pct(c.within_3sigma[2])
+        "within 3-sigma %",
+        "truth within mavins 3σ, %",
+        c.within_3sigma.map(pct),
     );
-    let _ = writeln!(
+    row(
         h,
-        "<tr data-row=\"mean NEES\"><th>mean NEES (χ²₃ mean 3)</th><td>{:.2}</td><td>{:.2}</td><td>{:.2}</td></tr>",
-        c.mean_nees[0], c.mean_nees[1], c.mean_nees[2]
+        "mean NEES",
+        "mean NEES (χ²₃ mean 3)",
+        c.mean_nees.map(|v| format!("{v:.2}")),
     );
-    let _ = write!(
+    row(
         h,
-        "<tr data-row=\"NEES below 97.5 %\"><th>NEES below the χ²₃ 97.5 % point, %</th><td>{}</td><td>{}</td><td>{}</td></tr>\n</table>\n",
-        pct(c.nees_below_975[0]),
-        pct(c.nees_below_975[1]),
-        pct(c.nees_below_975[2])
+        "NEES below 97.5 %",
+        "NEES below the χ²₃ 97.5 % point, %",
+        c.nees_below_975.map(pct),
     );
+    h.push_str("</table>\n");
     let _ = writeln!(
         h,
         "<p class=\"small\">Largest airborne horizontal error {} m; clock fit {:.6} receipt µs per autopilot µs, residual {:.0} µs RMS.</p>",

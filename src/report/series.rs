@@ -15,14 +15,14 @@
 
 use super::clock::ClockFit;
 use super::score::truth_at_within;
-use super::track::TruthRow;
+use super::track::{AutopilotPos, EstRow, TruthRow};
 use crate::estimate::{AidKind, AidStatus, Estimate};
 use crate::filter::{Event, Severity};
 use crate::ins::earth::ned_offset;
 use crate::ins::rotation::rotvec_from_quat;
 use crate::pipeline::Emitted;
 use crate::sample::{Sample, SampleData};
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 
 /// Rows kept per channel: a plot is ~900 px wide, so 3000 points draw every pixel column.
 pub const ROWS: usize = 3000;
@@ -103,29 +103,9 @@ impl<T: Clone> Decimated<T> {
     }
 }
 
-/// One kept estimate: what the plots and the NEES need.
-#[derive(Debug, Clone, Copy)]
-pub struct EstPoint {
-    pub t_us: u64,
-    pub lat_rad: f64,
-    pub lon_rad: f64,
-    pub alt_msl_m: f64,
-    pub vel_ned: Vector3<f64>,
-    pub q_nb: UnitQuaternion<f64>,
-    /// Covariance blocks of position, velocity, attitude (NED; m², (m/s)², rad²).
-    pub blocks: [Matrix3<f64>; 3],
-}
-
-/// A geodetic position at autopilot time (GPS fixes, the autopilot's own position).
-#[derive(Debug, Clone, Copy)]
-pub struct GeoPoint {
-    pub t_us: u64,
-    pub lat_rad: f64,
-    pub lon_rad: f64,
-    pub alt_msl_m: f64,
-    /// NaN when the source has none.
-    pub vel_ned: Vector3<f64>,
-}
+/// A geodetic position at autopilot time with its NED velocity (NaN when the source has none):
+/// GPS fixes, the autopilot's own position, mavins' estimates on the track plot.
+pub type GeoPoint = AutopilotPos;
 
 /// One aiding update: its time of validity, test ratio (> 1: rejected by the gate), fused.
 #[derive(Debug, Clone, Copy)]
@@ -185,7 +165,7 @@ impl ClockSums {
 /// Collects the report's time series from the pipeline's output.
 #[derive(Debug, Clone)]
 pub struct SeriesCollector {
-    estimates: Decimated<EstPoint>,
+    estimates: Decimated<EstRow>,
     truth: Decimated<TruthRow>,
     gps: Decimated<GeoPoint>,
     autopilot_pos: Decimated<GeoPoint>,
@@ -264,21 +244,12 @@ impl SeriesCollector {
                     vel_ned: Vector3::repeat(f64::NAN),
                 });
             }
-            // As `Track::add_sample`: truth without altitude or velocity (SIMSTATE) is skipped.
-            SampleData::Truth(t)
-                if t.alt_msl_m.is_finite()
-                    && t.vel_ned_mps.iter().all(|v| v.is_finite())
-                    && self.truth.rows().last().is_none_or(|l| l.rx_us <= s.rx_us) =>
-            {
-                self.reference_from(t.lat_rad, t.lon_rad, t.alt_msl_m);
-                self.truth.push(TruthRow {
-                    rx_us: s.rx_us,
-                    lat_rad: t.lat_rad,
-                    lon_rad: t.lon_rad,
-                    alt_msl_m: t.alt_msl_m,
-                    vel_ned: t.vel_ned_mps,
-                    q_nb: t.q_nb,
-                });
+            SampleData::Truth(t) => {
+                let last = self.truth.rows().last().map(|l| l.rx_us);
+                if let Some(row) = TruthRow::of(s.rx_us, t, last) {
+                    self.reference_from(row.lat_rad, row.lon_rad, row.alt_msl_m);
+                    self.truth.push(row);
+                }
             }
             SampleData::Attitude(a) => self.autopilot_att.push((s.t_us, a.q_nb)),
             // GLOBAL_POSITION_INT is all zeros before the autopilot has an origin.
@@ -297,16 +268,7 @@ impl SeriesCollector {
 
     fn estimate(&mut self, e: &Estimate) {
         self.reference_from(e.lat_rad, e.lon_rad, e.alt_msl_m);
-        let block = |g: usize| e.cov.fixed_view::<3, 3>(3 * g, 3 * g).into_owned();
-        self.estimates.push(EstPoint {
-            t_us: e.t_us,
-            lat_rad: e.lat_rad,
-            lon_rad: e.lon_rad,
-            alt_msl_m: e.alt_msl_m,
-            vel_ned: e.vel_ned_mps,
-            q_nb: e.q_nb,
-            blocks: [block(0), block(1), block(2)],
-        });
+        self.estimates.push(EstRow::from(e));
         // A source's status changes time only when a new measurement of it was processed.
         for k in AidKind::ALL {
             let a = &e.aid[k.index()];
@@ -325,41 +287,14 @@ impl SeriesCollector {
     /// Turn the kept rows into plot-ready series.
     pub fn finish(&self) -> ReportSeries {
         let reference = self.reference.unwrap_or((0.0, 0.0, 0.0));
-        let ne = |lat: f64, lon: f64, alt: f64| ned_offset(reference, lat, lon, alt);
-        let track = |pts: &[GeoPoint]| -> Xy {
-            let v: Vec<Vector3<f64>> = pts
-                .iter()
-                .map(|p| ne(p.lat_rad, p.lon_rad, p.alt_msl_m))
-                .collect();
-            (
-                v.iter().map(|d| d.y).collect(),
-                v.iter().map(|d| d.x).collect(),
-            )
+        // (east, north) of geodetic points about the reference, m.
+        let track = |pts: &mut dyn Iterator<Item = (f64, f64, f64)>| -> Xy {
+            pts.map(|(lat, lon, alt)| ned_offset(reference, lat, lon, alt))
+                .map(|d| (d.y, d.x))
+                .unzip()
         };
-        let est_geo: Vec<GeoPoint> = self
-            .estimates
-            .rows()
-            .iter()
-            .map(|e| GeoPoint {
-                t_us: e.t_us,
-                lat_rad: e.lat_rad,
-                lon_rad: e.lon_rad,
-                alt_msl_m: e.alt_msl_m,
-                vel_ned: e.vel_ned,
-            })
-            .collect();
-        let truth_geo: Vec<GeoPoint> = self
-            .truth
-            .rows()
-            .iter()
-            .map(|t| GeoPoint {
-                t_us: 0,
-                lat_rad: t.lat_rad,
-                lon_rad: t.lon_rad,
-                alt_msl_m: t.alt_msl_m,
-                vel_ned: t.vel_ned,
-            })
-            .collect();
+        let geo = |p: &GeoPoint| (p.lat_rad, p.lon_rad, p.alt_msl_m);
+        let est = self.estimates.rows();
         let clock = self.clock.fit();
         let max_span = TRUTH_GAP_US * self.truth.stride() as f64;
         let truth_at = |t_us: u64| -> Option<TruthRow> {
@@ -378,7 +313,7 @@ impl SeriesCollector {
                 &e.vel_ned,
                 Some(&e.q_nb),
             );
-            let sd = |g: usize, i: usize| e.blocks[g][(i, i)].max(0.0).sqrt();
+            let sd = |g: usize, i: usize| e.cov[(3 * g + i, 3 * g + i)].max(0.0).sqrt();
             let ts = e.t_us as f64 * 1e-6;
             mavins.push(ts, &err, |g, i| {
                 if g == 2 {
@@ -395,7 +330,9 @@ impl SeriesCollector {
                 } else {
                     *e_g
                 };
-                let q = e.blocks[g]
+                let q = e
+                    .cov
+                    .fixed_view::<3, 3>(3 * g, 3 * g)
                     .try_inverse()
                     .map(|inv| (v.transpose() * inv * v)[(0, 0)])
                     .unwrap_or(f64::NAN);
@@ -431,10 +368,16 @@ impl SeriesCollector {
             .collect();
         ReportSeries {
             reference: self.reference,
-            mavins_ne: track(&est_geo),
-            autopilot_ne: track(self.autopilot_pos.rows()),
-            gps_ne: track(self.gps.rows()),
-            truth_ne: track(&truth_geo),
+            mavins_ne: track(&mut est.iter().map(|e| (e.lat_rad, e.lon_rad, e.alt_msl_m))),
+            autopilot_ne: track(&mut self.autopilot_pos.rows().iter().map(geo)),
+            gps_ne: track(&mut self.gps.rows().iter().map(geo)),
+            truth_ne: track(
+                &mut self
+                    .truth
+                    .rows()
+                    .iter()
+                    .map(|t| (t.lat_rad, t.lon_rad, t.alt_msl_m)),
+            ),
             mavins,
             autopilot,
             autopilot_att,
@@ -445,11 +388,8 @@ impl SeriesCollector {
             aid: self.last_aid,
             clock,
             span_s: (
-                est_geo
-                    .first()
-                    .map_or(f64::INFINITY, |e| e.t_us as f64 * 1e-6),
-                est_geo
-                    .last()
+                est.first().map_or(f64::INFINITY, |e| e.t_us as f64 * 1e-6),
+                est.last()
                     .map_or(f64::NEG_INFINITY, |e| e.t_us as f64 * 1e-6),
             ),
         }
