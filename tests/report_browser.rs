@@ -287,7 +287,7 @@ fn replay_page_numbers_equal_the_text_report() {
 }
 
 #[test]
-fn sim_page_loads_in_a_browser_and_matches_the_replay_of_its_recording() {
+fn sim_page_loads_in_a_browser_with_the_terminal_s_numbers() {
     let dir = temp_dir("sim");
     let port = std::net::UdpSocket::bind("127.0.0.1:0")
         .and_then(|s| s.local_addr())
@@ -318,10 +318,31 @@ fn sim_page_loads_in_a_browser_and_matches_the_replay_of_its_recording() {
         "{stdout}"
     );
     check_in_browser(&page, 16);
-    // The page is drawn from the recording: `mavins replay` of it prints the page's numbers.
-    let (text, _) = mavins(&["replay", &dir.join("flight.tlog").to_string_lossy()]);
+    // The page's tables are the terminal's (both against the vehicle's exact truth).
     let html = std::fs::read_to_string(&page).expect("page");
-    check_numbers(&html, &text);
+    for (page_row, text_prefix) in [
+        ("mavins airborne", "airborne "),
+        ("mavins whole log", "whole flight "),
+    ] {
+        assert_eq!(
+            html_row(&html, page_row),
+            text_row(&stdout, text_prefix),
+            "{page_row}"
+        );
+    }
+    let number_row = |row: &str| -> Vec<f64> {
+        html_row(&html, row)
+            .iter()
+            .map(|c| c.parse::<f64>().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let within = text_numbers(&stdout, "truth within 3σ (airborne):");
+    assert_eq!(number_row("within 3-sigma %"), within);
+    let nees = text_numbers(&stdout, "mean NEES (χ²₃ mean 3):");
+    assert_eq!(number_row("mean NEES"), nees);
+    // The recording the plots come from replays.
+    let (text, _) = mavins(&["replay", &dir.join("flight.tlog").to_string_lossy()]);
+    assert!(text.contains("RMSE against truth"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -68,27 +68,31 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             "{:?} filter; {} IMU steps; {} frames read, {} bytes skipped",
             cfg.filter.kind, res.counters.imu_steps, res.read.frames, res.read.skipped_bytes
         )];
-        let page = write_report(dir, &title, &facts, &res, &series)?;
+        let page = write_report(
+            dir,
+            &title,
+            &facts,
+            &series.finish(),
+            score(&res.track).as_ref(),
+        )?;
         println!("report: {}", page.display());
     }
     Ok(())
 }
 
-/// The report page of a replay (`--report DIR`), scored as the text summary is.
+/// Write the report page DIR/index.html; `score` is what the terminal printed.
 pub fn write_report(
     dir: &std::path::Path,
     title: &str,
     facts: &[String],
-    res: &ReplayResult,
-    series: &SeriesCollector,
+    series: &mavins::report::series::ReportSeries,
+    score: Option<&mavins::report::score::Score>,
 ) -> anyhow::Result<PathBuf> {
-    let series = series.finish();
-    let sc = score(&res.track);
     let input = mavins::report::html::PageInput {
         title,
         facts,
-        series: &series,
-        score: sc.as_ref(),
+        series,
+        score,
     };
     Ok(mavins::report::html::write_page(dir, &input)?)
 }

@@ -16,7 +16,7 @@ use mavins::replay::{replay_file_observed, ReplayOptions};
 use mavins::report::score::{score, Rmse, Score, RMSE_COLUMNS};
 use mavins::report::series::SeriesCollector;
 use mavins::simrun::compare::{compare, markdown, CompareOptions};
-use mavins::simrun::exact::NavErrors;
+use mavins::simrun::exact::{ExactTruth, NavErrors};
 use mavins::simrun::live::{run_live, LiveOptions};
 use mavins_sitl::cli::SimArgs;
 use mavins_sitl::{Scenario, Simulator};
@@ -132,13 +132,16 @@ fn run_fast(a: &Args, cfg: &mavins::config::Config, path: &std::path::Path) -> a
         res.counters.imu_steps,
         res.events.len()
     );
-    match score(&res.track) {
-        Some(s) => print!("{}", summary_table(&s)),
+    let scored = score(&res.track);
+    match &scored {
+        Some(s) => print!("{}", summary_table(s)),
         None => println!("the estimator never aligned: no accuracy table"),
     }
     if let Some(dir) = &a.report {
         let title = format!("mavins sim: {} seed {} (fast mode)", sim.scenario, sim.seed);
-        let page = super::replay::write_report(dir, &title, &flight_facts(a, cfg), &res, &series)?;
+        let facts = flight_facts(a, cfg);
+        let page =
+            super::replay::write_report(dir, &title, &facts, &series.finish(), scored.as_ref())?;
         println!("report: {}", page.display());
     }
     Ok(())
@@ -231,8 +234,10 @@ fn run_udp(a: &Args, cfg: mavins::config::Config) -> anyhow::Result<()> {
         sess.frames_in,
         sess.frames_out
     );
-    match score(&report.track) {
-        Some(s) => print!("{}", summary_table(&s)),
+    // Scored against the vehicle's exact truth; the page shows these same numbers.
+    let scored = score(&report.track);
+    match &scored {
+        Some(s) => print!("{}", summary_table(s)),
         None => println!("no estimate was published: no accuracy table"),
     }
     match (&a.report, &record) {
@@ -247,17 +252,20 @@ fn run_udp(a: &Args, cfg: mavins::config::Config) -> anyhow::Result<()> {
             let res = replay_file_observed(rec, &cfg, &opts, &mut |em| series.push(em))
                 .with_context(|| format!("replaying the recording {}", rec.display()));
             QUIET.store(false, Ordering::Relaxed);
-            let res = res?;
+            res?;
+            // Errors against the exact truth too: receipt times of a fast live flight jitter.
+            let truth = ExactTruth::new(&sim)?;
+            let series = series.finish_against(&|t_us| Some(truth.row(t_us)));
             let title = format!(
                 "mavins sim: {} seed {} (live over loopback UDP)",
                 sim.scenario, sim.seed
             );
             let mut facts = flight_facts(a, &cfg);
             facts.push(format!(
-                "drawn from the session's recording {} (`mavins replay` of it prints these tables)",
+                "scored against the vehicle's exact truth; plots from the recording {}",
                 rec.display()
             ));
-            let page = super::replay::write_report(dir, &title, &facts, &res, &series)?;
+            let page = super::replay::write_report(dir, &title, &facts, &series, scored.as_ref())?;
             println!("report: {}", page.display());
         }
         _ => {

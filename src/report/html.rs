@@ -213,7 +213,11 @@ fn accuracy_tables(h: &mut String, sc: &Score) {
         ("mavins whole log", &sc.mavins_whole),
         ("autopilot whole log", &sc.autopilot_whole),
     ];
-    for (name, r) in rows {
+    // A source without any scored quantity (no autopilot estimate in the log) gets no row.
+    for (name, r) in rows
+        .iter()
+        .filter(|(_, r)| r.values.iter().any(|v| v.is_finite()))
+    {
         let _ = write!(h, "<tr data-row=\"{name}\"><th>{name}</th>");
         for v in r.values {
             // The text table's own formatting ({:.3}), NaN included, so the two compare equal.

@@ -284,8 +284,20 @@ impl SeriesCollector {
         self.last_aid = Some(e.aid);
     }
 
-    /// Turn the kept rows into plot-ready series.
+    /// Turn the kept rows into plot-ready series, errors against the kept truth of the log.
     pub fn finish(&self) -> ReportSeries {
+        let clock = self.clock.fit();
+        let max_span = TRUTH_GAP_US * self.truth.stride() as f64;
+        let truth_at = |t_us: u64| -> Option<TruthRow> {
+            let c = clock.as_ref()?;
+            truth_at_within(self.truth.rows(), c.rx_of(t_us), max_span)
+        };
+        self.finish_against(&truth_at)
+    }
+
+    /// The same against a truth known at every autopilot time (the built-in simulator's exact
+    /// truth): no clock fit, no interpolation.
+    pub fn finish_against(&self, truth_at: &dyn Fn(u64) -> Option<TruthRow>) -> ReportSeries {
         let reference = self.reference.unwrap_or((0.0, 0.0, 0.0));
         // (east, north) of geodetic points about the reference, m.
         let track = |pts: &mut dyn Iterator<Item = (f64, f64, f64)>| -> Xy {
@@ -295,12 +307,6 @@ impl SeriesCollector {
         };
         let geo = |p: &GeoPoint| (p.lat_rad, p.lon_rad, p.alt_msl_m);
         let est = self.estimates.rows();
-        let clock = self.clock.fit();
-        let max_span = TRUTH_GAP_US * self.truth.stride() as f64;
-        let truth_at = |t_us: u64| -> Option<TruthRow> {
-            let c = clock.as_ref()?;
-            truth_at_within(self.truth.rows(), c.rx_of(t_us), max_span)
-        };
         let mut mavins = Errors::default();
         let mut nees = Nees::default();
         for e in self.estimates.rows() {
@@ -386,7 +392,7 @@ impl SeriesCollector {
             events: self.events.clone(),
             events_dropped: self.events_dropped,
             aid: self.last_aid,
-            clock,
+            clock: self.clock.fit(),
             span_s: (
                 est.first().map_or(f64::INFINITY, |e| e.t_us as f64 * 1e-6),
                 est.last()

@@ -65,7 +65,7 @@ impl ExactTruth {
     }
 
     /// Truth as a track row stamped on the autopilot clock (receipt time := boot time).
-    fn row(&self, t_us: u64) -> TruthRow {
+    pub fn row(&self, t_us: u64) -> TruthRow {
         let t = self.at_us(t_us);
         TruthRow {
             rx_us: t_us,
