@@ -58,6 +58,17 @@ impl Pipeline {
         &self.estimator
     }
 
+    /// Decode one received message without running the estimator (a first pass over a log):
+    /// the samples the pipeline would feed it, in order.
+    pub fn decode(&mut self, rx_us: u64, header: &MavHeader, msg: &MavMessage) -> &[Sample] {
+        self.samples.clear();
+        if header.component_id != self.own_component {
+            self.decoder
+                .decode_into(rx_us, header, msg, &mut self.samples);
+        }
+        &self.samples
+    }
+
     /// Feed one received message (`rx_us` is its receive time; only scoring looks at it).
     pub fn push(
         &mut self,
@@ -66,24 +77,27 @@ impl Pipeline {
         msg: &MavMessage,
         sink: &mut dyn FnMut(Emitted<'_>),
     ) {
-        self.samples.clear();
-        if header.component_id == self.own_component {
-            return;
+        self.decode(rx_us, header, msg);
+        let samples = std::mem::take(&mut self.samples);
+        for s in &samples {
+            self.push_sample(s, sink);
         }
-        self.decoder
-            .decode_into(rx_us, header, msg, &mut self.samples);
-        for s in &self.samples {
-            sink(Emitted::Sample(s));
-            let stepped = self.estimator.push(s);
-            for ev in self.estimator.drain_events() {
-                sink(Emitted::Event(&ev));
+        self.samples = samples;
+    }
+
+    /// Feed one already decoded sample: the entry point of an input that yields samples rather
+    /// than MAVLink messages (a DataFlash or ULog reader).
+    pub fn push_sample(&mut self, s: &Sample, sink: &mut dyn FnMut(Emitted<'_>)) {
+        sink(Emitted::Sample(s));
+        let stepped = self.estimator.push(s);
+        for ev in self.estimator.drain_events() {
+            sink(Emitted::Event(&ev));
+        }
+        if stepped && s.t_us >= self.next_out_us {
+            if let Some(est) = self.estimator.estimate() {
+                sink(Emitted::Estimate(&est));
             }
-            if stepped && s.t_us >= self.next_out_us {
-                if let Some(est) = self.estimator.estimate() {
-                    sink(Emitted::Estimate(&est));
-                }
-                self.next_out_us = crate::output::next_multiple(s.t_us, self.period_us);
-            }
+            self.next_out_us = crate::output::next_multiple(s.t_us, self.period_us);
         }
     }
 }

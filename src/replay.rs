@@ -1,5 +1,18 @@
 //! Replay: a tlog through the pipeline as fast as the CPU allows, writing the CSV and the
-//! output tlog (input frames plus our own messages) and keeping what scoring needs.
+//! output tlog (input frames plus our own messages) and scoring against truth on the fly.
+//!
+//! The loop is a source feeding the [`Pipeline`] and a set of [`Sinks`] taking what it emits:
+//! - sources: [`replay_file`] / [`replay_file_with`] read tlog records ([`TlogReader`]); a reader
+//!   of another format that yields [`crate::sample::Sample`]s drives the same sinks through
+//!   [`Pipeline::push_sample`] (see [`Sinks::emitted`]);
+//! - sinks: the CSV, the output tlog (messages are encoded only when one is asked for), the
+//!   scorer, the event list, and [`Hooks::observer`], which sees every sample, estimate and
+//!   event as it is emitted (e.g. to build a report's decimated time series).
+//!
+//! Memory does not grow with the log: records are lent from the reader's buffer, and a file
+//! replay scores with [`ScoreStream`] after a first, decode-only pass that fits the clock line
+//! (the scoring needs it before the first estimate). Without an output tlog the reader steps
+//! over frames no sample needs without checking them ([`TlogReader::only`]).
 
 use crate::config::Config;
 use crate::estimate::AidStatus;
@@ -7,14 +20,24 @@ use crate::filter::estimator::Counters;
 use crate::filter::Event;
 use crate::link::decode::DecodeStats;
 use crate::link::tlog::{ReadStats, TlogError, TlogReader, TlogWriter};
+use crate::link::wanted::decoder_wants;
 use crate::output::OutputStream;
 use crate::pipeline::{Emitted, Pipeline};
+use crate::report::clock::{ClockLine, ClockSums};
 use crate::report::csv::CsvWriter;
-use crate::report::track::Track;
+use crate::report::score::ScoreStream;
+use crate::report::track::{EstRow, ScoredSample, Track};
+use crate::sample::SampleData;
+use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::MavHeader;
 use std::fs::File;
 use std::io::{BufWriter, Read};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// Events kept in [`ReplayResult::events`]; later ones are only counted (a long glitchy log
+/// must not grow memory without bound).
+pub const MAX_KEPT_EVENTS: usize = 10_000;
 
 #[derive(Debug, Clone, Default)]
 pub struct ReplayOptions {
@@ -24,10 +47,21 @@ pub struct ReplayOptions {
     pub out_tlog: Option<PathBuf>,
 }
 
+/// Optional attachments to a replay.
+#[derive(Default)]
+pub struct Hooks<'a> {
+    /// Sees every sample, estimate (at the pipeline's output rate) and event as emitted.
+    pub observer: Option<&'a mut dyn FnMut(&Emitted<'_>)>,
+    /// Bytes read are added here as the replay goes (progress across a batch of files).
+    pub bytes_read: Option<&'a AtomicU64>,
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
     #[error(transparent)]
     Open(#[from] TlogError),
+    #[error("{0} is a directory, not a tlog")]
+    Directory(PathBuf),
     #[error("cannot write {path}: {source}")]
     Write {
         path: PathBuf,
@@ -42,7 +76,12 @@ pub struct ReplayResult {
     pub decode: DecodeStats,
     pub counters: Counters,
     pub aid: Option<[AidStatus; 10]>,
+    /// The first [`MAX_KEPT_EVENTS`] events.
     pub events: Vec<Event>,
+    /// Events emitted in all.
+    pub events_total: u64,
+    /// Scoring material; a file replay leaves the lists empty and carries the score itself
+    /// (`report::score::score` reads either).
     pub track: Track,
     pub estimates_written: u64,
     pub messages_out: u64,
@@ -55,23 +94,269 @@ fn write_err(path: &Path) -> impl FnOnce(std::io::Error) -> ReplayError + '_ {
     }
 }
 
-/// Replay a tlog file.
+/// Replay a tlog file (scoring on the fly, in constant memory).
 pub fn replay_file(
     path: &Path,
     cfg: &Config,
     opts: &ReplayOptions,
 ) -> Result<ReplayResult, ReplayError> {
-    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-    let reader = TlogReader::open(path)?;
-    replay_reader(reader, size, cfg, opts)
+    replay_file_with(path, cfg, opts, Hooks::default())
 }
 
-/// Replay from any tlog byte source (`size` only drives the progress log).
+/// [`replay_file`] with hooks attached.
+pub fn replay_file_with(
+    path: &Path,
+    cfg: &Config,
+    opts: &ReplayOptions,
+    hooks: Hooks<'_>,
+) -> Result<ReplayResult, ReplayError> {
+    if path.is_dir() {
+        return Err(ReplayError::Directory(path.to_path_buf()));
+    }
+    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    let open = || -> Result<_, ReplayError> {
+        let r = TlogReader::open(path)?;
+        Ok(if opts.out_tlog.is_some() {
+            r
+        } else {
+            r.only(decoder_wants)
+        })
+    };
+    let scoring = match fit_clock(open()?, cfg) {
+        Some(line) => Scoring::Stream(Box::new(ScoreStream::new(line))),
+        None => Scoring::Off,
+    };
+    run(open()?, size, cfg, opts, scoring, hooks)
+}
+
+/// Replay from any tlog byte source in one pass (`size` only drives the progress log). The
+/// scoring material is kept whole in [`ReplayResult::track`] (memory grows with the log): for
+/// in-memory logs; files go through [`replay_file`].
 pub fn replay_reader<R: Read>(
+    reader: TlogReader<R>,
+    size: u64,
+    cfg: &Config,
+    opts: &ReplayOptions,
+) -> Result<ReplayResult, ReplayError> {
+    run(
+        reader,
+        size,
+        cfg,
+        opts,
+        Scoring::Collect(Track::default()),
+        Hooks::default(),
+    )
+}
+
+/// First pass: decode only, and fit the autopilot-time → receipt-time line through the IMU
+/// samples (the same samples, in the same order, as the replay proper will see).
+fn fit_clock<R: Read>(mut reader: TlogReader<R>, cfg: &Config) -> Option<ClockLine> {
+    let mut pipeline = Pipeline::new(cfg, 0.0);
+    let mut sums = ClockSums::default();
+    let mut truth = false;
+    while let Some(rec) = reader.next_record() {
+        for s in pipeline.decode(rec.rx_us, &rec.header, rec.msg) {
+            match s.data {
+                SampleData::Imu(_) => sums.add(s.t_us, s.rx_us),
+                SampleData::Truth(_) => truth = true,
+                _ => {}
+            }
+        }
+    }
+    // No truth, nothing to score against.
+    truth.then(|| sums.line()).flatten()
+}
+
+/// How a replay scores.
+enum Scoring {
+    Off,
+    /// Keep everything, score at the end.
+    Collect(Track),
+    /// Score on the fly.
+    Stream(Box<ScoreStream>),
+}
+
+/// What takes the pipeline's output: files, scoring, events, the observer.
+pub struct Sinks<'a> {
+    csv: Option<(CsvWriter<BufWriter<File>>, PathBuf)>,
+    csv_period_us: u64,
+    next_csv_us: u64,
+    /// Output tlog, its message schedule, and the messages due after the current input.
+    out: Option<(
+        TlogWriter<BufWriter<File>>,
+        PathBuf,
+        OutputStream,
+        Vec<MavMessage>,
+    )>,
+    component_id: u8,
+    scoring: Scoring,
+    events: Vec<Event>,
+    events_total: u64,
+    estimates_written: u64,
+    messages_out: u64,
+    observer: Option<&'a mut dyn FnMut(&Emitted<'_>)>,
+    io_err: Option<(PathBuf, std::io::Error)>,
+}
+
+impl<'a> Sinks<'a> {
+    fn new(
+        cfg: &Config,
+        opts: &ReplayOptions,
+        scoring: Scoring,
+        observer: Option<&'a mut dyn FnMut(&Emitted<'_>)>,
+    ) -> Result<Self, ReplayError> {
+        let csv = match &opts.csv {
+            Some(p) => Some((
+                CsvWriter::new(BufWriter::new(File::create(p).map_err(write_err(p))?))
+                    .map_err(write_err(p))?,
+                p.clone(),
+            )),
+            None => None,
+        };
+        let out = match &opts.out_tlog {
+            Some(p) => Some((
+                TlogWriter::new(BufWriter::new(File::create(p).map_err(write_err(p))?)),
+                p.clone(),
+                OutputStream::new(&cfg.output),
+                Vec::new(),
+            )),
+            None => None,
+        };
+        Ok(Self {
+            csv,
+            csv_period_us: if opts.csv_rate_hz > 0.0 {
+                (1e6 / opts.csv_rate_hz).round() as u64
+            } else {
+                0
+            },
+            next_csv_us: 0,
+            out,
+            component_id: cfg.output.component_id,
+            scoring,
+            events: Vec::new(),
+            events_total: 0,
+            estimates_written: 0,
+            messages_out: 0,
+            observer,
+            io_err: None,
+        })
+    }
+
+    /// An input frame, copied verbatim into the output tlog.
+    fn input_frame(&mut self, rx_us: u64, raw: &[u8]) {
+        if let Some((w, p, ..)) = self.out.as_mut() {
+            if let Err(e) = w.write_raw(rx_us, raw) {
+                self.io_err.get_or_insert((p.clone(), e));
+            }
+        }
+    }
+
+    /// One thing the pipeline emitted.
+    pub fn emitted(&mut self, em: Emitted<'_>) {
+        if let Some(f) = self.observer.as_mut() {
+            f(&em);
+        }
+        match em {
+            Emitted::Sample(s) => match &mut self.scoring {
+                Scoring::Off => {}
+                Scoring::Collect(track) => track.add_sample(s),
+                Scoring::Stream(st) => {
+                    st.advance(s.rx_us);
+                    if let Some(x) = ScoredSample::of(s) {
+                        st.add(x);
+                    }
+                }
+            },
+            Emitted::Event(ev) => {
+                self.events_total += 1;
+                if self.events.len() < MAX_KEPT_EVENTS {
+                    self.events.push(ev.clone());
+                }
+                if let Some((.., outputs, msgs)) = self.out.as_mut() {
+                    outputs.on_event(ev, msgs);
+                }
+            }
+            Emitted::Estimate(est) => {
+                if est.t_us >= self.next_csv_us {
+                    match &mut self.scoring {
+                        Scoring::Off => {}
+                        Scoring::Collect(track) => track.add_estimate(est),
+                        Scoring::Stream(st) => st.estimate(EstRow::of(est)),
+                    }
+                    if let Some((c, p)) = self.csv.as_mut() {
+                        if let Err(e) = c.write(est) {
+                            self.io_err.get_or_insert((p.clone(), e));
+                        }
+                    }
+                    self.estimates_written += 1;
+                    self.next_csv_us = crate::output::next_multiple(est.t_us, self.csv_period_us);
+                }
+                if let Some((.., outputs, msgs)) = self.out.as_mut() {
+                    outputs.on_estimate(est, msgs);
+                }
+            }
+        }
+    }
+
+    /// After an input: write the messages it made due (stamped with its receive time), and
+    /// report the first write error.
+    fn after_input(&mut self, rx_us: u64, autopilot_sysid: Option<u8>) -> Result<(), ReplayError> {
+        if let Some((w, p, _, msgs)) = self.out.as_mut() {
+            if let Some(sys) = autopilot_sysid {
+                let header = MavHeader {
+                    system_id: sys.into(),
+                    component_id: self.component_id,
+                    sequence: 0,
+                };
+                for m in msgs.iter() {
+                    self.messages_out += 1;
+                    if let Err(e) = w.write_numbered(rx_us, &header, m) {
+                        self.io_err.get_or_insert((p.clone(), e));
+                    }
+                }
+            }
+            msgs.clear();
+        }
+        match self.io_err.take() {
+            Some((path, source)) => Err(ReplayError::Write { path, source }),
+            None => Ok(()),
+        }
+    }
+
+    /// Flush the files; the track (or the streamed score) and the counts.
+    fn finish(mut self) -> Result<(Track, Vec<Event>, u64, u64, u64), ReplayError> {
+        if let Some((c, p)) = self.csv.as_mut() {
+            c.flush().map_err(write_err(p))?;
+        }
+        if let Some((w, p, ..)) = self.out.as_mut() {
+            w.flush().map_err(write_err(p))?;
+        }
+        let track = match self.scoring {
+            Scoring::Off => Track::default(),
+            Scoring::Collect(t) => t,
+            Scoring::Stream(st) => Track {
+                streamed: st.finish(),
+                ..Track::default()
+            },
+        };
+        Ok((
+            track,
+            self.events,
+            self.events_total,
+            self.estimates_written,
+            self.messages_out,
+        ))
+    }
+}
+
+/// The replay loop over tlog records.
+fn run<R: Read>(
     mut reader: TlogReader<R>,
     size: u64,
     cfg: &Config,
     opts: &ReplayOptions,
+    scoring: Scoring,
+    hooks: Hooks<'_>,
 ) -> Result<ReplayResult, ReplayError> {
     let rate = if opts.csv_rate_hz > 0.0 {
         opts.csv_rate_hz
@@ -80,87 +365,27 @@ pub fn replay_reader<R: Read>(
         0.0
     };
     let mut pipeline = Pipeline::new(cfg, rate);
-    let csv_period_us = if opts.csv_rate_hz > 0.0 {
-        (1e6 / opts.csv_rate_hz).round() as u64
-    } else {
-        0
-    };
-    let mut csv = match &opts.csv {
-        Some(p) => Some(
-            CsvWriter::new(BufWriter::new(File::create(p).map_err(write_err(p))?))
-                .map_err(write_err(p))?,
-        ),
-        None => None,
-    };
-    let mut out_tlog = match &opts.out_tlog {
-        Some(p) => Some(TlogWriter::new(BufWriter::new(
-            File::create(p).map_err(write_err(p))?,
-        ))),
-        None => None,
-    };
-    let mut outputs = OutputStream::new(&cfg.output);
-    let mut track = Track::default();
-    let mut events = Vec::new();
-    let mut next_csv_us = 0u64;
-    let mut estimates_written = 0u64;
-    let mut messages_out = 0u64;
-    let mut msgs = Vec::new();
-    let mut io_err: Option<(PathBuf, std::io::Error)> = None;
+    let mut sinks = Sinks::new(cfg, opts, scoring, hooks.observer)?;
     let mut next_progress = 0.25;
-    while let Some(frame) = reader.next() {
-        if let Some(w) = out_tlog.as_mut() {
-            if let Err(e) = w.write_raw(frame.rx_us, &frame.raw) {
-                io_err.get_or_insert((opts.out_tlog.clone().unwrap_or_default(), e));
+    let mut bytes_seen = 0;
+    while let Some(rec) = reader.next_record() {
+        sinks.input_frame(rec.rx_us, rec.raw);
+        let rx_us = rec.rx_us;
+        pipeline.push(rx_us, &rec.header, rec.msg, &mut |em| sinks.emitted(em));
+        sinks.after_input(rx_us, pipeline.decoder().autopilot().map(|a| a.system_id))?;
+        let bytes = reader.stats().bytes;
+        if bytes != bytes_seen {
+            if let Some(b) = hooks.bytes_read {
+                b.fetch_add(bytes - bytes_seen, Ordering::Relaxed);
             }
-        }
-        msgs.clear();
-        pipeline.push(frame.rx_us, &frame.header, &frame.msg, &mut |em| match em {
-            Emitted::Sample(s) => track.add_sample(s),
-            Emitted::Event(ev) => {
-                events.push(ev.clone());
-                outputs.on_event(ev, &mut msgs);
+            bytes_seen = bytes;
+            if size > 0 && bytes as f64 >= next_progress * size as f64 {
+                tracing::info!("replay {:.0} %", next_progress * 100.0);
+                next_progress += 0.25;
             }
-            Emitted::Estimate(est) => {
-                if est.t_us >= next_csv_us {
-                    track.add_estimate(est);
-                    if let Some(c) = csv.as_mut() {
-                        if let Err(e) = c.write(est) {
-                            io_err.get_or_insert((opts.csv.clone().unwrap_or_default(), e));
-                        }
-                    }
-                    estimates_written += 1;
-                    next_csv_us = crate::output::next_multiple(est.t_us, csv_period_us);
-                }
-                outputs.on_estimate(est, &mut msgs);
-            }
-        });
-        if let (Some(w), Some(ap)) = (out_tlog.as_mut(), pipeline.decoder().autopilot()) {
-            let header = MavHeader {
-                system_id: ap.system_id.into(),
-                component_id: cfg.output.component_id,
-                sequence: 0,
-            };
-            for m in &msgs {
-                messages_out += 1;
-                if let Err(e) = w.write_numbered(frame.rx_us, &header, m) {
-                    io_err.get_or_insert((opts.out_tlog.clone().unwrap_or_default(), e));
-                }
-            }
-        }
-        if let Some((path, source)) = io_err.take() {
-            return Err(ReplayError::Write { path, source });
-        }
-        if size > 0 && reader.stats().bytes as f64 >= next_progress * size as f64 {
-            tracing::info!("replay {:.0} %", next_progress * 100.0);
-            next_progress += 0.25;
         }
     }
-    if let (Some(c), Some(p)) = (csv.as_mut(), &opts.csv) {
-        c.flush().map_err(write_err(p))?;
-    }
-    if let (Some(w), Some(p)) = (out_tlog.as_mut(), &opts.out_tlog) {
-        w.flush().map_err(write_err(p))?;
-    }
+    let (track, events, events_total, estimates_written, messages_out) = sinks.finish()?;
     let est = pipeline.estimator();
     Ok(ReplayResult {
         read: reader.stats().clone(),
@@ -168,6 +393,7 @@ pub fn replay_reader<R: Read>(
         counters: est.counters(),
         aid: est.estimate().map(|e| e.aid),
         events,
+        events_total,
         track,
         estimates_written,
         messages_out,

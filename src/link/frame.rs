@@ -117,21 +117,106 @@ pub fn crc_extra(msg_id: u32) -> Option<u8> {
     }
 }
 
-/// CRC-16/MCRF4XX accumulate step (MAVLink `checksum.h`, `crc_accumulate`): poly 0x1021 reflected,
-/// init 0xFFFF, no final xor.
-fn crc_accumulate(byte: u8, crc: u16) -> u16 {
+/// CRC-16/MCRF4XX accumulate step (MAVLink `checksum.h`, `crc_accumulate`): poly 0x1021 reflected
+/// (0x8408), init 0xFFFF, no final xor. Kept as the definition the tables are built from.
+const fn crc_accumulate(byte: u8, crc: u16) -> u16 {
     let mut tmp = byte ^ (crc & 0xFF) as u8;
     tmp ^= tmp << 4;
-    (crc >> 8) ^ (u16::from(tmp) << 8) ^ (u16::from(tmp) << 3) ^ (u16::from(tmp) >> 4)
+    (crc >> 8) ^ ((tmp as u16) << 8) ^ ((tmp as u16) << 3) ^ ((tmp as u16) >> 4)
+}
+
+/// Slicing-by-8 tables of the same CRC (Kounavis & Berry, "A Systematic Approach to Building High
+/// Performance Software-based CRC Generators", 2005): `CRC_TABLES[0][i]` is one accumulate step of
+/// byte `i` from a zero register; `CRC_TABLES[k][i]` is that followed by `k` zero bytes.
+const CRC_TABLES: [[u16; 256]; 8] = {
+    let mut t = [[0_u16; 256]; 8];
+    let mut i = 0;
+    while i < 256 {
+        // A reflected CRC's step is linear: crc_accumulate(b, c) = T0[(c ^ b) & 0xFF] ^ (c >> 8).
+        t[0][i] = crc_accumulate(i as u8, 0);
+        i += 1;
+    }
+    let mut k = 1;
+    while k < 8 {
+        let mut i = 0;
+        while i < 256 {
+            let prev = t[k - 1][i];
+            t[k][i] = (prev >> 8) ^ t[0][(prev & 0xFF) as usize];
+            i += 1;
+        }
+        k += 1;
+    }
+    t
+};
+
+/// The CRC register after `data`, from `crc`: eight bytes per step, then byte by byte.
+fn crc_update(mut crc: u16, data: &[u8]) -> u16 {
+    let t = &CRC_TABLES;
+    let mut chunks = data.chunks_exact(8);
+    for c in &mut chunks {
+        let lo = c[0] ^ (crc & 0xFF) as u8;
+        let hi = c[1] ^ (crc >> 8) as u8;
+        crc = t[7][usize::from(lo)]
+            ^ t[6][usize::from(hi)]
+            ^ t[5][usize::from(c[2])]
+            ^ t[4][usize::from(c[3])]
+            ^ t[3][usize::from(c[4])]
+            ^ t[2][usize::from(c[5])]
+            ^ t[1][usize::from(c[6])]
+            ^ t[0][usize::from(c[7])];
+    }
+    for &b in chunks.remainder() {
+        crc = (crc >> 8) ^ t[0][usize::from(b ^ (crc & 0xFF) as u8)];
+    }
+    crc
 }
 
 /// MAVLink checksum of `data` (every frame byte after the magic up to the end of the payload)
 /// followed by the message's CRC_EXTRA.
 pub fn checksum(data: &[u8], extra: u8) -> u16 {
-    let crc = data
-        .iter()
-        .fold(0xFFFF_u16, |crc, &b| crc_accumulate(b, crc));
-    crc_accumulate(extra, crc)
+    crc_update(crc_update(0xFFFF, data), &[extra])
+}
+
+/// What a frame's header says, before any checksum: version, message id, and where things are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameHead {
+    pub version: MavlinkVersion,
+    pub msg_id: u32,
+    /// Whole frame length (magic to CRC, plus signature when signed).
+    pub len: usize,
+    payload_start: usize,
+    payload_len: usize,
+}
+
+/// Read the header of the frame at the start of `buf` without checking its CRC: enough to step
+/// over a frame by its length, or to decide whether it is worth checking. `Err(Incomplete)` when
+/// even the header is not there (the frame itself may still be cut off: compare `len`).
+pub fn peek_frame(buf: &[u8]) -> Result<FrameHead, FrameError> {
+    let len = frame_len(buf)?;
+    let payload_len = usize::from(buf[1]);
+    let (version, header) = if buf[0] == MAGIC_V1 {
+        (MavlinkVersion::V1, HEADER_V1)
+    } else {
+        (MavlinkVersion::V2, HEADER_V2)
+    };
+    let Some(h) = buf.get(..header) else {
+        return Err(FrameError::Incomplete {
+            needed: len,
+            available: buf.len(),
+        });
+    };
+    let msg_id = if version == MavlinkVersion::V1 {
+        u32::from(h[5])
+    } else {
+        u32::from_le_bytes([h[7], h[8], h[9], 0])
+    };
+    Ok(FrameHead {
+        version,
+        msg_id,
+        len,
+        payload_start: header,
+        payload_len,
+    })
 }
 
 /// Length of the frame at the start of `buf` as its header states it, without checking the CRC.
@@ -172,7 +257,8 @@ pub fn frame_len(buf: &[u8]) -> Result<usize, FrameError> {
 /// Check the frame at the start of `buf` (magic, length, flags, CRC with CRC_EXTRA) and borrow it.
 /// Bytes after the frame are ignored; `RawFrame::bytes.len()` says how many were used.
 pub fn split_frame(buf: &[u8]) -> Result<RawFrame<'_>, FrameError> {
-    let len = frame_len(buf)?;
+    let head = peek_frame(buf)?;
+    let len = head.len;
     if buf.len() < len {
         return Err(FrameError::Incomplete {
             needed: len,
@@ -180,24 +266,21 @@ pub fn split_frame(buf: &[u8]) -> Result<RawFrame<'_>, FrameError> {
         });
     }
     let bytes = &buf[..len];
-    let payload_len = usize::from(bytes[1]);
-    let (version, header, msg_id, payload_start) = if bytes[0] == MAGIC_V1 {
-        let header = MavHeader {
+    let header = if head.version == MavlinkVersion::V1 {
+        MavHeader {
             sequence: bytes[2],
             system_id: u32::from(bytes[3]),
             component_id: bytes[4],
-        };
-        (MavlinkVersion::V1, header, u32::from(bytes[5]), HEADER_V1)
+        }
     } else {
-        let header = MavHeader {
+        MavHeader {
             sequence: bytes[4],
             system_id: u32::from(bytes[5]),
             component_id: bytes[6],
-        };
-        let msg_id = u32::from_le_bytes([bytes[7], bytes[8], bytes[9], 0]);
-        (MavlinkVersion::V2, header, msg_id, HEADER_V2)
+        }
     };
-    let crc_at = payload_start + payload_len;
+    let msg_id = head.msg_id;
+    let crc_at = head.payload_start + head.payload_len;
     let extra = crc_extra(msg_id).ok_or(FrameError::UnknownId {
         msg_id,
         frame_len: len,
@@ -208,11 +291,11 @@ pub fn split_frame(buf: &[u8]) -> Result<RawFrame<'_>, FrameError> {
     }
     Ok(RawFrame {
         bytes,
-        version,
+        version: head.version,
         header,
         msg_id,
-        payload_start,
-        payload_len,
+        payload_start: head.payload_start,
+        payload_len: head.payload_len,
     })
 }
 
@@ -345,6 +428,45 @@ mod tests {
     fn checksum_matches_the_crate() {
         let data = [9_u8, 0, 0, 7, 1, 1, 0, 0, 0, 1, 2, 3];
         assert_eq!(checksum(&data, 50), mavlink::calculate_crc(&data, 50));
+    }
+
+    #[test]
+    fn sliced_checksum_equals_the_bytewise_definition_at_every_length() {
+        // Pseudo-random bytes (an LCG), every length 0..300 so each tail length of the
+        // eight-byte slicing is covered, against the byte-at-a-time definition and the crate.
+        let mut x = 0x1234_5678_u32;
+        let data: Vec<u8> = (0..300)
+            .map(|_| {
+                x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (x >> 24) as u8
+            })
+            .collect();
+        for n in 0..data.len() {
+            let slow = data[..n]
+                .iter()
+                .fold(0xFFFF_u16, |c, &b| crc_accumulate(b, c));
+            let slow = crc_accumulate(0x5A, slow);
+            assert_eq!(checksum(&data[..n], 0x5A), slow, "length {n}");
+            assert_eq!(
+                checksum(&data[..n], 0x5A),
+                mavlink::calculate_crc(&data[..n], 0x5A)
+            );
+        }
+    }
+
+    #[test]
+    fn peek_reads_the_id_and_length_without_the_crc() {
+        let mut buf = Vec::new();
+        encode_v2(&MavHeader::default(), &heartbeat(), &mut buf);
+        let n = buf.len();
+        buf[n - 1] ^= 0xFF; // CRC broken: peek does not care, split does
+        let head = peek_frame(&buf).expect("header");
+        assert_eq!((head.msg_id, head.len), (0, n));
+        assert!(matches!(split_frame(&buf), Err(FrameError::Crc { .. })));
+        assert!(matches!(
+            peek_frame(&buf[..4]),
+            Err(FrameError::Incomplete { .. })
+        ));
     }
 
     #[test]

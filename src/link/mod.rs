@@ -9,6 +9,7 @@
 //! - [`decode`]: [`decode::Decoder`] turns messages from the autopilot into SI-unit samples on one
 //!   monotonic boot-time timeline; learns the autopilot from HEARTBEAT and ignores other senders.
 //! - [`covariance`]: MAVLink covariance array layouts (upper triangle / full, row-major).
+//! - [`wanted`]: the message ids the decoder reads (a replay steps over the others unchecked).
 //! - [`timeline`]: the autopilot-clock → monotonic-timeline mapping (reboot detection).
 //! - [`encode`]: an estimate → the output messages (covariance messages, ODOMETRY,
 //!   ESTIMATOR_STATUS, HEARTBEAT, STATUSTEXT).
@@ -19,7 +20,8 @@ pub mod encode;
 pub mod frame;
 pub mod timeline;
 pub mod tlog;
+pub mod wanted;
 
 pub use decode::{AutopilotInfo, AutopilotKind, DecodeConfig, DecodeStats, Decoder, ImuStream};
 pub use frame::{frames_in, parse_frame, FrameError, ParsedFrame, RawFrame};
-pub use tlog::{ReadStats, TlogError, TlogFrame, TlogReader, TlogWriter};
+pub use tlog::{ReadStats, TlogError, TlogFrame, TlogReader, TlogRecord, TlogWriter};

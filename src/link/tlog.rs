@@ -14,7 +14,14 @@
 //! - frames with a message id outside the `ardupilotmega` dialect are stepped over whole when the
 //!   record after them also looks right, and counted per id (PX4's ids 8, 380, 410, 411, 436, unknown
 //!   to pymavlink, are in this crate's newer dialect and decode);
-//! - an I/O error other than end-of-file ends the iteration and is kept for [`TlogReader::io_error`].
+//! - an I/O error other than end-of-file ends the iteration and is kept for [`TlogReader::io_error`];
+//! - with [`TlogReader::only`], frames whose message id the caller does not want are stepped over
+//!   by their length — no checksum, no decode — while the stream is in sync and the next record
+//!   checks out (stamp + magic, or the end of the data); otherwise they are checked as usual.
+//!   Wanted frames are always checked, so a corrupt frame still never comes out.
+//!
+//! [`TlogReader::next_record`] lends each record from the reader's buffer (no allocation per
+//! frame); the `Iterator` impl copies it into an owned [`TlogFrame`].
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -81,6 +88,9 @@ pub struct ReadStats {
     pub unknown_id_counts: BTreeMap<u32, u64>,
     /// Frames with a valid checksum whose payload did not decode (e.g. an enum out of range).
     pub undecodable: u64,
+    /// Frames of unwanted message ids stepped over by their length, unchecked
+    /// ([`TlogReader::only`]); not in `frames`.
+    pub stepped_over: u64,
     /// The source ended in the middle of a record.
     pub truncated_tail: bool,
     /// Receive time of the first and last yielded frame, µs since the Unix epoch.
@@ -93,6 +103,18 @@ pub struct ReadStats {
 pub enum TlogError {
     #[error("cannot open {path}: {source}")]
     Open { path: PathBuf, source: io::Error },
+}
+
+/// One record lent by [`TlogReader::next_record`]: valid until the next call.
+#[derive(Debug, Clone, Copy)]
+pub struct TlogRecord<'a> {
+    /// Receive time, µs since the Unix epoch (the recorder's clock).
+    pub rx_us: u64,
+    pub header: MavHeader,
+    pub version: MavlinkVersion,
+    pub msg: &'a MavMessage,
+    /// The exact frame bytes (magic to CRC, plus signature when signed).
+    pub raw: &'a [u8],
 }
 
 /// Streaming tlog reader: an iterator of [`TlogFrame`]s with running [`ReadStats`].
@@ -109,6 +131,10 @@ pub struct TlogReader<R> {
     prev_rx_us: Option<u64>,
     stats: ReadStats,
     io_error: Option<io::Error>,
+    /// Message ids worth checking and decoding; `None` = every frame.
+    wanted: Option<fn(u32) -> bool>,
+    /// The last decoded message (lent by `next_record`).
+    msg: Option<MavMessage>,
 }
 
 impl TlogReader<File> {
@@ -135,7 +161,17 @@ impl<R: Read> TlogReader<R> {
             prev_rx_us: None,
             stats: ReadStats::default(),
             io_error: None,
+            wanted: None,
+            msg: None,
         }
+    }
+
+    /// Yield only frames whose message id `wanted` accepts; step over the others unchecked while
+    /// the stream is healthy (counted in [`ReadStats::stepped_over`]).
+    #[must_use]
+    pub fn only(mut self, wanted: fn(u32) -> bool) -> Self {
+        self.wanted = Some(wanted);
+        self
     }
 
     /// Counters so far (final once the iterator returned `None`).
@@ -263,10 +299,37 @@ fn read_stamp(b: &[u8]) -> u64 {
     u64::from_be_bytes(s)
 }
 
-impl<R: Read> Iterator for TlogReader<R> {
-    type Item = TlogFrame;
+impl<R: Read> TlogReader<R> {
+    /// A frame of an unwanted id at `at` that can be stepped over without a check: in sync, the
+    /// id is in the dialect (unknown ids keep their own accounting), and a record (or the end of
+    /// the data) follows right after it. Returns its length.
+    fn unwanted_len(&self, at: usize) -> Option<usize> {
+        let wanted = self.wanted?;
+        if !self.synced {
+            return None;
+        }
+        let head = frame::peek_frame(&self.buf[at..]).ok()?;
+        if wanted(head.msg_id) || frame::crc_extra(head.msg_id).is_none() {
+            return None;
+        }
+        let end = at + head.len;
+        (end <= self.buf.len() && self.record_or_end_at(end)).then_some(head.len)
+    }
 
-    fn next(&mut self) -> Option<TlogFrame> {
+    /// The next good record, lent from the reader's buffer; `None` at the end of the data.
+    pub fn next_record(&mut self) -> Option<TlogRecord<'_>> {
+        let (at, len, stamp, header, version) = self.advance()?;
+        Some(TlogRecord {
+            rx_us: stamp,
+            header,
+            version,
+            msg: self.msg.as_ref()?,
+            raw: &self.buf[at..at + len],
+        })
+    }
+
+    /// Find the next good record; its frame is `buf[at..at + len]`, its message in `self.msg`.
+    fn advance(&mut self) -> Option<(usize, usize, u64, MavHeader, MavlinkVersion)> {
         loop {
             self.fill();
             let avail = self.buf.len() - self.pos;
@@ -286,12 +349,22 @@ impl<R: Read> Iterator for TlogReader<R> {
                 continue;
             }
             let at = self.pos + STAMP_LEN;
+            if let Some(len) = self.unwanted_len(at) {
+                self.accept(STAMP_LEN + len, stamp);
+                self.stats.stepped_over += 1;
+                continue;
+            }
             match frame::split_frame(&self.buf[at..]) {
                 Ok(raw) => {
                     let len = raw.bytes.len();
+                    if self.wanted.is_some_and(|w| !w(raw.msg_id)) {
+                        // Checked (the stream was out of sync) but not wanted: not decoded.
+                        self.accept(STAMP_LEN + len, stamp);
+                        self.stats.stepped_over += 1;
+                        continue;
+                    }
                     let decoded = raw.decode();
                     let (header, version, signed) = (raw.header, raw.version, raw.is_signed());
-                    let bytes = raw.bytes.to_vec();
                     self.accept(STAMP_LEN + len, stamp);
                     match decoded {
                         Ok(msg) => {
@@ -301,13 +374,8 @@ impl<R: Read> Iterator for TlogReader<R> {
                             s.signed_frames += u64::from(signed);
                             s.first_rx_us.get_or_insert(stamp);
                             s.last_rx_us = Some(stamp);
-                            return Some(TlogFrame {
-                                rx_us: stamp,
-                                header,
-                                version,
-                                msg,
-                                raw: bytes,
-                            });
+                            self.msg = Some(msg);
+                            return Some((at, len, stamp, header, version));
                         }
                         Err(e) => {
                             tracing::debug!("tlog: {e}");
@@ -337,6 +405,21 @@ impl<R: Read> Iterator for TlogReader<R> {
                 Err(_) => self.skip_byte(false),
             }
         }
+    }
+}
+
+impl<R: Read> Iterator for TlogReader<R> {
+    type Item = TlogFrame;
+
+    fn next(&mut self) -> Option<TlogFrame> {
+        let (at, len, rx_us, header, version) = self.advance()?;
+        Some(TlogFrame {
+            rx_us,
+            header,
+            version,
+            msg: self.msg.take()?,
+            raw: self.buf[at..at + len].to_vec(),
+        })
     }
 }
 

@@ -1,9 +1,10 @@
 //! Reports: scoring against truth and the autopilot's own estimate, the replay CSV, plots.
 //! - `track`: what a replay keeps for scoring; `clock`: receipt-time ↔ autopilot-time fit.
 //! - `score`: RMSE (airborne / whole log), 3-σ coverage, NEES; the summary table.
-//! - `csv`: the replay CSV writer; `plot`: SVG figures.
+//! - `csv`: the replay CSV writer (`decimal`: its fast std-identical float formatting); `plot`: SVG figures.
 pub mod clock;
 pub mod csv;
+pub mod decimal;
 pub mod plot;
 pub mod score;
 pub mod track;

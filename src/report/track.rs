@@ -1,5 +1,6 @@
 //! What a replay keeps for scoring: mavins' estimates at the output rate, simulator truth on
-//! receipt time, the autopilot's own attitude and position, and clock pairs.
+//! receipt time, the autopilot's own attitude and position, and clock pairs ([`ScoredSample`]:
+//! what scoring takes from a decoded sample, shared with the streaming scorer).
 
 use crate::estimate::{Estimate, NavCovariance};
 use crate::sample::{Sample, SampleData};
@@ -44,11 +45,14 @@ pub struct Track {
     pub autopilot_position: Vec<AutopilotPos>,
     /// (autopilot µs, receipt µs) of IMU samples, for the clock fit.
     pub clock_pairs: Vec<(u64, u64)>,
+    /// The score of a replay that scored on the fly ([`crate::report::score::ScoreStream`]):
+    /// then the lists above stay empty and [`crate::report::score::score`] returns this.
+    pub streamed: Option<crate::report::score::Score>,
 }
 
-impl Track {
-    pub fn add_estimate(&mut self, e: &Estimate) {
-        self.estimates.push(EstRow {
+impl EstRow {
+    pub fn of(e: &Estimate) -> Self {
+        Self {
             t_us: e.t_us,
             lat_rad: e.lat_rad,
             lon_rad: e.lon_rad,
@@ -56,35 +60,67 @@ impl Track {
             vel_ned: e.vel_ned_mps,
             q_nb: e.q_nb,
             cov: e.cov,
-        });
+        }
     }
+}
 
-    pub fn add_sample(&mut self, s: &Sample) {
-        match &s.data {
-            SampleData::Imu(_) => self.clock_pairs.push((s.t_us, s.rx_us)),
+/// What scoring takes from one decoded sample.
+#[derive(Debug, Clone, Copy)]
+pub enum ScoredSample {
+    /// An IMU sample's (autopilot µs, receipt µs): a clock pair.
+    ClockPair(u64, u64),
+    /// Truth with altitude and velocity.
+    Truth(TruthRow),
+    /// The autopilot's own attitude at autopilot µs.
+    Attitude(u64, UnitQuaternion<f64>),
+    Position(AutopilotPos),
+}
+
+impl ScoredSample {
+    pub fn of(s: &Sample) -> Option<Self> {
+        Some(match &s.data {
+            SampleData::Imu(_) => Self::ClockPair(s.t_us, s.rx_us),
             // Truth without altitude (SIMSTATE) is skipped: SIM_STATE carries the same instant in full.
             SampleData::Truth(t)
-                if t.alt_msl_m.is_finite()
-                    && t.vel_ned_mps.iter().all(|v| v.is_finite())
-                    && self.truth.last().is_none_or(|l| l.rx_us <= s.rx_us) =>
+                if t.alt_msl_m.is_finite() && t.vel_ned_mps.iter().all(|v| v.is_finite()) =>
             {
-                self.truth.push(TruthRow {
+                Self::Truth(TruthRow {
                     rx_us: s.rx_us,
                     lat_rad: t.lat_rad,
                     lon_rad: t.lon_rad,
                     alt_msl_m: t.alt_msl_m,
                     vel_ned: t.vel_ned_mps,
                     q_nb: t.q_nb,
-                });
+                })
             }
-            SampleData::Attitude(a) => self.autopilot_attitude.push((s.t_us, a.q_nb)),
-            SampleData::AutopilotPosition(p) => self.autopilot_position.push(AutopilotPos {
+            SampleData::Attitude(a) => Self::Attitude(s.t_us, a.q_nb),
+            SampleData::AutopilotPosition(p) => Self::Position(AutopilotPos {
                 t_us: s.t_us,
                 lat_rad: p.lat_rad,
                 lon_rad: p.lon_rad,
                 alt_msl_m: p.alt_msl_m,
                 vel_ned: p.vel_ned_mps,
             }),
+            _ => return None,
+        })
+    }
+}
+
+impl Track {
+    pub fn add_estimate(&mut self, e: &Estimate) {
+        self.estimates.push(EstRow::of(e));
+    }
+
+    pub fn add_sample(&mut self, s: &Sample) {
+        match ScoredSample::of(s) {
+            Some(ScoredSample::ClockPair(t, r)) => self.clock_pairs.push((t, r)),
+            Some(ScoredSample::Truth(t))
+                if self.truth.last().is_none_or(|l| l.rx_us <= t.rx_us) =>
+            {
+                self.truth.push(t);
+            }
+            Some(ScoredSample::Attitude(t, q)) => self.autopilot_attitude.push((t, q)),
+            Some(ScoredSample::Position(p)) => self.autopilot_position.push(p),
             _ => {}
         }
     }
