@@ -186,8 +186,14 @@ impl<R: Read> TlogReader<R> {
 
     /// Make at least `LOOKAHEAD` bytes available from `pos`, unless the source ends first.
     fn fill(&mut self) {
-        if self.pos > CHUNK {
-            self.buf.drain(..self.pos);
+        if self.eof || self.buf.len() - self.pos >= LOOKAHEAD {
+            return;
+        }
+        // Move the few unread bytes to the front only when a read is due: at most LOOKAHEAD
+        // bytes are copied per CHUNK read.
+        if self.pos > 0 {
+            self.buf.copy_within(self.pos.., 0);
+            self.buf.truncate(self.buf.len() - self.pos);
             self.pos = 0;
         }
         while !self.eof && self.buf.len() - self.pos < LOOKAHEAD {

@@ -31,9 +31,31 @@ pub const DECODER_IDS: [u32; 19] = [
     9000, // WHEEL_DISTANCE
 ];
 
+/// Ids below this are answered from a bit table, the rest from the list.
+const TABLE_IDS: usize = 512;
+
+/// One bit per id below `TABLE_IDS`: set for the decoder's ids.
+const TABLE: [u64; TABLE_IDS / 64] = {
+    let mut t = [0_u64; TABLE_IDS / 64];
+    let mut i = 0;
+    while i < DECODER_IDS.len() {
+        let id = DECODER_IDS[i] as usize;
+        if id < TABLE_IDS {
+            t[id / 64] |= 1 << (id % 64);
+        }
+        i += 1;
+    }
+    t
+};
+
 /// Does the decoder read messages with this id?
 pub fn decoder_wants(msg_id: u32) -> bool {
-    DECODER_IDS.binary_search(&msg_id).is_ok()
+    let id = msg_id as usize;
+    if id < TABLE_IDS {
+        TABLE[id / 64] & (1 << (id % 64)) != 0
+    } else {
+        DECODER_IDS.binary_search(&msg_id).is_ok()
+    }
 }
 
 #[cfg(test)]
@@ -73,6 +95,7 @@ mod tests {
                 "WHEEL_DISTANCE"
             ]
         );
-        assert!(decoder_wants(27) && !decoder_wants(1) && !decoder_wants(9001));
+        let table: Vec<u32> = (0..20_000).filter(|&id| decoder_wants(id)).collect();
+        assert_eq!(table, DECODER_IDS);
     }
 }

@@ -12,7 +12,7 @@ pub const HEADER: &str = "time_boot_s,lat_deg,lon_deg,alt_msl_m,vn_mps,ve_mps,vd
 pub struct CsvWriter<W: Write> {
     out: W,
     /// One row, reused: no allocation per row.
-    line: String,
+    line: Vec<u8>,
 }
 
 impl<W: Write> CsvWriter<W> {
@@ -20,7 +20,7 @@ impl<W: Write> CsvWriter<W> {
         writeln!(out, "{HEADER}")?;
         Ok(Self {
             out,
-            line: String::with_capacity(512),
+            line: Vec::with_capacity(512),
         })
     }
 
@@ -78,11 +78,10 @@ impl<W: Write> CsvWriter<W> {
                 Some(p) => push_fixed(line, v, p),
                 None => push_exp(line, v, 3),
             }
-            line.push(',');
+            line.push(b',');
         }
-        line.push(if e.health.gps_glitch { '1' } else { '0' });
-        line.push('\n');
-        self.out.write_all(line.as_bytes())
+        line.extend_from_slice(if e.health.gps_glitch { b"1\n" } else { b"0\n" });
+        self.out.write_all(line)
     }
 
     pub fn flush(&mut self) -> io::Result<()> {

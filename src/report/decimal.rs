@@ -8,7 +8,7 @@
 //! tie, too large for the bound, tiny exponents, NaN/∞) goes to std, so the output bytes are the
 //! same in every case.
 
-use std::fmt::Write as _;
+use std::io::Write as _;
 
 /// Exact powers of ten representable in f64 (10^22 is the largest exact one).
 const POW10: [f64; 23] = [
@@ -28,18 +28,17 @@ fn round_clear(x: f64) -> Option<u64> {
 }
 
 /// Append the `width` lowest decimal digits of `n`, zero-padded.
-fn push_digits(out: &mut String, mut n: u64, width: usize) {
+fn push_digits(out: &mut Vec<u8>, mut n: u64, width: usize) {
     let mut d = [b'0'; 20];
     for slot in d[..width].iter_mut().rev() {
         *slot = b'0' + (n % 10) as u8;
         n /= 10;
     }
-    // Digits are ASCII.
-    out.extend(d[..width].iter().map(|&b| char::from(b)));
+    out.extend_from_slice(&d[..width]);
 }
 
 /// Append `n` in decimal.
-fn push_uint(out: &mut String, n: u64) {
+fn push_uint(out: &mut Vec<u8>, n: u64) {
     let mut width = 1;
     let mut m = n / 10;
     while m > 0 {
@@ -50,7 +49,7 @@ fn push_uint(out: &mut String, n: u64) {
 }
 
 /// Append `v` as `format!("{v:.prec$}")` would (prec ≤ 12).
-pub fn push_fixed(out: &mut String, v: f64, prec: usize) {
+pub fn push_fixed(out: &mut Vec<u8>, v: f64, prec: usize) {
     let scale = POW10[prec.min(12)];
     let a = v.abs();
     let y = a * scale;
@@ -64,31 +63,31 @@ pub fn push_fixed(out: &mut String, v: f64, prec: usize) {
         return;
     };
     if v.is_sign_negative() {
-        out.push('-');
+        out.push(b'-');
     }
     let unit = POW10[prec] as u64;
     push_uint(out, n / unit);
     if prec > 0 {
-        out.push('.');
+        out.push(b'.');
         push_digits(out, n % unit, prec);
     }
 }
 
 /// Append `v` as `format!("{v:.prec$e}")` would (prec ≤ 12).
-pub fn push_exp(out: &mut String, v: f64, prec: usize) {
+pub fn push_exp(out: &mut Vec<u8>, v: f64, prec: usize) {
     if let Some((n, e)) = exp_digits(v.abs(), prec) {
         if v.is_sign_negative() {
-            out.push('-');
+            out.push(b'-');
         }
         let unit = POW10[prec] as u64;
         push_uint(out, n / unit);
         if prec > 0 {
-            out.push('.');
+            out.push(b'.');
             push_digits(out, n % unit, prec);
         }
-        out.push('e');
+        out.push(b'e');
         if e < 0 {
-            out.push('-');
+            out.push(b'-');
         }
         push_uint(out, u64::from(e.unsigned_abs()));
     } else {
@@ -133,15 +132,15 @@ mod tests {
     use super::*;
 
     fn fixed(v: f64, p: usize) -> String {
-        let mut s = String::new();
+        let mut s = Vec::new();
         push_fixed(&mut s, v, p);
-        s
+        String::from_utf8(s).expect("ASCII")
     }
 
     fn exp(v: f64, p: usize) -> String {
-        let mut s = String::new();
+        let mut s = Vec::new();
         push_exp(&mut s, v, p);
-        s
+        String::from_utf8(s).expect("ASCII")
     }
 
     #[test]

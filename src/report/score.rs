@@ -393,7 +393,14 @@ impl ScoreStream {
 
     /// Truth at receipt time `rx`, which lies before the newest truth row.
     fn truth_at(&mut self, rx: f64) -> Option<TruthRow> {
-        let idx = self.truth.partition_point(|t| (t.rx_us as f64) <= rx);
+        // The first row after `rx`: items are scored soon after their truth arrives, so look
+        // back from the newest few rows before searching the whole window.
+        let n = self.truth.len();
+        let back = (1..=n.min(4)).find(|&k| (self.truth[n - k].rx_us as f64) <= rx);
+        let idx = match back {
+            Some(k) => n - k + 1,
+            None => self.truth.partition_point(|t| (t.rx_us as f64) <= rx),
+        };
         if idx == 0 {
             // Before the first truth row of the log, or (never on a sane fit) out of the window.
             self.late += usize::from(self.pruned);
