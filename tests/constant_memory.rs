@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn make_log(dir: &Path, name: &str, duration_s: f64) -> PathBuf {
-    let mut cfg = SimConfig::new(Scenario::Fig8, 3, NoiseProfile::Realistic);
+    let mut cfg = SimConfig::new(Scenario::FigureEight, 3, NoiseProfile::Realistic);
     cfg.duration_s = Some(duration_s);
     let path = dir.join(name);
     let s = Simulator::new(cfg)

@@ -16,7 +16,10 @@
 //! 2. Load at 200 Hz: the next 30 s of the simulation paced in real time; CPU share from
 //!    /proc/PID/stat (utime + stime over wall time), RSS from /proc/PID/status (VmRSS, VmHWM),
 //!    and the same latency measure without lock-step.
-//! 3. The daemon's own figure for the whole run (its session summary): reader task got the
+//! 3. The same 200 Hz real-time run again beside a competing CPU load this benchmark starts
+//!    itself: one busy-looping thread per core (at the daemon's own priority), so the daemon
+//!    has to win the CPU back from the scheduler for every datagram.
+//! 4. The daemon's own figure for the whole run (its session summary): reader task got the
 //!    datagram → last output frame handed to the socket.
 
 use std::collections::HashMap;
@@ -30,6 +33,11 @@ use mavlink::dialects::ardupilotmega::MavMessage;
 
 const LOCKSTEP_S: f64 = 530.0;
 const PACED_S: f64 = 30.0;
+/// Real-time runs: idle machine, then beside the competing load.
+const PACED_RUNS: usize = 2;
+
+/// One input frame: simulation time, the datagram, and the RAW_IMU time when it is one.
+type Frame = (f64, Vec<u8>, Option<u64>);
 
 fn percentiles(mut v: Vec<f64>) -> String {
     if v.is_empty() {
@@ -109,6 +117,118 @@ impl Drop for Daemon {
     }
 }
 
+/// Threads spinning on arithmetic until dropped: a competing CPU load.
+struct BusyLoad {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<u64>>,
+}
+
+impl BusyLoad {
+    fn start(n: usize) -> Self {
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let threads = (0..n)
+            .map(|i| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = i as u64 + 1;
+                    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        for _ in 0..10_000 {
+                            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                        }
+                    }
+                    x
+                })
+            })
+            .collect();
+        Self { stop, threads }
+    }
+}
+
+impl Drop for BusyLoad {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Send `part` paced in real time; print the daemon's CPU share, RSS and the latency.
+fn paced(
+    label: &str,
+    part: Vec<Frame>,
+    sock: &UdpSocket,
+    gcs: &UdpSocket,
+    pid: u32,
+    tick: f64,
+) -> anyhow::Result<()> {
+    let mut buf = vec![0_u8; 2048];
+    let t_start = part.first().map_or(0.0, |f| f.0);
+    gcs.set_read_timeout(Some(Duration::from_millis(200)))?;
+    let sock = sock.try_clone()?;
+    let (tx, rx) = std::sync::mpsc::channel::<(u64, Instant)>();
+    let sender = std::thread::spawn(move || -> std::io::Result<()> {
+        let start = Instant::now();
+        for (t, frame, imu) in part {
+            let due = start + Duration::from_secs_f64(t - t_start);
+            let now = Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+            sock.send(&frame)?;
+            if let Some(t_imu) = imu {
+                let _ = tx.send((t_imu, Instant::now()));
+            }
+        }
+        Ok(())
+    });
+    let cpu0 = cpu_s(pid, tick);
+    let wall0 = Instant::now();
+    let mut sent_at = HashMap::new();
+    let mut lat = Vec::new();
+    let mut idle = 0;
+    while idle < 5 {
+        match gcs.recv(&mut buf) {
+            Ok(n) => {
+                idle = 0;
+                let got = Instant::now();
+                while let Ok((t, at)) = rx.try_recv() {
+                    sent_at.insert(t, at);
+                }
+                if let Some(at) = output_time(&buf[..n]).and_then(|t| sent_at.remove(&t)) {
+                    lat.push(got.duration_since(at).as_secs_f64() * 1e6);
+                }
+            }
+            Err(_) => idle += 1,
+        }
+        if wall0.elapsed().as_secs_f64() > PACED_S + 0.5 {
+            break;
+        }
+    }
+    let wall = wall0.elapsed().as_secs_f64();
+    let cpu1 = cpu_s(pid, tick);
+    let _ = sender.join();
+    println!("200 Hz real time, {label}:");
+    if let (Some(c0), Some(c1)) = (cpu0, cpu1) {
+        println!(
+            "  CPU {:.2} % of one core ({:.2} s in {:.1} s)",
+            100.0 * (c1 - c0) / wall,
+            c1 - c0,
+            wall
+        );
+    }
+    println!(
+        "  RSS {} KiB (peak {} KiB)",
+        status_kib(pid, "VmRSS:").unwrap_or(0),
+        status_kib(pid, "VmHWM:").unwrap_or(0)
+    );
+    println!(
+        "  latency, IMU datagram sent → its output datagram received: {}",
+        percentiles(lat)
+    );
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     let exe = std::env::current_exe()?;
     let mavins = exe.with_file_name("mavins");
@@ -118,10 +238,11 @@ fn main() -> anyhow::Result<()> {
         mavins.display()
     );
     let mut cfg = SimConfig::new(Scenario::Box, 1, NoiseProfile::Realistic);
-    cfg.duration_s = Some(LOCKSTEP_S + PACED_S + 1.0);
+    let total_s = LOCKSTEP_S + PACED_RUNS as f64 * PACED_S;
+    cfg.duration_s = Some(total_s + 1.0);
     let mut sim = Simulator::new(cfg)?;
-    let frames: Vec<(f64, Vec<u8>, Option<u64>)> = sim
-        .step_until(LOCKSTEP_S + PACED_S)
+    let frames: Vec<Frame> = sim
+        .step_until(total_s)
         .into_iter()
         .map(|(t, h, m)| {
             let imu = match &m {
@@ -192,71 +313,25 @@ fn main() -> anyhow::Result<()> {
         percentiles(lat)
     );
 
-    // 2. Real time at 200 Hz: CPU, RSS, latency.
+    // 2./3. Real time at 200 Hz: CPU, RSS, latency; then the same beside a busy CPU.
     let tick = clock_ticks();
-    let paced = frames[split..].to_vec();
-    let t_start = paced.first().map_or(0.0, |f| f.0);
-    gcs.set_read_timeout(Some(Duration::from_millis(200)))?;
-    let gcs_rx = gcs.try_clone()?;
-    let (tx, rx) = std::sync::mpsc::channel::<(u64, Instant)>();
-    let sender = std::thread::spawn(move || -> std::io::Result<()> {
-        let start = Instant::now();
-        for (t, frame, imu) in paced {
-            let due = start + Duration::from_secs_f64(t - t_start);
-            let now = Instant::now();
-            if due > now {
-                std::thread::sleep(due - now);
-            }
-            sock.send(&frame)?;
-            if let Some(t_imu) = imu {
-                let _ = tx.send((t_imu, Instant::now()));
-            }
-        }
-        Ok(())
-    });
-    let cpu0 = cpu_s(pid, tick);
-    let wall0 = Instant::now();
-    let mut sent_at = HashMap::new();
-    let mut lat = Vec::new();
-    let mut idle = 0;
-    while idle < 5 {
-        match gcs_rx.recv(&mut buf) {
-            Ok(n) => {
-                idle = 0;
-                let got = Instant::now();
-                while let Ok((t, at)) = rx.try_recv() {
-                    sent_at.insert(t, at);
-                }
-                if let Some(at) = output_time(&buf[..n]).and_then(|t| sent_at.remove(&t)) {
-                    lat.push(got.duration_since(at).as_secs_f64() * 1e6);
-                }
-            }
-            Err(_) => idle += 1,
-        }
-        if wall0.elapsed().as_secs_f64() > PACED_S + 0.5 {
-            break;
-        }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    for run in 0..PACED_RUNS {
+        let from = LOCKSTEP_S + run as f64 * PACED_S;
+        let part: Vec<Frame> = frames[split..]
+            .iter()
+            .filter(|f| f.0 > from && f.0 <= from + PACED_S)
+            .cloned()
+            .collect();
+        let label = if run == 0 {
+            "idle machine".to_string()
+        } else {
+            format!("beside {cores} busy threads (one per core)")
+        };
+        let load = (run > 0).then(|| BusyLoad::start(cores));
+        paced(&label, part, &sock, &gcs, pid, tick)?;
+        drop(load);
     }
-    let wall = wall0.elapsed().as_secs_f64();
-    let cpu1 = cpu_s(pid, tick);
-    let _ = sender.join();
-    if let (Some(c0), Some(c1)) = (cpu0, cpu1) {
-        println!(
-            "at 200 Hz IMU ({PACED_S:.0} s real time): CPU {:.2} % of one core ({:.2} s in {:.1} s)",
-            100.0 * (c1 - c0) / wall,
-            c1 - c0,
-            wall
-        );
-    }
-    println!(
-        "RSS {} KiB (peak {} KiB)",
-        status_kib(pid, "VmRSS:").unwrap_or(0),
-        status_kib(pid, "VmHWM:").unwrap_or(0)
-    );
-    println!(
-        "paced latency, IMU datagram sent → its output datagram received: {}",
-        percentiles(lat)
-    );
     let summary = daemon.stop();
     for line in summary
         .lines()

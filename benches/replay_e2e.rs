@@ -1,0 +1,136 @@
+//! Whole-process replay: `mavins replay LOG [--csv]` as a child process on box.tlog, fig8.tlog
+//! and a one-hour simulated flight (made here), reporting IMU steps per second of wall time and
+//! the child's peak RSS (wait4), medians of `REPS` runs. With `MAVINS_BASELINE=/path/to/mavins`
+//! (another build, e.g. of `main`) the two binaries alternate run by run and the ratios come from
+//! the same command. Then the batch scaling: the logs replayed with `--jobs 1` and `--jobs N`.
+//! `cargo bench --bench replay_e2e`; it prints figures, nothing is asserted.
+
+#[path = "../tests/support/peak_rss.rs"]
+mod peak_rss;
+
+use mavins_sitl::scenario::Scenario;
+use mavins_sitl::sensors::NoiseProfile;
+use mavins_sitl::simulator::{SimConfig, Simulator};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+const REPS: usize = 5;
+
+/// One timed run: (wall s, peak RSS KiB, IMU steps).
+fn run(exe: &Path, args: &[&str]) -> (f64, u64, u64) {
+    let t0 = Instant::now();
+    let out = peak_rss::run_with_peak_rss(Command::new(exe).args(args).env("RUST_LOG", "warn"));
+    let wall = t0.elapsed().as_secs_f64();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.code,
+        Some(0),
+        "{} {args:?} failed:\n{text}",
+        exe.display()
+    );
+    // "… s), N IMU steps, …" (single log) or "…, N IMU steps in …" (batch line).
+    let steps = text
+        .lines()
+        .filter_map(|l| {
+            let i = l.find(" IMU steps")?;
+            l[..i]
+                .rsplit(|c: char| !c.is_ascii_digit())
+                .next()?
+                .parse::<u64>()
+                .ok()
+        })
+        .last()
+        .unwrap_or(0);
+    (wall, out.peak_rss_kib, steps)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let new = PathBuf::from(env!("CARGO_BIN_EXE_mavins"));
+    let baseline = std::env::var_os("MAVINS_BASELINE").map(PathBuf::from);
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let dir = std::env::temp_dir().join(format!("mavins-bench-e2e-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let hour = dir.join("hour.tlog");
+    let mut cfg = SimConfig::new(Scenario::FigureEight, 3, NoiseProfile::Realistic);
+    cfg.duration_s = Some(3600.0);
+    Simulator::new(cfg)
+        .expect("sim")
+        .write_tlog(&hour)
+        .expect("one-hour tlog");
+    let csv = dir.join("out.csv");
+    let csv = csv.to_string_lossy().into_owned();
+    let mut exes = vec![("new", new.clone())];
+    if let Some(b) = &baseline {
+        exes.push(("baseline", b.clone()));
+    }
+    println!("mavins replay as a whole process, medians of {REPS} alternating runs:");
+    for log in [data.join("box.tlog"), data.join("fig8.tlog"), hour.clone()] {
+        let name = log.file_name().map(|n| n.to_string_lossy().into_owned());
+        let name = name.unwrap_or_default();
+        let log = log.to_string_lossy().into_owned();
+        for with_csv in [true, false] {
+            let mut args = vec!["replay", log.as_str()];
+            if with_csv {
+                args.extend(["--csv", csv.as_str()]);
+            }
+            let mut walls = vec![Vec::new(); exes.len()];
+            let mut rss = vec![0; exes.len()];
+            let mut steps = 0;
+            for _ in 0..REPS {
+                for (i, (_, exe)) in exes.iter().enumerate() {
+                    let (w, r, s) = run(exe, &args);
+                    walls[i].push(w);
+                    rss[i] = rss[i].max(r);
+                    steps = s;
+                }
+            }
+            let med: Vec<f64> = walls.into_iter().map(median).collect();
+            let mode = if with_csv { "--csv" } else { "no csv" };
+            for (i, (label, _)) in exes.iter().enumerate() {
+                println!(
+                    "  {name:<10} {mode:<7} {label:<9} {steps} IMU steps in {:.3} s: {:>9.0} steps/s, peak RSS {:.1} MiB",
+                    med[i],
+                    steps as f64 / med[i],
+                    rss[i] as f64 / 1024.0
+                );
+            }
+            if exes.len() == 2 {
+                println!(
+                    "  {name:<10} {mode:<7} new is {:.2}x the baseline's speed, {:.2}x its peak RSS",
+                    med[1] / med[0],
+                    rss[0] as f64 / rss[1] as f64
+                );
+            }
+        }
+    }
+    // Batch scaling: the same logs with 1 and N jobs (N = cores).
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let logs: Vec<String> = ["box.tlog", "fig8.tlog", "gpsglitch.tlog", "noisy-box.tlog"]
+        .iter()
+        .map(|n| data.join(n).to_string_lossy().into_owned())
+        .collect();
+    let mut per_jobs = Vec::new();
+    for jobs in (1..=cores).filter(|&j| j == 1 || j == cores) {
+        let j = jobs.to_string();
+        let mut args = vec!["replay"];
+        args.extend(logs.iter().map(String::as_str));
+        args.extend(["--jobs", j.as_str()]);
+        let walls: Vec<f64> = (0..REPS).map(|_| run(&new, &args).0).collect();
+        per_jobs.push((jobs, median(walls)));
+    }
+    println!("batch of {} logs (--jobs):", logs.len());
+    let one = per_jobs[0].1;
+    for (jobs, wall) in &per_jobs {
+        println!(
+            "  --jobs {jobs}: {wall:.3} s wall, {:.2}x the speed of --jobs 1",
+            one / wall
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
