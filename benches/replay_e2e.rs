@@ -26,8 +26,9 @@ fn run(exe: &Path, args: &[&str]) -> (f64, u64, u64) {
     assert_eq!(
         out.code,
         Some(0),
-        "{} {args:?} failed:\n{text}",
-        exe.display()
+        "{} {args:?} failed:\n{text}\n{}",
+        exe.display(),
+        String::from_utf8_lossy(&out.stderr)
     );
     // "… s), N IMU steps, …" (single log) or "…, N IMU steps in …" (batch line).
     let steps = text

@@ -20,7 +20,7 @@ use crate::filter::estimator::Counters;
 use crate::filter::Event;
 use crate::link::decode::DecodeStats;
 use crate::link::tlog::{ReadStats, TlogError, TlogReader, TlogWriter};
-use crate::link::wanted::decoder_wants;
+use crate::link::wanted::{decoder_wants, imu_clock_wants};
 use crate::output::OutputStream;
 use crate::pipeline::{Emitted, Pipeline};
 use crate::report::clock::{ClockLine, ClockSums};
@@ -149,18 +149,28 @@ pub fn replay_reader<R: Read>(
 }
 
 /// First pass: decode only, and fit the autopilot-time → receipt-time line through the IMU
-/// samples (the same samples, in the same order, as the replay proper will see).
+/// samples (the same samples, in the same order, as the replay proper will see). Once the
+/// first IMU sample and the first truth are in, only HEARTBEAT and IMU frames are decoded
+/// ([`imu_clock_wants`]); `tests/replay_fast.rs` checks the result against scoring the whole
+/// kept track.
 fn fit_clock<R: Read>(mut reader: TlogReader<R>, cfg: &Config) -> Option<ClockLine> {
     let mut pipeline = Pipeline::new(cfg, 0.0);
     let mut sums = ClockSums::default();
-    let mut truth = false;
+    let (mut imu, mut truth, mut narrowed) = (false, false, false);
     while let Some(rec) = reader.next_record() {
         for s in pipeline.decode(rec.rx_us, &rec.header, rec.msg) {
             match s.data {
-                SampleData::Imu(_) => sums.add(s.t_us, s.rx_us),
+                SampleData::Imu(_) => {
+                    sums.add(s.t_us, s.rx_us);
+                    imu = true;
+                }
                 SampleData::Truth(_) => truth = true,
                 _ => {}
             }
+        }
+        if imu && truth && !narrowed {
+            reader.set_only(imu_clock_wants);
+            narrowed = true;
         }
     }
     // No truth, nothing to score against.

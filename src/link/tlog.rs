@@ -174,6 +174,11 @@ impl<R: Read> TlogReader<R> {
         self
     }
 
+    /// Change the wanted ids from the next record on (see [`Self::only`]).
+    pub fn set_only(&mut self, wanted: fn(u32) -> bool) {
+        self.wanted = Some(wanted);
+    }
+
     /// Counters so far (final once the iterator returned `None`).
     pub fn stats(&self) -> &ReadStats {
         &self.stats

@@ -58,6 +58,13 @@ pub fn decoder_wants(msg_id: u32) -> bool {
     }
 }
 
+/// HEARTBEAT and the IMU messages: all a decoder needs, once it has placed its first IMU
+/// sample, to put later IMU samples on the same timeline (the primary IMU stream alone defines
+/// reboots from then on: `timeline`). A replay's clock-fit pass reads only these after that.
+pub fn imu_clock_wants(msg_id: u32) -> bool {
+    matches!(msg_id, 0 | 26 | 27 | 105 | 116 | 129)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
