@@ -41,7 +41,7 @@ fn run(exe: &Path, args: &[&str]) -> (f64, u64, u64) {
                 .parse::<u64>()
                 .ok()
         })
-        .last()
+        .next_back()
         .unwrap_or(0);
     (wall, out.peak_rss_kib, steps)
 }

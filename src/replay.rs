@@ -143,7 +143,7 @@ pub fn replay_reader<R: Read>(
         size,
         cfg,
         opts,
-        Scoring::Collect(Track::default()),
+        Scoring::Collect(Box::default()),
         Hooks::default(),
     )
 }
@@ -181,9 +181,17 @@ fn fit_clock<R: Read>(mut reader: TlogReader<R>, cfg: &Config) -> Option<ClockLi
 enum Scoring {
     Off,
     /// Keep everything, score at the end.
-    Collect(Track),
+    Collect(Box<Track>),
     /// Score on the fly.
     Stream(Box<ScoreStream>),
+}
+
+/// The output tlog, its message schedule, and the messages due after the current input.
+struct OutTlog {
+    writer: TlogWriter<BufWriter<File>>,
+    path: PathBuf,
+    outputs: OutputStream,
+    msgs: Vec<MavMessage>,
 }
 
 /// What takes the pipeline's output: files, scoring, events, the observer.
@@ -191,13 +199,7 @@ pub struct Sinks<'a> {
     csv: Option<(CsvWriter<BufWriter<File>>, PathBuf)>,
     csv_period_us: u64,
     next_csv_us: u64,
-    /// Output tlog, its message schedule, and the messages due after the current input.
-    out: Option<(
-        TlogWriter<BufWriter<File>>,
-        PathBuf,
-        OutputStream,
-        Vec<MavMessage>,
-    )>,
+    out: Option<OutTlog>,
     component_id: u8,
     scoring: Scoring,
     events: Vec<Event>,
@@ -224,12 +226,12 @@ impl<'a> Sinks<'a> {
             None => None,
         };
         let out = match &opts.out_tlog {
-            Some(p) => Some((
-                TlogWriter::new(BufWriter::new(File::create(p).map_err(write_err(p))?)),
-                p.clone(),
-                OutputStream::new(&cfg.output),
-                Vec::new(),
-            )),
+            Some(p) => Some(OutTlog {
+                writer: TlogWriter::new(BufWriter::new(File::create(p).map_err(write_err(p))?)),
+                path: p.clone(),
+                outputs: OutputStream::new(&cfg.output),
+                msgs: Vec::new(),
+            }),
             None => None,
         };
         Ok(Self {
@@ -254,9 +256,9 @@ impl<'a> Sinks<'a> {
 
     /// An input frame, copied verbatim into the output tlog.
     fn input_frame(&mut self, rx_us: u64, raw: &[u8]) {
-        if let Some((w, p, ..)) = self.out.as_mut() {
-            if let Err(e) = w.write_raw(rx_us, raw) {
-                self.io_err.get_or_insert((p.clone(), e));
+        if let Some(o) = self.out.as_mut() {
+            if let Err(e) = o.writer.write_raw(rx_us, raw) {
+                self.io_err.get_or_insert((o.path.clone(), e));
             }
         }
     }
@@ -282,8 +284,8 @@ impl<'a> Sinks<'a> {
                 if self.events.len() < MAX_KEPT_EVENTS {
                     self.events.push(ev.clone());
                 }
-                if let Some((.., outputs, msgs)) = self.out.as_mut() {
-                    outputs.on_event(ev, msgs);
+                if let Some(o) = self.out.as_mut() {
+                    o.outputs.on_event(ev, &mut o.msgs);
                 }
             }
             Emitted::Estimate(est) => {
@@ -301,8 +303,8 @@ impl<'a> Sinks<'a> {
                     self.estimates_written += 1;
                     self.next_csv_us = crate::output::next_multiple(est.t_us, self.csv_period_us);
                 }
-                if let Some((.., outputs, msgs)) = self.out.as_mut() {
-                    outputs.on_estimate(est, msgs);
+                if let Some(o) = self.out.as_mut() {
+                    o.outputs.on_estimate(est, &mut o.msgs);
                 }
             }
         }
@@ -311,21 +313,21 @@ impl<'a> Sinks<'a> {
     /// After an input: write the messages it made due (stamped with its receive time), and
     /// report the first write error.
     fn after_input(&mut self, rx_us: u64, autopilot_sysid: Option<u8>) -> Result<(), ReplayError> {
-        if let Some((w, p, _, msgs)) = self.out.as_mut() {
+        if let Some(o) = self.out.as_mut() {
             if let Some(sys) = autopilot_sysid {
                 let header = MavHeader {
                     system_id: sys.into(),
                     component_id: self.component_id,
                     sequence: 0,
                 };
-                for m in msgs.iter() {
+                for m in &o.msgs {
                     self.messages_out += 1;
-                    if let Err(e) = w.write_numbered(rx_us, &header, m) {
-                        self.io_err.get_or_insert((p.clone(), e));
+                    if let Err(e) = o.writer.write_numbered(rx_us, &header, m) {
+                        self.io_err.get_or_insert((o.path.clone(), e));
                     }
                 }
             }
-            msgs.clear();
+            o.msgs.clear();
         }
         match self.io_err.take() {
             Some((path, source)) => Err(ReplayError::Write { path, source }),
@@ -338,12 +340,12 @@ impl<'a> Sinks<'a> {
         if let Some((c, p)) = self.csv.as_mut() {
             c.flush().map_err(write_err(p))?;
         }
-        if let Some((w, p, ..)) = self.out.as_mut() {
-            w.flush().map_err(write_err(p))?;
+        if let Some(o) = self.out.as_mut() {
+            o.writer.flush().map_err(write_err(&o.path))?;
         }
         let track = match self.scoring {
             Scoring::Off => Track::default(),
-            Scoring::Collect(t) => t,
+            Scoring::Collect(t) => *t,
             Scoring::Stream(st) => Track {
                 streamed: st.finish(),
                 ..Track::default()

@@ -16,23 +16,23 @@ use mavlink::dialects::ardupilotmega::{
 use mavlink::{MavHeader, Message};
 use std::path::{Path, PathBuf};
 
-const LOGS: [&str; 10] = [
-    "box.tlog",
-    "ap47-box.tlog",
-    "ap47-fig8-noisy.tlog",
-    "px4-box2.tlog",
-    "fig8.tlog",
-    "gpsglitch.tlog",
-    "noisy-box.tlog",
-    "static.tlog",
-    "px4-box.tlog",
-    "px4-static.tlog",
-];
-
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data")
         .join(name)
+}
+
+/// Every log the golden digest table lists (tests/golden_replay.rs).
+fn shared_logs() -> Vec<String> {
+    let text = std::fs::read_to_string(data("golden/replay_digests.txt")).expect("golden table");
+    let mut logs: Vec<String> = text
+        .lines()
+        .filter_map(|l| l.split(' ').next())
+        .map(str::to_owned)
+        .collect();
+    logs.dedup();
+    assert!(logs.len() >= 10, "{logs:?}");
+    logs
 }
 
 #[test]
@@ -40,7 +40,8 @@ fn fast_streamed_replay_equals_the_checked_collected_one_on_every_log() {
     let dir = std::env::temp_dir().join(format!("mavins-fast-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let cfg = Config::default();
-    for name in LOGS {
+    for name in shared_logs() {
+        let name = name.as_str();
         let fast_csv = dir.join(format!("{name}.fast.csv"));
         let full_csv = dir.join(format!("{name}.full.csv"));
         let opts = |csv: &Path| ReplayOptions {

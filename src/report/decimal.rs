@@ -58,11 +58,17 @@ pub fn push_fixed(out: &mut Vec<u8>, v: f64, prec: usize) {
     } else {
         None
     };
-    let Some(n) = n else {
-        let _ = write!(out, "{v:.prec$}");
-        return;
-    };
-    if v.is_sign_negative() {
+    match n {
+        Some(n) => push_scaled(out, v.is_sign_negative(), n, prec),
+        None => {
+            let _ = write!(out, "{v:.prec$}");
+        }
+    }
+}
+
+/// Append the sign, then `n` / 10^prec with `prec` decimals.
+fn push_scaled(out: &mut Vec<u8>, negative: bool, n: u64, prec: usize) {
+    if negative {
         out.push(b'-');
     }
     let unit = POW10[prec] as u64;
@@ -76,15 +82,7 @@ pub fn push_fixed(out: &mut Vec<u8>, v: f64, prec: usize) {
 /// Append `v` as `format!("{v:.prec$e}")` would (prec ≤ 12).
 pub fn push_exp(out: &mut Vec<u8>, v: f64, prec: usize) {
     if let Some((n, e)) = exp_digits(v.abs(), prec) {
-        if v.is_sign_negative() {
-            out.push(b'-');
-        }
-        let unit = POW10[prec] as u64;
-        push_uint(out, n / unit);
-        if prec > 0 {
-            out.push(b'.');
-            push_digits(out, n % unit, prec);
-        }
+        push_scaled(out, v.is_sign_negative(), n, prec);
         out.push(b'e');
         if e < 0 {
             out.push(b'-');

@@ -54,19 +54,19 @@ impl RmseSums {
     fn add(&mut self, r: &ErrRow) {
         self.n += 1;
         let v = [r.roll, r.pitch, r.yaw, r.horiz, r.vert, r.vel_h, r.vel_d];
-        for i in 0..7 {
-            if v[i].is_finite() {
-                self.sum[i] += v[i] * v[i];
-                self.cnt[i] += 1;
+        for ((x, sum), cnt) in v.iter().zip(&mut self.sum).zip(&mut self.cnt) {
+            if x.is_finite() {
+                *sum += x * x;
+                *cnt += 1;
             }
         }
     }
 
     fn rmse(&self) -> Rmse {
         let mut values = [f64::NAN; 7];
-        for i in 0..7 {
-            if self.cnt[i] > 0 {
-                values[i] = (self.sum[i] / self.cnt[i] as f64).sqrt();
+        for ((v, sum), cnt) in values.iter_mut().zip(self.sum).zip(self.cnt) {
+            if cnt > 0 {
+                *v = (sum / cnt as f64).sqrt();
             }
         }
         Rmse { n: self.n, values }
@@ -213,7 +213,9 @@ pub fn score(track: &Track) -> Option<Score> {
     stream.finish()
 }
 
-/// An item waiting for the truth around its receipt time.
+/// An item waiting for the truth around its receipt time. Only the few items within a clock
+/// residual of the newest truth wait at a time, so the estimate's size in every slot is cheap.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy)]
 enum Item {
     Estimate(EstRow),

@@ -14,6 +14,8 @@ pub struct Finished {
 }
 
 /// Run `cmd` to completion.
+// The child is reaped by `wait4` below (std's `wait` would not give its rusage).
+#[allow(clippy::zombie_processes)]
 pub fn run_with_peak_rss(cmd: &mut Command) -> Finished {
     use std::io::Read;
     let mut child = cmd
