@@ -12,7 +12,7 @@ use anyhow::Context;
 use mavins::daemon::Endpoint;
 use mavins::estimate::Estimate;
 use mavins::filter::FilterKind;
-use mavins::replay::{replay_file_observed, ReplayOptions};
+use mavins::replay::{replay_file_with, Hooks, ReplayOptions};
 use mavins::report::score::{score, Rmse, Score, RMSE_COLUMNS};
 use mavins::report::series::SeriesCollector;
 use mavins::simrun::compare::{compare, markdown, CompareOptions};
@@ -116,12 +116,17 @@ fn run_fast(a: &Args, cfg: &mavins::config::Config, path: &std::path::Path) -> a
     };
     // The estimator's events are printed as they happen (see `init_logging`).
     let mut series = SeriesCollector::new();
-    let res = replay_file_observed(path, cfg, &opts, &mut |em| {
+    let mut observe = |em: &mavins::pipeline::Emitted<'_>| {
         if a.report.is_some() {
             series.push(em)
         }
-    })
-    .with_context(|| format!("replaying {}", path.display()))?;
+    };
+    let hooks = Hooks {
+        observer: Some(&mut observe),
+        ..Hooks::default()
+    };
+    let res = replay_file_with(path, cfg, &opts, hooks)
+        .with_context(|| format!("replaying {}", path.display()))?;
     println!(
         "{} seed {}: {:.1} s of flight, {} frames written to {}, {} IMU steps, {} events",
         sim.scenario,
@@ -249,7 +254,12 @@ fn run_udp(a: &Args, cfg: mavins::config::Config) -> anyhow::Result<()> {
             let mut series = SeriesCollector::new();
             // The replay repeats the flight's events: they were printed already.
             QUIET.store(true, Ordering::Relaxed);
-            let res = replay_file_observed(rec, &cfg, &opts, &mut |em| series.push(em))
+            let mut observe = |em: &mavins::pipeline::Emitted<'_>| series.push(em);
+            let hooks = Hooks {
+                observer: Some(&mut observe),
+                ..Hooks::default()
+            };
+            let res = replay_file_with(rec, &cfg, &opts, hooks)
                 .with_context(|| format!("replaying the recording {}", rec.display()));
             QUIET.store(false, Ordering::Relaxed);
             res?;

@@ -15,7 +15,7 @@
 
 use super::clock::ClockFit;
 use super::score::truth_at_within;
-use super::track::{AutopilotPos, EstRow, TruthRow};
+use super::track::{AutopilotPos, EstRow, ScoredSample, TruthRow};
 use crate::estimate::{AidKind, AidStatus, Estimate};
 use crate::filter::{Event, Severity};
 use crate::ins::earth::ned_offset;
@@ -244,9 +244,12 @@ impl SeriesCollector {
                     vel_ned: Vector3::repeat(f64::NAN),
                 });
             }
-            SampleData::Truth(t) => {
+            SampleData::Truth(_) => {
                 let last = self.truth.rows().last().map(|l| l.rx_us);
-                if let Some(row) = TruthRow::of(s.rx_us, t, last) {
+                if let Some(ScoredSample::Truth(row)) = ScoredSample::of(s) {
+                    if last.is_some_and(|l| l > row.rx_us) {
+                        return;
+                    }
                     self.reference_from(row.lat_rad, row.lon_rad, row.alt_msl_m);
                     self.truth.push(row);
                 }
@@ -268,7 +271,7 @@ impl SeriesCollector {
 
     fn estimate(&mut self, e: &Estimate) {
         self.reference_from(e.lat_rad, e.lon_rad, e.alt_msl_m);
-        self.estimates.push(EstRow::from(e));
+        self.estimates.push(EstRow::of(e));
         // A source's status changes time only when a new measurement of it was processed.
         for k in AidKind::ALL {
             let a = &e.aid[k.index()];

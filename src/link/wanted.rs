@@ -1,0 +1,108 @@
+//! The message ids the decoder turns into samples (or needs to learn the autopilot): the
+//! `ardupilotmega` ids of every message [`super::decode::Decoder`] matches on. A replay that
+//! writes no output tlog steps over every other frame by its length, without a checksum or a
+//! payload decode (see [`super::tlog::TlogReader::only`]).
+//!
+//! Keep this list in step with the decoder's `match`: `tests/replay_fast.rs` feeds every other
+//! message of the dialect to a decoder and checks it yields nothing, and replays every shared log
+//! both ways to the same bytes.
+
+/// Ids (<https://mavlink.io/en/messages/common.html>, `ardupilotmega.xml`) of the messages the
+/// decoder reads, in id order.
+pub const DECODER_IDS: [u32; 19] = [
+    0,    // HEARTBEAT: which system is the autopilot, and which firmware
+    24,   // GPS_RAW_INT
+    26,   // SCALED_IMU
+    27,   // RAW_IMU
+    29,   // SCALED_PRESSURE
+    30,   // ATTITUDE (the autopilot's own, for scoring)
+    33,   // GLOBAL_POSITION_INT (the autopilot's own, for scoring)
+    102,  // VISION_POSITION_ESTIMATE
+    105,  // HIGHRES_IMU
+    106,  // OPTICAL_FLOW_RAD
+    108,  // SIM_STATE (truth)
+    115,  // HIL_STATE_QUATERNION (truth)
+    116,  // SCALED_IMU2
+    129,  // SCALED_IMU3
+    132,  // DISTANCE_SENSOR
+    164,  // SIMSTATE (truth)
+    232,  // GPS_INPUT
+    331,  // ODOMETRY
+    9000, // WHEEL_DISTANCE
+];
+
+/// Ids below this are answered from a bit table, the rest from the list.
+const TABLE_IDS: usize = 512;
+
+/// One bit per id below `TABLE_IDS`: set for the decoder's ids.
+const TABLE: [u64; TABLE_IDS / 64] = {
+    let mut t = [0_u64; TABLE_IDS / 64];
+    let mut i = 0;
+    while i < DECODER_IDS.len() {
+        let id = DECODER_IDS[i] as usize;
+        if id < TABLE_IDS {
+            t[id / 64] |= 1 << (id % 64);
+        }
+        i += 1;
+    }
+    t
+};
+
+/// Does the decoder read messages with this id?
+pub fn decoder_wants(msg_id: u32) -> bool {
+    let id = msg_id as usize;
+    if id < TABLE_IDS {
+        TABLE[id / 64] & (1 << (id % 64)) != 0
+    } else {
+        DECODER_IDS.binary_search(&msg_id).is_ok()
+    }
+}
+
+/// HEARTBEAT and the IMU messages: all a decoder needs, once it has placed its first IMU
+/// sample, to put later IMU samples on the same timeline (the primary IMU stream alone defines
+/// reboots from then on: `timeline`). A replay's clock-fit pass reads only these after that.
+pub fn imu_clock_wants(msg_id: u32) -> bool {
+    matches!(msg_id, 0 | 26 | 27 | 105 | 116 | 129)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_are_sorted_unique_and_name_the_decoders_messages() {
+        assert!(DECODER_IDS.windows(2).all(|w| w[0] < w[1]));
+        use mavlink::dialects::ardupilotmega::MavMessage;
+        use mavlink::Message;
+        let names: Vec<&str> = DECODER_IDS
+            .iter()
+            .map(|&id| MavMessage::default_message_from_id(id).map_or("?", |m| m.message_name()))
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "HEARTBEAT",
+                "GPS_RAW_INT",
+                "SCALED_IMU",
+                "RAW_IMU",
+                "SCALED_PRESSURE",
+                "ATTITUDE",
+                "GLOBAL_POSITION_INT",
+                "VISION_POSITION_ESTIMATE",
+                "HIGHRES_IMU",
+                "OPTICAL_FLOW_RAD",
+                "SIM_STATE",
+                "HIL_STATE_QUATERNION",
+                "SCALED_IMU2",
+                "SCALED_IMU3",
+                "DISTANCE_SENSOR",
+                "SIMSTATE",
+                "GPS_INPUT",
+                "ODOMETRY",
+                "WHEEL_DISTANCE"
+            ]
+        );
+        let table: Vec<u32> = (0..20_000).filter(|&id| decoder_wants(id)).collect();
+        assert_eq!(table, DECODER_IDS);
+    }
+}
