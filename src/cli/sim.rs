@@ -317,8 +317,8 @@ pub fn init_logging() {
         .try_init();
 }
 
-/// Where `Estimator` logs its events (each with a `t_s` field, autopilot seconds).
-const ESTIMATOR_TARGET: &str = "mavins::filter::estimator";
+/// Where the estimator logs its events (each with a `t_s` field, autopilot seconds).
+const ESTIMATOR_TARGET: &str = mavins::filter::events::LOG_TARGET;
 
 /// Prints the estimator's events on stdout, between the lines of the error table.
 struct EventLines;

@@ -15,7 +15,7 @@
 //! This module imports nothing of aiding/, align.rs or estimator.rs: they sit above it.
 
 use super::config::{FilterConfig, FilterKind};
-use super::events::{Event, Severity};
+use super::events::{Event, Severity, LOG_TARGET};
 use super::fuse::record_status;
 use super::history::History;
 use super::nominal::Nominal;
@@ -248,10 +248,12 @@ impl FilterCore {
     pub(crate) fn event(&mut self, t_us: u64, severity: Severity, text: String) {
         match severity {
             Severity::Critical | Severity::Error => {
-                tracing::error!(t_s = t_us as f64 * 1e-6, "{text}")
+                tracing::error!(target: LOG_TARGET, t_s = t_us as f64 * 1e-6, "{text}")
             }
-            Severity::Warning => tracing::warn!(t_s = t_us as f64 * 1e-6, "{text}"),
-            _ => tracing::info!(t_s = t_us as f64 * 1e-6, "{text}"),
+            Severity::Warning => {
+                tracing::warn!(target: LOG_TARGET, t_s = t_us as f64 * 1e-6, "{text}")
+            }
+            _ => tracing::info!(target: LOG_TARGET, t_s = t_us as f64 * 1e-6, "{text}"),
         }
         self.events.push(Event {
             t_us,
