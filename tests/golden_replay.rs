@@ -57,7 +57,6 @@ fn digests(name: &str) -> Vec<(String, String)> {
             csv_rate_hz: 50.0,
             csv: Some(csv.clone()),
             out_tlog: Some(out.clone()),
-            ..Default::default()
         },
     )
     .unwrap_or_else(|e| panic!("{name}: {e}"));

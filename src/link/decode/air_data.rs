@@ -1,0 +1,142 @@
+//! Air data and compass: SCALED_PRESSURE → `Baro`; the magnetometer fields of the IMU messages
+//! (RAW_IMU, SCALED_IMU*, HIGHRES_IMU, decoded in [`super::imu`]) → `Mag`.
+//!
+//! | message | fields | conversion |
+//! |---|---|---|
+//! | SCALED_PRESSURE (29) | press_abs hPa, temperature cdegC, `time_boot_ms` | × 100 → Pa, × 0.01 → °C; age per sender (`baro_age_us`) |
+//! | RAW_IMU / SCALED_IMU* mag | mGauss (all three 0: no compass yet) | × 1e-3 → gauss (`raw_imu_mag_scale` for RAW_IMU) |
+//! | HIGHRES_IMU mag | gauss (PX4); mGauss × 1000 (ArduPilot, tests/data README) | × 1 / × `highres_mag_scale_ardupilot` |
+//!
+//! HIGHRES_IMU `abs_pressure` is not used (PX4 fills it in Pa although the spec says hPa).
+
+use mavlink::dialects::ardupilotmega::{HIGHRES_IMU_DATA, SCALED_PRESSURE_DATA};
+
+use super::ctx::Ctx;
+use super::units::v3;
+use super::{AutopilotKind, DecodeConfig};
+use crate::sample::{Baro, Mag, SampleData};
+
+/// HIGHRES_IMU `fields_updated` bits of the magnetometer (XMAG | YMAG | ZMAG).
+const HIGHRES_MAG_BITS: u16 = 0x1C0;
+
+/// SCALED_PRESSURE (29): absolute pressure and temperature, stamped with the sender's baro age.
+pub fn scaled_pressure(ctx: &mut Ctx, d: &SCALED_PRESSURE_DATA) {
+    let Some(t) = ctx.place((29, 0), u64::from(d.time_boot_ms) * 1000) else {
+        return;
+    };
+    let b = Baro {
+        pressure_pa: f64::from(d.press_abs) * 100.0,
+        temperature_c: Some(f64::from(d.temperature) * 0.01),
+        age_us: baro_age_us(ctx.cfg(), ctx.kind()),
+    };
+    ctx.push(t, 0, SampleData::Baro(b));
+}
+
+/// Age of SCALED_PRESSURE's height at its stamp, µs, per sender (`[decode] baro_delay_*_ms`).
+pub fn baro_age_us(cfg: &DecodeConfig, kind: Option<AutopilotKind>) -> u64 {
+    let delay_ms = match kind {
+        Some(AutopilotKind::ArduPilot) => cfg.baro_delay_ardupilot_ms,
+        Some(AutopilotKind::Px4) => cfg.baro_delay_px4_ms,
+        _ => cfg.baro_delay_other_ms,
+    };
+    (delay_ms.max(0.0) * 1e3) as u64
+}
+
+/// RAW_IMU / SCALED_IMU* mag counts → gauss; `None` when all three are zero (ArduPilot: no
+/// compass yet).
+pub fn mag_counts(m: [i16; 3], scale: f64) -> Option<Mag> {
+    (m != [0, 0, 0]).then(|| Mag {
+        field_gauss: v3(m[0], m[1], m[2]) * scale,
+    })
+}
+
+/// HIGHRES_IMU mag → gauss, `None` when `fields_updated` says no new mag sample went in.
+/// PX4: gauss, mag bits set only when a new mag sample went in; ArduPilot: mGauss × 1000 with
+/// every bit always set (tests/data README).
+pub fn highres_mag(
+    kind: Option<AutopilotKind>,
+    cfg: &DecodeConfig,
+    d: &HIGHRES_IMU_DATA,
+) -> Option<Mag> {
+    let scale = match kind {
+        Some(AutopilotKind::ArduPilot) => cfg.highres_mag_scale_ardupilot,
+        _ => 1.0,
+    };
+    let updated = d.fields_updated.bits() & HIGHRES_MAG_BITS != 0;
+    updated.then(|| Mag {
+        field_gauss: v3(d.xmag, d.ymag, d.zmag) * scale,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testing::{ardupilot_decoder, from_autopilot, only, px4_decoder};
+    use super::*;
+    use mavlink::dialects::ardupilotmega::MavMessage;
+
+    fn baro_msg() -> MavMessage {
+        MavMessage::SCALED_PRESSURE(SCALED_PRESSURE_DATA {
+            time_boot_ms: 1000,
+            press_abs: 1013.25,
+            press_diff: 0.0,
+            temperature: 2000,
+            temperature_press_diff: 0,
+        })
+    }
+
+    #[test]
+    fn scaled_pressure_is_hpa_and_cdeg_with_the_senders_age() {
+        let mut d = px4_decoder();
+        let s = from_autopilot(&mut d, 0, baro_msg());
+        let SampleData::Baro(b) = only(&s) else {
+            panic!("not baro")
+        };
+        // 1013.25 hPa = 101 325 Pa (ISA sea level); 2000 cdegC = 20 °C.
+        assert!((b.pressure_pa - 101_325.0).abs() < 0.01);
+        assert_eq!(b.temperature_c, Some(20.0));
+        assert_eq!(b.age_us, 0, "PX4 does not filter its baro");
+        assert_eq!(s[0].t_us, 1_000_000);
+        // ArduPilot's SCALED_PRESSURE is its filtered baro: 60 ms old by default.
+        let mut ap = ardupilot_decoder();
+        let s = from_autopilot(&mut ap, 0, baro_msg());
+        let SampleData::Baro(b) = only(&s) else {
+            panic!("not baro")
+        };
+        assert_eq!(b.age_us, 60_000);
+    }
+
+    #[test]
+    fn baro_age_per_sender_and_never_negative() {
+        let cfg = DecodeConfig {
+            baro_delay_other_ms: 12.5,
+            baro_delay_px4_ms: -3.0,
+            ..DecodeConfig::default()
+        };
+        assert_eq!(baro_age_us(&cfg, Some(AutopilotKind::Other(3))), 12_500);
+        assert_eq!(baro_age_us(&cfg, None), 12_500);
+        assert_eq!(baro_age_us(&cfg, Some(AutopilotKind::Px4)), 0);
+        assert_eq!(baro_age_us(&cfg, Some(AutopilotKind::ArduPilot)), 60_000);
+    }
+
+    #[test]
+    fn mag_counts_zero_means_no_compass() {
+        assert!(mag_counts([0, 0, 0], 1e-3).is_none());
+        let m = mag_counts([573, 0, -1], 1e-3).expect("mag");
+        assert!((m.field_gauss - v3(0.573, 0.0, -0.001)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn ardupilot_highres_mag_is_scaled_from_milligauss_times_1000() {
+        // ArduPilot's HIGHRES_IMU mag holds mGauss × 1000 (tests/data README): 573 000 → 0.573 G.
+        let d = HIGHRES_IMU_DATA {
+            xmag: 573_000.0,
+            fields_updated: mavlink::dialects::ardupilotmega::HighresImuUpdatedFlags::all(),
+            ..Default::default()
+        };
+        let cfg = DecodeConfig::default();
+        let ap = highres_mag(Some(AutopilotKind::ArduPilot), &cfg, &d).expect("mag");
+        assert!((ap.field_gauss.x - 0.573).abs() < 1e-9);
+        let px4 = highres_mag(Some(AutopilotKind::Px4), &cfg, &d).expect("mag");
+        assert_eq!(px4.field_gauss.x, 573_000.0, "PX4 sends gauss: taken as is");
+    }
+}
