@@ -1,11 +1,17 @@
 //! The TOML configuration: one table per part of the product. Every setting has a default;
 //! a file need only name what it changes. `mavins config --print-default` prints the full,
 //! commented default (`config_default.toml`, checked against these defaults by a test).
+//!
+//! Each table's type lives with the part it configures (`filter::FilterConfig`,
+//! `link::decode::DecodeConfig`, `output::OutputConfig`), except `[daemon]`'s, which lives here in
+//! `config/daemon.rs`: the daemon consumes the whole [`Config`], so `config` must not import it.
 
-use crate::daemon::DaemonConfig;
+pub mod daemon;
+
 use crate::filter::FilterConfig;
 use crate::link::decode::DecodeConfig;
 use crate::output::OutputConfig;
+pub use daemon::DaemonConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 

@@ -25,4 +25,5 @@ pub mod pipeline;
 pub mod replay;
 pub mod report;
 pub mod sample;
+#[cfg(feature = "sim")]
 pub mod simrun;

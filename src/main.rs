@@ -1,4 +1,5 @@
 //! The `mavins` command line: each subcommand's arguments and body live in `cli/<name>.rs`.
+//! `mavins sim` exists with the `sim` cargo feature (on by default).
 
 mod cli;
 
@@ -31,6 +32,7 @@ enum Command {
     Config(cli::config::Args),
     /// The built-in simulated vehicle and mavins together over loopback UDP, scored against truth
     /// (--tlog FILE: fast mode; --compare: the scenario × filter RMSE table).
+    #[cfg(feature = "sim")]
     Sim(Box<cli::sim::Args>),
 }
 
@@ -43,6 +45,7 @@ fn main() -> anyhow::Result<()> {
         Command::Calibrate(a) => cli::calibrate::run(a),
         Command::Run(a) => cli::run::run(a),
         Command::Config(a) => cli::config::run(a),
+        #[cfg(feature = "sim")]
         Command::Sim(a) => cli::sim::run(*a),
     }
 }

@@ -6,4 +6,5 @@ pub mod inspect;
 pub mod logging;
 pub mod replay;
 pub mod run;
+#[cfg(feature = "sim")]
 pub mod sim;

@@ -8,14 +8,15 @@
 //!   clock, autopilot liveness, the periodic status line.
 //! - [`streams`]: SET_MESSAGE_INTERVAL requests, their COMMAND_ACKs, the rates actually received.
 //! - [`record`]: `--record` tlog of every frame in and out; [`summary`]: the end-of-session report;
-//!   [`config`]: `[daemon]` settings; [`latency`]: receive-to-send latency histogram.
+//!   [`DaemonConfig`]: `[daemon]` settings (defined in `config/daemon.rs`, beside the other
+//!   tables, so that `config` need not import the daemon); [`latency`]: receive-to-send latency
+//!   histogram.
 //!
 //! Library use (tests, `mavins sim`): [`Daemon::bind`] opens the links (port 0 allowed; the bound
 //! addresses are in [`Daemon::local_addrs`]) and hands out a [`tokio::sync::watch`] receiver of the
 //! latest estimate; [`Daemon::run`] runs until the shutdown future resolves and returns the
 //! [`SessionSummary`]. [`run`] does both.
 
-pub mod config;
 pub mod connection;
 pub mod framing;
 pub mod latency;
@@ -31,7 +32,7 @@ use std::time::Instant;
 
 use tokio::sync::{mpsc, watch};
 
-pub use config::DaemonConfig;
+pub use crate::config::DaemonConfig;
 pub use connection::{ConnectionError, Endpoint};
 pub use summary::SessionSummary;
 

@@ -15,8 +15,8 @@ use mavlink::dialects::ardupilotmega::{
     MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA,
 };
 
-use super::config::DaemonConfig;
 use super::DaemonEvent;
+use crate::config::DaemonConfig;
 use crate::filter::Severity;
 use crate::link::decode::ImuStream;
 
