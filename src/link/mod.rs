@@ -8,6 +8,9 @@
 //!   counts what it skipped in [`tlog::ReadStats`]) and writer.
 //! - [`decode`]: [`decode::Decoder`] turns messages from the autopilot into SI-unit samples on one
 //!   monotonic boot-time timeline; learns the autopilot from HEARTBEAT and ignores other senders.
+//!   One file per message family (`decode/imu.rs`, `gnss.rs`, `air_data.rs`, `aiding.rs`,
+//!   `autopilot.rs`, `truth.rs`), each with its units; another log format's decoder (DataFlash)
+//!   goes beside it as its own module here.
 //! - [`covariance`]: MAVLink covariance array layouts (upper triangle / full, row-major).
 //! - [`timeline`]: the autopilot-clock → monotonic-timeline mapping (reboot detection).
 //! - [`encode`]: an estimate → the output messages (covariance messages, ODOMETRY,

@@ -1,5 +1,6 @@
 //! `mavins sim`: the built-in simulated vehicle (`mavins-sitl`) and the estimator together, scored
-//! against the vehicle's exact truth.
+//! against the vehicle's exact truth. Built with the cargo feature `sim` (on by default; the
+//! `mod` line in `lib.rs` carries the gate).
 //!
 //! - [`live`]: the vehicle streams over real loopback UDP into the `mavins run` daemon
 //!   ([`crate::daemon::Daemon`], the same session as beside a real autopilot), which sends its
