@@ -8,7 +8,7 @@
 
 pub mod daemon;
 
-use crate::filter::FilterConfig;
+use crate::filter::{Delays, FilterConfig};
 use crate::link::decode::DecodeConfig;
 use crate::output::OutputConfig;
 pub use daemon::DaemonConfig;
@@ -20,6 +20,8 @@ use std::path::{Path, PathBuf};
 pub struct Config {
     /// The estimator: noise densities, aiding floors, gates, delays.
     pub filter: FilterConfig,
+    /// Sensor delays, the one timing table: how old each sensor's reading is at its stamp.
+    pub delays: Delays,
     /// MAVLink decoding: sender units, which system and IMU stream to use.
     pub decode: DecodeConfig,
     /// The outgoing stream: message rates and our component id.

@@ -3,7 +3,7 @@
 //!
 //! | message | fields | conversion |
 //! |---|---|---|
-//! | SCALED_PRESSURE (29) | press_abs hPa, temperature cdegC, `time_boot_ms` | × 100 → Pa, × 0.01 → °C; age per sender (`baro_age_us`) |
+//! | SCALED_PRESSURE (29) | press_abs hPa, temperature cdegC, `time_boot_ms` | × 100 → Pa, × 0.01 → °C; age per sender (`[delays] baro_*_ms`) |
 //! | RAW_IMU / SCALED_IMU* mag | mGauss (all three 0: no compass yet) | × 1e-3 → gauss (`raw_imu_mag_scale` for RAW_IMU) |
 //! | HIGHRES_IMU mag | gauss (PX4); mGauss × 1000 (ArduPilot, tests/data README) | × 1 / × `highres_mag_scale_ardupilot` |
 //!
@@ -14,6 +14,7 @@ use mavlink::dialects::ardupilotmega::{HIGHRES_IMU_DATA, SCALED_PRESSURE_DATA};
 use super::ctx::Ctx;
 use super::units::v3;
 use super::{AutopilotKind, DecodeConfig};
+use crate::filter::timing::Delays;
 use crate::sample::{Baro, Mag, SampleData};
 
 /// HIGHRES_IMU `fields_updated` bits of the magnetometer (XMAG | YMAG | ZMAG).
@@ -32,14 +33,15 @@ pub fn scaled_pressure(ctx: &mut Ctx, d: &SCALED_PRESSURE_DATA) {
     ctx.push(t, 0, SampleData::Baro(b));
 }
 
-/// Age of SCALED_PRESSURE's height at its stamp, µs, per sender (`[decode] baro_delay_*_ms`).
+/// Age of SCALED_PRESSURE's height at its stamp, µs, per sender (`[delays] baro_*_ms`).
 pub fn baro_age_us(cfg: &DecodeConfig, kind: Option<AutopilotKind>) -> u64 {
+    let delays = &cfg.delays;
     let delay_ms = match kind {
-        Some(AutopilotKind::ArduPilot) => cfg.baro_delay_ardupilot_ms,
-        Some(AutopilotKind::Px4) => cfg.baro_delay_px4_ms,
-        _ => cfg.baro_delay_other_ms,
+        Some(AutopilotKind::ArduPilot) => delays.baro_ardupilot_ms,
+        Some(AutopilotKind::Px4) => delays.baro_px4_ms,
+        _ => delays.baro_other_ms,
     };
-    (delay_ms.max(0.0) * 1e3) as u64
+    Delays::us(delay_ms)
 }
 
 /// RAW_IMU / SCALED_IMU* mag counts → gauss; `None` when all three are zero (ArduPilot: no
@@ -107,11 +109,9 @@ mod tests {
 
     #[test]
     fn baro_age_per_sender_and_never_negative() {
-        let cfg = DecodeConfig {
-            baro_delay_other_ms: 12.5,
-            baro_delay_px4_ms: -3.0,
-            ..DecodeConfig::default()
-        };
+        let mut cfg = DecodeConfig::default();
+        cfg.delays.baro_other_ms = 12.5;
+        cfg.delays.baro_px4_ms = -3.0;
         assert_eq!(baro_age_us(&cfg, Some(AutopilotKind::Other(3))), 12_500);
         assert_eq!(baro_age_us(&cfg, None), 12_500);
         assert_eq!(baro_age_us(&cfg, Some(AutopilotKind::Px4)), 0);
