@@ -12,16 +12,43 @@
 //! scenario; the exact local gravity, Coriolis and transport terms enter the specific force in
 //! [`crate::truth`], so the body axes need not absorb them.
 //!
+//! In moving air ([`AirState`]): a copter's thrust must also cancel the body-frame drag of
+//! [`crate::air::DragModel`], so z_body = −(a − g − C_b^n f_drag)/|…|, solved by fixed-point
+//! iteration (f_drag depends on the attitude through v_rel,body; the map contracts because the
+//! drag changes slowly with tilt); a plane's flight-path frame follows the velocity relative to the
+//! air (v − w, so it crabs into a cross-wind and the sideslip relative to the air stays zero).
+//! Both blend in with [`AirState::airborne`]: on the ground the ground holds the vehicle.
+//!
 //! Body rates relative to NED are the derivative of this attitude, taken by a 5-point central
 //! stencil on the rotation vector of q(t)⁻¹ q(t+τ) (truncation O(τ⁴)).
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
+use crate::air::DragModel;
 use crate::path::{Kinematics, Path};
 
 /// Stencil step for the body-rate derivative, s: truncation ~τ⁴ ω⁵ ≈ 1e-12 rad/s, rounding
 /// ~1e-16/τ ≈ 1e-13 rad/s.
 const RATE_STEP_S: f64 = 2e-3;
+
+/// Most fixed-point iterations of the copter's lean into the drag (each contracts the error by
+/// ≲ 0.1 at the built-in flights' speeds, so ~15 reach the tolerance).
+const DRAG_ITERATIONS: usize = 60;
+/// Stop once an iteration turns the attitude by less than this, rad.
+const DRAG_TOLERANCE_RAD: f64 = 1e-14;
+
+/// The air at one instant, as the attitude model needs it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AirState {
+    /// Wind velocity, NED, m/s.
+    pub wind_ned: Vector3<f64>,
+    /// 0 on the ground … 1 in free flight ([`crate::air::AirModel::airborne`]).
+    pub airborne: f64,
+    /// Air density, kg/m³.
+    pub density_kg_m3: f64,
+    /// Multirotor drag, if modelled.
+    pub drag: Option<DragModel>,
+}
 
 fn from_axes(x: Vector3<f64>, y: Vector3<f64>, z: Vector3<f64>) -> UnitQuaternion<f64> {
     // Columns of C_b^n are the body axes resolved in NED.
@@ -35,7 +62,13 @@ pub fn copter_attitude(
     yaw_rad: f64,
     g_ref: &Vector3<f64>,
 ) -> UnitQuaternion<f64> {
-    let z = -(accel_ned - g_ref).normalize();
+    copter_attitude_from_thrust(&(accel_ned - g_ref), yaw_rad)
+}
+
+/// Copter attitude with body z along −`thrust_ned` (the thrust specific force, NED, m/s²) and
+/// the nose in the vertical plane of `yaw_rad`.
+fn copter_attitude_from_thrust(thrust_ned: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
+    let z = -thrust_ned.normalize();
     // x_b = y_c × z_b with y_c = (−sin ψ, cos ψ, 0): the nose stays in the vertical plane of the
     // heading, so the 3-2-1 Euler yaw is exactly ψ (as in PX4's thrust-vector-to-attitude).
     let y_c = Vector3::new(-yaw_rad.sin(), yaw_rad.cos(), 0.0);
@@ -45,11 +78,21 @@ pub fn copter_attitude(
 
 /// Plane attitude from the kinematics and reference gravity (NED, m/s²).
 pub fn plane_attitude(k: &Kinematics, g_ref: &Vector3<f64>) -> UnitQuaternion<f64> {
-    let v_h = k.vel_ned.xy().norm();
+    plane_attitude_along(&k.vel_ned, k.heading_rad, k, g_ref)
+}
+
+/// Plane attitude whose flight-path frame follows `vel_ned` (m/s) on course `course_rad`.
+fn plane_attitude_along(
+    vel_ned: &Vector3<f64>,
+    course_rad: f64,
+    k: &Kinematics,
+    g_ref: &Vector3<f64>,
+) -> UnitQuaternion<f64> {
+    let v_h = vel_ned.xy().norm();
     // Flight-path angle γ (positive climbing); 0 on the ground where v_D = 0.
-    let gamma = (-k.vel_ned.z).atan2(v_h);
+    let gamma = (-vel_ned.z).atan2(v_h);
     let (sg, cg) = gamma.sin_cos();
-    let (sp, cp) = k.heading_rad.sin_cos();
+    let (sp, cp) = course_rad.sin_cos();
     let x_f = Vector3::new(cg * cp, cg * sp, -sg);
     let z_ref = -(k.accel_ned - g_ref).normalize();
     let y_f = z_ref.cross(&x_f).normalize();
@@ -57,6 +100,57 @@ pub fn plane_attitude(k: &Kinematics, g_ref: &Vector3<f64>) -> UnitQuaternion<f6
     // Nose up by α about y: x_b = cos α x_f − sin α z_f, z_b = sin α x_f + cos α z_f.
     let (sa, ca) = k.aoa_rad.sin_cos();
     from_axes(x_f * ca - z_f * sa, y_f, x_f * sa + z_f * ca)
+}
+
+/// Copter attitude in moving air: the thrust balances a − g and the drag (module comment).
+pub fn copter_attitude_in_air(
+    k: &Kinematics,
+    g_ref: &Vector3<f64>,
+    air: &AirState,
+) -> UnitQuaternion<f64> {
+    let f_n = k.accel_ned - g_ref;
+    let mut q = copter_attitude_from_thrust(&f_n, k.heading_rad);
+    let Some(drag) = air.drag.filter(|_| air.airborne > 0.0) else {
+        return q;
+    };
+    let v_rel = k.vel_ned - air.wind_ned;
+    for _ in 0..DRAG_ITERATIONS {
+        let f_drag_b =
+            drag.specific_force_body(&(q.inverse() * v_rel), air.density_kg_m3) * air.airborne;
+        let next = copter_attitude_from_thrust(&(f_n - q * f_drag_b), k.heading_rad);
+        let step = next.angle_to(&q);
+        q = next;
+        if step < DRAG_TOLERANCE_RAD {
+            break;
+        }
+    }
+    q
+}
+
+/// Plane attitude in moving air: the flight-path frame follows v − airborne · w.
+pub fn plane_attitude_in_air(
+    k: &Kinematics,
+    g_ref: &Vector3<f64>,
+    air: &AirState,
+) -> UnitQuaternion<f64> {
+    if air.airborne <= 0.0 {
+        return plane_attitude(k, g_ref);
+    }
+    let v_air = k.vel_ned - air.wind_ned * air.airborne;
+    plane_attitude_along(&v_air, v_air.y.atan2(v_air.x), k, g_ref)
+}
+
+/// Attitude of a path's kinematics `k` in the air `air`.
+pub fn attitude_in_air(
+    path: &Path,
+    k: &Kinematics,
+    g_ref: &Vector3<f64>,
+    air: &AirState,
+) -> UnitQuaternion<f64> {
+    match path {
+        Path::Copter(_) => copter_attitude_in_air(k, g_ref, air),
+        Path::Plane(_) => plane_attitude_in_air(k, g_ref, air),
+    }
 }
 
 /// Attitude of a path at `t_s`.
@@ -71,8 +165,13 @@ pub fn attitude_at(path: &Path, t_s: f64, g_ref: &Vector3<f64>) -> UnitQuaternio
 /// Body rate relative to NED, ω_nb^b (body FRD, rad/s), as the time derivative of the attitude:
 /// q(t+τ) = q(t) ⊗ exp(ω τ / 2) to first order.
 pub fn body_rate_at(path: &Path, t_s: f64, g_ref: &Vector3<f64>) -> Vector3<f64> {
-    let q0 = attitude_at(path, t_s, g_ref);
-    let phi = |tau: f64| (q0.inverse() * attitude_at(path, t_s + tau, g_ref)).scaled_axis();
+    rate_of(|t| attitude_at(path, t, g_ref), t_s)
+}
+
+/// Body rate ω_nb^b (rad/s) of any smooth attitude history `att` at `t_s` (5-point stencil).
+pub fn rate_of(att: impl Fn(f64) -> UnitQuaternion<f64>, t_s: f64) -> Vector3<f64> {
+    let q0 = att(t_s);
+    let phi = |tau: f64| (q0.inverse() * att(t_s + tau)).scaled_axis();
     let h = RATE_STEP_S;
     (8.0 * (phi(h) - phi(-h)) - (phi(2.0 * h) - phi(-2.0 * h))) / (12.0 * h)
 }

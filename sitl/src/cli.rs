@@ -6,12 +6,14 @@ use std::path::PathBuf;
 
 use nalgebra::Vector2;
 
+use crate::air::DragModel;
 use crate::error::SitlError;
 use crate::faults::{Faults, GpsGlitch, SpoofRamp, TimeWindow};
 use crate::scenario::Scenario;
-use crate::sensors::NoiseProfile;
+use crate::sensors::{CompassErrors, NoiseProfile};
 use crate::simulator::{SimConfig, Simulator};
 use crate::udp::UdpOptions;
+use crate::wind::WindConfig;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct SimArgs {
@@ -57,6 +59,25 @@ pub struct SimArgs {
     /// Leave the earth rate out of the gyro and specific-force truth (like ArduPilot SITL)
     #[arg(long)]
     pub no_earth_rotation: bool,
+    /// Wind SPEED_MPS[,FROM_DEG[,GUST_MPS]]: mean speed, direction it blows from (° from north),
+    /// gust σ per horizontal axis; turns on multirotor drag (see --drag). Default: calm air
+    #[arg(long, value_parser = parse_wind)]
+    pub wind: Option<WindConfig>,
+    /// Multirotor drag: BCOEF_X,BCOEF_Y,MCOEF (kg/m², kg/m², 1/s, as EK3_DRAG_*), or off.
+    /// Default with --wind: 17.209,17.209,0.209 (ArduPilot SITL's quad); without: none
+    #[arg(long, value_parser = parse_drag)]
+    pub drag: Option<DragArg>,
+    /// Compass errors: calibrated (the noise preset's; default) or real (hard iron, soft iron
+    /// and motor interference of a real vehicle, uncorrected)
+    #[arg(long, default_value = "calibrated")]
+    pub compass: CompassErrors,
+}
+
+/// `--drag`: off, or the three coefficients.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DragArg {
+    Off,
+    Coefficients(DragModel),
 }
 
 fn numbers(s: &str, n: usize) -> Result<Vec<f64>, String> {
@@ -87,6 +108,42 @@ fn parse_glitch(s: &str) -> Result<GpsGlitch, String> {
     })
 }
 
+fn parse_wind(s: &str) -> Result<WindConfig, String> {
+    let n = s.split(',').count();
+    if !(1..=3).contains(&n) {
+        return Err(format!(
+            "expected SPEED_MPS[,FROM_DEG[,GUST_MPS]], got '{s}'"
+        ));
+    }
+    let v = numbers(s, n)?;
+    let w = WindConfig {
+        speed_mps: v[0],
+        from_deg: v.get(1).copied().unwrap_or(0.0),
+        gust_sigma_mps: v.get(2).copied().unwrap_or(0.0),
+        ..WindConfig::default()
+    };
+    if !w.is_valid() {
+        return Err(format!("wind speed and gust must be ≥ 0, got '{s}'"));
+    }
+    Ok(w)
+}
+
+fn parse_drag(s: &str) -> Result<DragArg, String> {
+    if s.trim().eq_ignore_ascii_case("off") {
+        return Ok(DragArg::Off);
+    }
+    let v = numbers(s, 3)?;
+    let d = DragModel {
+        bcoef_x: v[0],
+        bcoef_y: v[1],
+        mcoef: v[2],
+    };
+    if !d.is_valid() {
+        return Err(format!("drag coefficients must be ≥ 0, got '{s}'"));
+    }
+    Ok(DragArg::Coefficients(d))
+}
+
 fn parse_loss(s: &str) -> Result<TimeWindow, String> {
     let v = numbers(s, 2)?;
     window(v[0], v[1])
@@ -104,6 +161,13 @@ impl SimArgs {
     /// The simulator configuration these options describe.
     pub fn config(&self) -> SimConfig {
         let mut cfg = SimConfig::new(self.scenario, self.seed, self.noise);
+        cfg.sensors = cfg.sensors.with_compass(self.compass);
+        cfg.wind = self.wind;
+        cfg.drag = match (self.drag, self.wind) {
+            (Some(DragArg::Coefficients(d)), _) => Some(d),
+            (None, Some(_)) => Some(DragModel::default()),
+            (Some(DragArg::Off), _) | (None, None) => None,
+        };
         cfg.duration_s = self.duration;
         cfg.earth_rotation = !self.no_earth_rotation;
         cfg.transport_delay_s = self.transport_delay_ms * 1e-3;
@@ -163,5 +227,26 @@ mod tests {
         assert!(parse_loss("5,4").is_err());
         assert!(parse_spoof("0,10,NaN,1").is_err());
         assert!(parse_spoof("0,10,x,1").is_err());
+    }
+
+    #[test]
+    fn wind_and_drag_options_parse_and_reject_bad_input() {
+        let w = parse_wind("5").expect("speed only");
+        assert_eq!((w.speed_mps, w.from_deg, w.gust_sigma_mps), (5.0, 0.0, 0.0));
+        let w = parse_wind("4, 270, 1.5").expect("all three");
+        assert_eq!(
+            (w.speed_mps, w.from_deg, w.gust_sigma_mps),
+            (4.0, 270.0, 1.5)
+        );
+        assert!(parse_wind("-1").is_err());
+        assert!(parse_wind("1,2,3,4").is_err());
+        assert!(parse_wind("3,0,-1").is_err());
+        assert_eq!(parse_drag("OFF"), Ok(DragArg::Off));
+        assert!(matches!(
+            parse_drag("9.5,9.5,0.082"),
+            Ok(DragArg::Coefficients(d)) if d.bcoef_x == 9.5 && d.mcoef == 0.082
+        ));
+        assert!(parse_drag("1,2").is_err());
+        assert!(parse_drag("1,-2,3").is_err());
     }
 }

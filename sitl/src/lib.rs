@@ -3,8 +3,9 @@
 //!
 //! Layout: `smooth` (C⁴ progress ramps) → `path` (closed-form velocity/acceleration) →
 //! `scenario` (the built-in flights) → `attitude` + `truth` (exact, mutually consistent truth on
-//! WGS-84, `geo`). `error_model` (per-axis deterministic + stochastic errors) → `sensors` (IMU,
-//! GPS, baro, mag, attitude report; `atmosphere`, `magfield`) with `faults` injected into GPS.
+//! WGS-84, `geo`), leaning into the `wind` and multirotor drag (`air`) when the air moves.
+//! `error_model` (per-axis deterministic + stochastic errors) → `sensors` (IMU, GPS, baro, mag,
+//! pitot, attitude report; `atmosphere`, `magfield`) with `faults` injected into GPS.
 //! `messages` turns readings into MAVLink, `streams` schedules them and answers
 //! SET_MESSAGE_INTERVAL, `simulator` ties it together, `tlog` and `udp` are the two ways out.
 //!
@@ -18,6 +19,7 @@
 //! # Ok::<(), mavins_sitl::SitlError>(())
 //! ```
 
+pub mod air;
 pub mod atmosphere;
 pub mod attitude;
 pub mod cli;
@@ -36,15 +38,18 @@ pub mod streams;
 pub mod tlog;
 pub mod truth;
 pub mod udp;
+pub mod wind;
 
+pub use air::{AirModel, DragModel};
 pub use error::SitlError;
 pub use error_model::{Deterministic, ErrorModel, Stochastic, Triad};
 pub use faults::{Faults, GpsGlitch, SpoofRamp, TimeWindow};
 pub use magfield::MagneticField;
 pub use scenario::{Scenario, Vehicle, GROUND_ALIGN_S};
-pub use sensors::{NoiseProfile, SensorModels};
+pub use sensors::{CompassErrors, NoiseProfile, SensorModels};
 pub use simulator::{Emitted, SimConfig, Simulator, DEFAULT_EPOCH_US};
 pub use streams::{Stream, StreamRates};
 pub use tlog::{encode_frame, TlogSummary};
 pub use truth::{Origin, Truth, TruthModel};
 pub use udp::{UdpOptions, UdpSummary};
+pub use wind::{WindConfig, WindField};

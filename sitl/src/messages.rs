@@ -12,7 +12,7 @@ use crate::geo::STANDARD_GRAVITY;
 use crate::scenario::Vehicle;
 use crate::sensors::ahrs::AttitudeReport;
 use crate::sensors::baro::BaroReading;
-use crate::sensors::{GpsFix, GpsModel, ImuReading};
+use crate::sensors::{GpsFix, GpsModel, ImuReading, PitotReading};
 use crate::truth::Truth;
 
 /// Round to the nearest integer and saturate to the int16 range (RAW_IMU fields).
@@ -148,14 +148,26 @@ pub fn gps_raw_int(fix: &GpsFix, model: &GpsModel) -> MavMessage {
     MavMessage::GPS_RAW_INT(data)
 }
 
-/// SCALED_PRESSURE: press_abs hPa, temperature cdegC, time_boot_ms.
-pub fn scaled_pressure(t_s: f64, baro: &BaroReading) -> MavMessage {
+/// SCALED_PRESSURE: press_abs hPa, temperature cdegC, time_boot_ms; with a pitot, its measured
+/// differential pressure in press_diff (hPa) and its temperature in temperature_press_diff
+/// (cdegC, never 0, which means "no data"), as ArduPilot's `send_scaled_pressure_instance`.
+pub fn scaled_pressure(t_s: f64, baro: &BaroReading, pitot: Option<&PitotReading>) -> MavMessage {
+    let (press_diff, temperature_press_diff) = match pitot {
+        Some(p) => (
+            (p.diff_pressure_pa / 100.0) as f32,
+            match sat_i16(p.temperature_c * 100.0) {
+                0 => 1,
+                c => c,
+            },
+        ),
+        None => (0.0, 0),
+    };
     MavMessage::SCALED_PRESSURE(SCALED_PRESSURE_DATA {
         time_boot_ms: boot_ms(t_s),
         press_abs: (baro.pressure_pa / 100.0) as f32,
-        press_diff: 0.0,
+        press_diff,
         temperature: sat_i16(baro.temperature_c * 100.0),
-        ..SCALED_PRESSURE_DATA::default()
+        temperature_press_diff,
     })
 }
 

@@ -7,14 +7,16 @@ use mavlink::MavHeader;
 use rand::rngs::StdRng;
 use tracing::{debug, info};
 
+use crate::air::{AirModel, DragModel};
 use crate::error::SitlError;
 use crate::faults::Faults;
 use crate::magfield::MagneticField;
 use crate::messages;
-use crate::scenario::{Scenario, GROUND_ALIGN_S};
+use crate::scenario::{Scenario, Vehicle, GROUND_ALIGN_S};
 use crate::sensors::{sensor_rng, GpsFix, NoiseProfile, SensorModels};
 use crate::streams::{Stream, StreamRates, TICK_US};
 use crate::truth::{Origin, Truth, TruthModel};
+use crate::wind::WindConfig;
 
 /// Default fake Unix time of boot for tlogs: 2023-11-14T22:13:20Z, µs.
 pub const DEFAULT_EPOCH_US: u64 = 1_700_000_000_000_000;
@@ -29,6 +31,10 @@ pub struct SimConfig {
     /// Sensor error parameters (start from [`SensorModels::for_profile`] and edit per axis).
     pub sensors: SensorModels,
     pub faults: Faults,
+    /// Wind (`None`: calm air, and no air model at all unless `drag` is set).
+    pub wind: Option<WindConfig>,
+    /// Multirotor drag in the specific force (copters only; `None`: none).
+    pub drag: Option<DragModel>,
     pub origin: Origin,
     pub magnetic_field: MagneticField,
     /// Include the earth rate in gyro and specific-force truth (default true).
@@ -50,6 +56,8 @@ impl SimConfig {
             duration_s: None,
             sensors: SensorModels::for_profile(noise),
             faults: Faults::default(),
+            wind: None,
+            drag: None,
             origin: Origin::default(),
             magnetic_field: MagneticField::default(),
             earth_rotation: true,
@@ -87,7 +95,32 @@ impl SimConfig {
                 g.rate_hz, g.lag_s
             )));
         }
+        if self.wind.is_some_and(|w| !w.is_valid()) {
+            return Err(SitlError::Config(format!(
+                "wind speed and gusts must be ≥ 0 and finite, gust time > 0: {:?}",
+                self.wind
+            )));
+        }
+        if self.drag.is_some_and(|d| !d.is_valid()) {
+            return Err(SitlError::Config(format!(
+                "drag coefficients must be ≥ 0 and finite: {:?}",
+                self.drag
+            )));
+        }
         Ok(())
+    }
+
+    /// The air model these settings describe (`None` when neither wind nor drag is set).
+    pub fn air_model(&self) -> Option<AirModel> {
+        if self.wind.is_none() && self.drag.is_none() {
+            return None;
+        }
+        Some(AirModel::new(
+            self.wind.unwrap_or_default(),
+            self.drag,
+            self.origin.alt_msl_m,
+            self.seed,
+        ))
     }
 }
 
@@ -107,6 +140,7 @@ struct Rngs {
     baro: StdRng,
     gps: StdRng,
     ahrs: StdRng,
+    pitot: StdRng,
 }
 
 /// When each sensor was last sampled (boot µs), for its Δt.
@@ -136,7 +170,10 @@ pub struct Simulator {
 impl Simulator {
     pub fn new(cfg: SimConfig) -> Result<Self, SitlError> {
         cfg.validate()?;
-        let truth = TruthModel::new(cfg.scenario.path(), cfg.origin, cfg.earth_rotation);
+        let mut truth = TruthModel::new(cfg.scenario.path(), cfg.origin, cfg.earth_rotation);
+        if let Some(air) = cfg.air_model() {
+            truth = truth.with_air(air);
+        }
         let s = cfg.seed;
         info!(
             scenario = %cfg.scenario,
@@ -154,6 +191,7 @@ impl Simulator {
                 baro: sensor_rng(s, 3),
                 gps: sensor_rng(s, 4),
                 ahrs: sensor_rng(s, 5),
+                pitot: sensor_rng(s, 6),
             },
             last: LastSample::default(),
             tick: 0,
@@ -295,6 +333,17 @@ impl Simulator {
         }
     }
 
+    /// Throttle for the compass's motor interference: thrust over hover thrust, |f^b| / g,
+    /// while the motors run (from the end of the ground alignment to the end of the path), else 0.
+    fn throttle(&self, truth: &Truth) -> f64 {
+        let armed = truth.t_s >= GROUND_ALIGN_S && truth.t_s <= self.truth.path().end_s();
+        if armed {
+            truth.specific_force_mps2.norm() / truth.gravity_ned_mps2.norm()
+        } else {
+            0.0
+        }
+    }
+
     fn message_for(&mut self, s: Stream, now_us: u64, truth: &Truth) -> Option<MavMessage> {
         let t = now_us as f64 * 1e-6;
         let nominal = self.rates.interval_us(s);
@@ -307,10 +356,14 @@ impl Simulator {
             Stream::RawImu => {
                 let dt = Self::since(&mut self.last.imu, now_us, nominal);
                 let imu = self.sensors.imu.sample(truth, dt, &mut self.rngs.imu);
-                let mag = self
-                    .sensors
-                    .mag
-                    .sample(truth, &self.field_ned, dt, &mut self.rngs.mag);
+                let throttle = self.throttle(truth);
+                let mag = self.sensors.mag.sample_at_throttle(
+                    truth,
+                    &self.field_ned,
+                    throttle,
+                    dt,
+                    &mut self.rngs.mag,
+                );
                 messages::raw_imu(now_us, &imu, &mag)
             }
             Stream::GpsRawInt => {
@@ -327,7 +380,10 @@ impl Simulator {
                     truth
                 };
                 let baro = self.sensors.baro.sample(at, dt, &mut self.rngs.baro);
-                messages::scaled_pressure(t, &baro)
+                // The pitot is read now (no filter lag), on planes only.
+                let pitot = (self.cfg.scenario.vehicle() == Vehicle::Plane)
+                    .then(|| self.sensors.pitot.sample(truth, dt, &mut self.rngs.pitot));
+                messages::scaled_pressure(t, &baro, pitot.as_ref())
             }
             Stream::Attitude => {
                 let dt = Self::since(&mut self.last.ahrs, now_us, nominal);

@@ -11,12 +11,17 @@
 //!   the transport rate; body: f^b = C_n^b f^n;
 //! * gyro: ω_ib^b = ω_nb^b + C_n^b (ω_ie^n + ω_en^n), ω_nb^b being the attitude's own rate.
 //!
+//! With an [`AirModel`] ([`TruthModel::with_air`]) the attitude leans into the wind and drag
+//! ([`crate::attitude::attitude_in_air`]) while the path over the ground stays the same (the
+//! controller flies through the wind); [`Truth::wind_ned_mps`] is the wind at the vehicle.
+//!
 //! With `earth_rotation = false` ω_ie is dropped from both (a non-rotating earth with the same
 //! gravity), which is how ArduPilot's SITL behaves; the transport rate is always kept.
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::attitude::{attitude_at, body_rate_at};
+use crate::air::AirModel;
+use crate::attitude::{attitude_at, attitude_in_air, body_rate_at, rate_of, AirState};
 use crate::geo;
 use crate::path::Path;
 
@@ -68,9 +73,21 @@ pub struct Truth {
     pub specific_force_mps2: Vector3<f64>,
     /// Local normal gravity, NED, m/s².
     pub gravity_ned_mps2: Vector3<f64>,
+    /// Wind at the vehicle, NED, m/s (zero in calm air).
+    pub wind_ned_mps: Vector3<f64>,
 }
 
 impl Truth {
+    /// Velocity relative to the air, v − w, NED, m/s.
+    pub fn air_velocity_ned_mps(&self) -> Vector3<f64> {
+        self.vel_ned_mps - self.wind_ned_mps
+    }
+
+    /// True airspeed |v − w|, m/s.
+    pub fn true_airspeed_mps(&self) -> f64 {
+        self.air_velocity_ned_mps().norm()
+    }
+
     /// 3-2-1 Euler angles (roll, pitch, yaw), rad.
     pub fn euler_rpy(&self) -> (f64, f64, f64) {
         self.q_nb.euler_angles()
@@ -87,6 +104,7 @@ pub struct TruthModel {
     origin: Origin,
     earth_rotation: bool,
     g_ref: Vector3<f64>,
+    air: Option<AirModel>,
     /// (L rad, λ rad, h ellipsoid m) at t = i · GRID_STEP_S.
     grid: Vec<Vector3<f64>>,
 }
@@ -120,8 +138,36 @@ impl TruthModel {
             origin,
             earth_rotation,
             g_ref,
+            air: None,
             grid,
         }
+    }
+
+    /// The same flight through moving air (wind, drag): only the attitude (and so the body-frame
+    /// specific force and rates) changes, never the path.
+    pub fn with_air(mut self, air: AirModel) -> Self {
+        self.air = Some(air);
+        self
+    }
+
+    pub fn air(&self) -> Option<&AirModel> {
+        self.air.as_ref()
+    }
+
+    /// The air at `t_s` as the attitude model sees it.
+    fn air_state(&self, air: &AirModel, t_s: f64) -> AirState {
+        let h0 = self.origin.alt_msl_m + self.origin.geoid_separation_m;
+        AirState {
+            wind_ned: air.wind.at(t_s),
+            airborne: AirModel::airborne(self.position_at(t_s).z - h0),
+            density_kg_m3: air.density_kg_m3,
+            drag: air.drag,
+        }
+    }
+
+    fn attitude_in_air_at(&self, air: &AirModel, t_s: f64) -> nalgebra::UnitQuaternion<f64> {
+        let k = self.path.kinematics(t_s);
+        attitude_in_air(&self.path, &k, &self.g_ref, &self.air_state(air, t_s))
     }
 
     pub fn origin(&self) -> &Origin {
@@ -157,8 +203,17 @@ impl TruthModel {
         let pos = self.position_at(t_s);
         let (lat, h) = (pos.x, pos.z);
         let kin = self.path.kinematics(t_s);
-        let q_nb = attitude_at(&self.path, t_s, &self.g_ref);
-        let rates_nb = body_rate_at(&self.path, t_s, &self.g_ref);
+        let (q_nb, rates_nb, wind) = match &self.air {
+            None => (
+                attitude_at(&self.path, t_s, &self.g_ref),
+                body_rate_at(&self.path, t_s, &self.g_ref),
+                Vector3::zeros(),
+            ),
+            Some(air) => {
+                let att = |t: f64| self.attitude_in_air_at(air, t);
+                (att(t_s), rate_of(att, t_s), air.wind.at(t_s))
+            }
+        };
         let g = geo::gravity_ned(lat, h);
         let w_ie = if self.earth_rotation {
             geo::earth_rate_ned(lat)
@@ -181,6 +236,7 @@ impl TruthModel {
             gyro_rps: rates_nb + c_bn * (w_ie + w_en),
             specific_force_mps2: c_bn * f_n,
             gravity_ned_mps2: g,
+            wind_ned_mps: wind,
         }
     }
 }

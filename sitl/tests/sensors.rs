@@ -205,6 +205,7 @@ fn magnetometer_applies_soft_iron_then_hard_iron() {
         hard_iron_gauss: hard,
         soft_iron: soft,
         noise: Triad::default(),
+        ..MagModel::default()
     };
     let field = MagneticField::default().ned_gauss();
     let rng = &mut rand::rngs::StdRng::seed_from_u64(1);

@@ -1,9 +1,10 @@
 //! The truth is mutually consistent: an ideal strapdown INS (WGS-84, earth rate, transport rate,
 //! Coriolis; Groves 2nd ed. eqs. 5.46, 5.54, 5.56) integrating the truth's own gyro and
-//! specific force at 1 kHz with RK4 stays on the truth's position, velocity and attitude.
+//! specific force at 1 kHz with RK4 stays on the truth's position, velocity and attitude, in calm
+//! air and leaning into a gusty wind with multirotor drag.
 
 use mavins_sitl::geo;
-use mavins_sitl::{Origin, Scenario, TruthModel};
+use mavins_sitl::{AirModel, DragModel, Origin, Scenario, TruthModel, WindConfig};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 #[derive(Clone, Copy)]
@@ -44,8 +45,11 @@ fn add(s: &Nav, d: &Nav, k: f64) -> Nav {
 
 /// Worst (position m, velocity m/s, attitude deg) error over the scenario.
 fn fly(scenario: Scenario, rotating: bool) -> (f64, f64, f64) {
-    let duration = scenario.default_duration_s();
     let model = TruthModel::new(scenario.path(), Origin::default(), rotating);
+    fly_model(&model, scenario.default_duration_s(), rotating)
+}
+
+fn fly_model(model: &TruthModel, duration: f64, rotating: bool) -> (f64, f64, f64) {
     let t0 = model.truth_at(0.0);
     let mut s = Nav {
         q: *t0.q_nb.quaternion(),
@@ -120,4 +124,37 @@ fn non_rotating_earth_truth_is_consistent_too_and_differs_from_the_rotating_one(
     let flat = TruthModel::new(Scenario::Static.path(), Origin::default(), false);
     let d = (rot.truth_at(5.0).gyro_rps - flat.truth_at(5.0).gyro_rps).norm();
     assert!((d - geo::EARTH_RATE_RPS).abs() < 1e-9, "{d}");
+}
+
+#[test]
+fn truth_leaning_into_gusty_wind_and_drag_is_consistent() {
+    let wind = WindConfig {
+        speed_mps: 6.0,
+        from_deg: 60.0,
+        gust_sigma_mps: 1.5,
+        ..WindConfig::default()
+    };
+    for sc in [Scenario::Box, Scenario::FixedWingCircuit] {
+        let o = Origin::default();
+        let air = AirModel::new(wind, Some(DragModel::default()), o.alt_msl_m, 4);
+        let model = TruthModel::new(sc.path(), o, true).with_air(air);
+        let calm = TruthModel::new(sc.path(), o, true);
+        // The air really changes the attitude (≈ 10–20° of lean or crab in 6 m/s) …
+        let t = 60.0;
+        let lean = (model.truth_at(t).q_nb.inverse() * calm.truth_at(t).q_nb).angle();
+        assert!(
+            lean.to_degrees() > 3.0,
+            "{sc}: lean {:.2}°",
+            lean.to_degrees()
+        );
+        // … but never the path.
+        assert_eq!(model.truth_at(t).vel_ned_mps, calm.truth_at(t).vel_ned_mps);
+        let (p, v, a) = fly_model(&model, sc.default_duration_s(), true);
+        println!(
+            "{sc:>6} in wind: worst position {p:.2e} m, velocity {v:.2e} m/s, attitude {a:.2e} deg"
+        );
+        assert!(p < 0.01, "{sc}: position error {p} m");
+        assert!(v < 1e-3, "{sc}: velocity error {v} m/s");
+        assert!(a < 1e-3, "{sc}: attitude error {a} deg");
+    }
 }

@@ -1,5 +1,8 @@
-//! Magnetometer, body FRD, gauss: B_m = S (C_n^b B^n) + h + e, with soft-iron matrix S,
-//! hard-iron offset h, and per-axis errors e (noise, and any of the notes' deterministic terms).
+//! Magnetometer, body FRD, gauss: B_m = S (C_n^b B^n) + h + u τ + e, with soft-iron matrix S,
+//! hard-iron offset h, motor/current interference u per unit throttle τ (the field of the motor
+//! currents, fixed in the body frame and proportional to them: ArduPilot's `COMPASS_MOT_X/Y/Z`
+//! model with `COMPASS_MOTCT` = 1, throttle-based), and per-axis errors e (noise, and any of the
+//! notes' deterministic terms).
 
 use nalgebra::{Matrix3, Vector3};
 use rand::Rng;
@@ -13,6 +16,8 @@ pub struct MagModel {
     pub hard_iron_gauss: Vector3<f64>,
     /// Soft iron S (identity = none).
     pub soft_iron: Matrix3<f64>,
+    /// Motor interference u at throttle 1 (the hover thrust), gauss, body FRD.
+    pub motor_gauss_per_throttle: Vector3<f64>,
     /// Per-axis errors, gauss.
     pub noise: Triad,
 }
@@ -22,12 +27,14 @@ impl Default for MagModel {
         Self {
             hard_iron_gauss: Vector3::zeros(),
             soft_iron: Matrix3::identity(),
+            motor_gauss_per_throttle: Vector3::zeros(),
             noise: Triad::default(),
         }
     }
 }
 
 impl MagModel {
+    /// A reading with the motors off.
     pub fn sample<R: Rng + ?Sized>(
         &mut self,
         truth: &Truth,
@@ -35,8 +42,30 @@ impl MagModel {
         dt_s: f64,
         rng: &mut R,
     ) -> Vector3<f64> {
+        self.sample_at_throttle(truth, field_ned_gauss, 0.0, dt_s, rng)
+    }
+
+    /// The field the compass reports, before its noise: S B^b + h + u τ, gauss, body FRD.
+    pub fn distorted(
+        &self,
+        truth: &Truth,
+        field_ned_gauss: &Vector3<f64>,
+        throttle: f64,
+    ) -> Vector3<f64> {
         let b_body = truth.q_nb.inverse() * field_ned_gauss;
-        let distorted = self.soft_iron * b_body + self.hard_iron_gauss;
+        self.soft_iron * b_body + self.hard_iron_gauss + self.motor_gauss_per_throttle * throttle
+    }
+
+    /// A reading at `throttle` (thrust over hover thrust; 0 = motors off).
+    pub fn sample_at_throttle<R: Rng + ?Sized>(
+        &mut self,
+        truth: &Truth,
+        field_ned_gauss: &Vector3<f64>,
+        throttle: f64,
+        dt_s: f64,
+        rng: &mut R,
+    ) -> Vector3<f64> {
+        let distorted = self.distorted(truth, field_ned_gauss, throttle);
         self.noise.measure(&distorted, dt_s, rng)
     }
 }

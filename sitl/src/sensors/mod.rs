@@ -1,12 +1,13 @@
-//! Sensor models built from [`crate::error_model`]: IMU, GPS, barometer, magnetometer, and the
-//! autopilot's attitude report. [`SensorModels`] holds all their parameters; [`NoiseProfile`]
-//! gives the two presets.
+//! Sensor models built from [`crate::error_model`]: IMU, GPS, barometer, magnetometer, pitot
+//! (planes), and the autopilot's attitude report. [`SensorModels`] holds all their parameters;
+//! [`NoiseProfile`] gives the two presets and [`CompassErrors`] the compass's calibration state.
 
 pub mod ahrs;
 pub mod baro;
 pub mod gps;
 pub mod imu;
 pub mod mag;
+pub mod pitot;
 mod profile;
 
 use rand::rngs::StdRng;
@@ -17,7 +18,8 @@ pub use baro::BaroModel;
 pub use gps::{GpsFix, GpsModel, GpsSolution};
 pub use imu::{ImuModel, ImuReading};
 pub use mag::MagModel;
-pub use profile::NoiseProfile;
+pub use pitot::{PitotModel, PitotReading};
+pub use profile::{CompassErrors, NoiseProfile};
 
 /// Every sensor's error parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -27,6 +29,8 @@ pub struct SensorModels {
     pub baro: BaroModel,
     pub gps: GpsModel,
     pub ahrs: AhrsModel,
+    /// Airspeed sensor, fitted to planes only.
+    pub pitot: PitotModel,
 }
 
 impl SensorModels {
@@ -35,6 +39,14 @@ impl SensorModels {
             NoiseProfile::Clean => profile::clean(),
             NoiseProfile::Realistic => profile::realistic(),
         }
+    }
+
+    /// The same sensors with the compass in the given calibration state (the noise is kept).
+    pub fn with_compass(mut self, errors: CompassErrors) -> Self {
+        if errors == CompassErrors::Real {
+            profile::real_compass(&mut self.mag);
+        }
+        self
     }
 }
 

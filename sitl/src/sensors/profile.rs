@@ -5,7 +5,7 @@ use std::str::FromStr;
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{AhrsModel, BaroModel, GpsModel, ImuModel, MagModel, SensorModels};
+use super::{AhrsModel, BaroModel, GpsModel, ImuModel, MagModel, PitotModel, SensorModels};
 use crate::error_model::{Deterministic, ErrorModel, Stochastic, Triad};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -31,6 +31,43 @@ impl FromStr for NoiseProfile {
     }
 }
 
+/// How well the compass's own errors are calibrated out before it reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CompassErrors {
+    /// What the noise profile gives: none (clean), or the residual of a good calibration
+    /// (realistic), as ArduPilot's offset-corrected RAW_IMU field shows.
+    #[default]
+    Calibrated,
+    /// The raw errors of a compass on a real vehicle, uncorrected ([`real_compass`]).
+    Real,
+}
+
+impl FromStr for CompassErrors {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "calibrated" => Ok(Self::Calibrated),
+            "real" => Ok(Self::Real),
+            other => Err(format!("unknown compass '{other}' (calibrated or real)")),
+        }
+    }
+}
+
+/// Real-vehicle compass errors, uncorrected (the noise is left as it is):
+/// * hard iron (150, −90, 200) mG, |h| ≈ 266 mG (≈ 47 % of the 0.57 G CMAC field): the size of
+///   the offsets a calibration finds on small multirotors, inside ArduPilot's `COMPASS_OFS_*`
+///   range (±400 mG) and under its `COMPASS_OFFS_MAX` arming limit (850 mG);
+/// * soft iron S = [[1.06, 0.03, −0.02], [0.03, 0.95, 0.015], [−0.02, 0.015, 1.02]]: inside
+///   `COMPASS_DIA_*` 0.8–1.2 and `COMPASS_ODI_*` ±0.2;
+/// * motor interference (40, −25, 60) mG at hover thrust, |u| ≈ 76 mG ≈ 13 % of the earth field:
+///   in ArduPilot's "acceptable" band of COMPASSMOT (interference under 30 % of the field;
+///   `COMPASS_MOT_*` range ±1000 mG per unit throttle), proportional to throttle.
+pub fn real_compass(mag: &mut MagModel) {
+    mag.hard_iron_gauss = Vector3::new(0.150, -0.090, 0.200);
+    mag.soft_iron = Matrix3::new(1.06, 0.03, -0.02, 0.03, 0.95, 0.015, -0.02, 0.015, 1.02);
+    mag.motor_gauss_per_throttle = Vector3::new(0.040, -0.025, 0.060);
+}
+
 /// Clean preset: ideal sensors; the GPS keeps only the 80 ms latency of ArduPilot's noise-free
 /// SITL receiver and the baro its 60 ms (the delays mavins' default configuration assumes).
 pub(super) fn clean() -> SensorModels {
@@ -46,6 +83,7 @@ pub(super) fn clean() -> SensorModels {
             ..GpsModel::default()
         },
         ahrs: AhrsModel::default(),
+        pitot: PitotModel::default(),
     }
 }
 
@@ -83,7 +121,11 @@ fn with_scale_and_range(mut m: ErrorModel, scale: f64, saturation: f64) -> Error
 /// * GPS 5 Hz, 100 ms lag: white 0.3 m (N, E) / 0.5 m (D), Gauss–Markov bias 0.7 m / 60 s (N, E)
 ///   and 1.0 m / 60 s (D) — about 0.76 m per horizontal axis in all; velocity white
 ///   0.1 m/s (N, E) / 0.15 m/s (D); reports h_acc 1.0 m, v_acc 1.5 m, vel_acc 0.2 m/s;
-/// * ATTITUDE: Gauss–Markov 0.1° / 10 s on roll and pitch, 0.7° / 30 s on yaw.
+/// * ATTITUDE: Gauss–Markov 0.1° / 10 s on roll and pitch, 0.7° / 30 s on yaw;
+/// * pitot (planes): white σ 2 Pa per 20 Hz sample and zero drift 1 Pa / 300 s (a 14-bit MS4525DO
+///   1 psi digital sensor has a 0.84 Pa count and a few counts of noise; ArduPilot zeroes the
+///   offset at boot), scale +4 % on the pressure (+2 % on the airspeed: a pitot's position error
+///   and an `ARSPD_RATIO` a little off). At 20 m/s (Δp ≈ 230 Pa) σ_V ≈ 0.09 m/s.
 pub(super) fn realistic() -> SensorModels {
     let gyro = with_scale_and_range(
         drifting(0.005, IMU_DT, 2e-5, 0.0, 0.0),
@@ -119,6 +161,7 @@ pub(super) fn realistic() -> SensorModels {
         mag: MagModel {
             hard_iron_gauss: Vector3::new(0.006, -0.005, 0.004),
             soft_iron: Matrix3::new(1.01, 0.005, 0.0, 0.005, 0.99, 0.003, 0.0, 0.003, 1.0),
+            motor_gauss_per_throttle: Vector3::zeros(),
             noise: Triad::uniform(ErrorModel::white(0.003, IMU_DT)),
         },
         baro: BaroModel {
@@ -142,6 +185,10 @@ pub(super) fn realistic() -> SensorModels {
             roll: angle(0.1, 10.0),
             pitch: angle(0.1, 10.0),
             yaw: angle(0.7, 30.0),
+        },
+        pitot: PitotModel {
+            scale: 1.04,
+            pressure: drifting(2.0, 0.05, 0.0, 1.0, 300.0),
         },
     }
 }

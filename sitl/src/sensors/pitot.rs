@@ -1,0 +1,61 @@
+//! Pitot-static airspeed sensor (planes): differential pressure Δp = k · ½ ρ V² + e, Pa, with V
+//! the true airspeed |v − w| (truth), ρ the ISA density at the true altitude (incompressible
+//! Bernoulli, < 0.3 % low at the built-in flights' 20 m/s), k a scale error (a mis-set
+//! `ARSPD_RATIO`, pitot-tube position error) and e the sensor's errors (noise, zero drift).
+//!
+//! ArduPlane reports the measured differential pressure in SCALED_PRESSURE.press_diff (hPa;
+//! `GCS_MAVLINK::send_scaled_pressure_instance`, instance 0 = first airspeed sensor), and so does
+//! PX4 (its `differential_pressure` topic goes out in SCALED_PRESSURE_n); VFR_HUD.airspeed is the
+//! autopilot's own airspeed estimate (synthetic when no sensor is fitted), not a measurement.
+
+use rand::Rng;
+
+use crate::atmosphere;
+use crate::error_model::ErrorModel;
+use crate::truth::Truth;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct PitotModel {
+    /// Scale k on the dynamic pressure (1 = none; 1.04 reads the airspeed 2 % high).
+    pub scale: f64,
+    /// Errors on the differential pressure, Pa.
+    pub pressure: ErrorModel,
+}
+
+impl Default for PitotModel {
+    fn default() -> Self {
+        Self {
+            scale: 1.0,
+            pressure: ErrorModel::default(),
+        }
+    }
+}
+
+/// One pitot sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PitotReading {
+    /// Measured differential (dynamic) pressure, Pa.
+    pub diff_pressure_pa: f64,
+    /// ISA temperature at the true altitude, °C.
+    pub temperature_c: f64,
+}
+
+impl PitotModel {
+    /// True dynamic pressure ½ ρ V² at `truth`, Pa.
+    pub fn dynamic_pressure_pa(truth: &Truth) -> f64 {
+        0.5 * atmosphere::density_kg_m3(truth.alt_msl_m) * truth.true_airspeed_mps().powi(2)
+    }
+
+    pub fn sample<R: Rng + ?Sized>(
+        &mut self,
+        truth: &Truth,
+        dt_s: f64,
+        rng: &mut R,
+    ) -> PitotReading {
+        let q = self.scale * Self::dynamic_pressure_pa(truth);
+        PitotReading {
+            diff_pressure_pa: self.pressure.measure(q, dt_s, rng),
+            temperature_c: atmosphere::temperature_c(truth.alt_msl_m),
+        }
+    }
+}
