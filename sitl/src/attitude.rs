@@ -13,9 +13,8 @@
 //! [`crate::truth`], so the body axes need not absorb them.
 //!
 //! In moving air ([`AirState`]): a copter's thrust must also cancel the body-frame drag of
-//! [`crate::air::DragModel`], so z_body = −(a − g − C_b^n f_drag)/|…|, solved by fixed-point
-//! iteration (f_drag depends on the attitude through v_rel,body; the map contracts because the
-//! drag changes slowly with tilt); a plane's flight-path frame follows the velocity relative to the
+//! [`crate::air::DragModel`], so z_body = −(a − g − C_b^n f_drag)/|…|, solved by Newton's method
+//! (f_drag depends on the attitude through v_rel,body); a plane's flight-path frame follows the velocity relative to the
 //! air (v − w, so it crabs into a cross-wind and the sideslip relative to the air stays zero).
 //! Both blend in with [`AirState::airborne`]: on the ground the ground holds the vehicle.
 //!
@@ -31,11 +30,10 @@ use crate::path::{Kinematics, Path};
 /// ~1e-16/τ ≈ 1e-13 rad/s.
 const RATE_STEP_S: f64 = 2e-3;
 
-/// Most fixed-point iterations of the copter's lean into the drag (each contracts the error by
-/// ≲ 0.1 at the built-in flights' speeds, so ~15 reach the tolerance).
-const DRAG_ITERATIONS: usize = 60;
-/// Stop once an iteration turns the attitude by less than this, rad.
-const DRAG_TOLERANCE_RAD: f64 = 1e-14;
+/// Most Newton steps of the copter's lean into the drag (3–5 reach the tolerance).
+const DRAG_ITERATIONS: usize = 20;
+/// Stop once the thrust balance is met to this fraction of |a − g| (≈ 1e-13 rad of attitude).
+const DRAG_TOLERANCE: f64 = 1e-13;
 
 /// The air at one instant, as the attitude model needs it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -103,28 +101,46 @@ fn plane_attitude_along(
 }
 
 /// Copter attitude in moving air: the thrust balances a − g and the drag (module comment).
+///
+/// The thrust specific force u (NED) solves u = G(u) := (a − g) − C_b^n(u) f_drag(C_n^b(u) v_rel)
+/// (the attitude follows from u and the yaw); solved by Newton's method on r(u) = u − G(u) with a
+/// central-difference Jacobian, starting from the drag-free thrust. Plain fixed-point iteration
+/// is not enough: at strong tilt the body-z air velocity turns into body-x drag fast enough that
+/// it stops contracting.
 pub fn copter_attitude_in_air(
     k: &Kinematics,
     g_ref: &Vector3<f64>,
     air: &AirState,
 ) -> UnitQuaternion<f64> {
     let f_n = k.accel_ned - g_ref;
-    let mut q = copter_attitude_from_thrust(&f_n, k.heading_rad);
+    let yaw = k.heading_rad;
     let Some(drag) = air.drag.filter(|_| air.airborne > 0.0) else {
-        return q;
+        return copter_attitude_from_thrust(&f_n, yaw);
     };
     let v_rel = k.vel_ned - air.wind_ned;
+    let g = |u: &Vector3<f64>| {
+        let q = copter_attitude_from_thrust(u, yaw);
+        f_n - q
+            * (drag.specific_force_body(&(q.inverse() * v_rel), air.density_kg_m3) * air.airborne)
+    };
+    let tolerance = DRAG_TOLERANCE * f_n.norm().max(1.0);
+    let mut u = f_n;
     for _ in 0..DRAG_ITERATIONS {
-        let f_drag_b =
-            drag.specific_force_body(&(q.inverse() * v_rel), air.density_kg_m3) * air.airborne;
-        let next = copter_attitude_from_thrust(&(f_n - q * f_drag_b), k.heading_rad);
-        let step = next.angle_to(&q);
-        q = next;
-        if step < DRAG_TOLERANCE_RAD {
+        let r = u - g(&u);
+        if r.norm() < tolerance {
             break;
         }
+        let h = 1e-6 * u.norm().max(1.0);
+        let mut jac = Matrix3::identity();
+        for i in 0..3 {
+            let du = Vector3::ith(i, h);
+            let column = (g(&(u + du)) - g(&(u - du))) / (2.0 * h);
+            jac.set_column(i, &(Vector3::ith(i, 1.0) - column));
+        }
+        // A singular Jacobian (never met in the built-in flights) falls back to a plain step.
+        u -= jac.lu().solve(&r).unwrap_or(r);
     }
-    q
+    copter_attitude_from_thrust(&u, yaw)
 }
 
 /// Plane attitude in moving air: the flight-path frame follows v − airborne · w.
