@@ -6,7 +6,9 @@
 #[path = "support/pymavlink.rs"]
 mod pymavlink;
 
-use mavins_sitl::{NoiseProfile, Scenario, SimConfig, Simulator};
+use mavins_sitl::{
+    CompassErrors, DragModel, NoiseProfile, Scenario, SimConfig, Simulator, TimeWindow, WindConfig,
+};
 use nalgebra::{Quaternion, UnitQuaternion};
 use std::collections::HashMap;
 use std::net::UdpSocket;
@@ -255,6 +257,10 @@ fn bad_options_are_errors_not_panics() {
         vec!["sim", "--duration", "-3"],
         vec!["sim", "--udpout", "127.0.0.1:9"],
         vec!["sim", "--gcs", "udpout:nonsense"],
+        vec!["sim", "--wind", "-5", "--duration", "1"],
+        vec!["sim", "--wind", "5,0,1,9", "--duration", "1"],
+        vec!["sim", "--drag", "1,2", "--duration", "1"],
+        vec!["sim", "--compass", "shiny", "--duration", "1"],
         vec![
             "sim",
             "--report-every",
@@ -332,4 +338,59 @@ fn fast_mode_and_the_comparison_table() {
         );
         assert!(vel[0] < 0.5 * vel[1], "{scenario}: velocity {vel:?}");
     }
+}
+
+#[test]
+fn wind_gps_loss_and_compass_flags_fly_the_configured_vehicle() {
+    let _heavy = HEAVY.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = std::env::temp_dir().join(format!("mavins-sim-wind-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let tlog = dir.join("box-wind.tlog");
+    let tlog_arg = tlog.to_string_lossy().into_owned();
+    let stdout = sim_ok(&[
+        "--scenario",
+        "box",
+        "--wind",
+        "5",
+        "--gps-loss",
+        "60,80",
+        "--compass",
+        "real",
+        "--duration",
+        "100",
+        "--tlog",
+        &tlog_arg,
+    ]);
+    assert!(stdout.contains("RMSE against truth"), "{stdout}");
+    // The file is exactly what the simulator writes for that configuration …
+    let mut cfg = SimConfig::new(Scenario::Box, 1, NoiseProfile::Realistic);
+    cfg.duration_s = Some(100.0);
+    cfg.sensors = cfg.sensors.with_compass(CompassErrors::Real);
+    cfg.wind = Some(WindConfig {
+        speed_mps: 5.0,
+        ..WindConfig::default()
+    });
+    cfg.drag = Some(DragModel::default());
+    cfg.faults.gps_loss.push(TimeWindow {
+        start_s: 60.0,
+        end_s: 80.0,
+    });
+    let expected = dir.join("expected.tlog");
+    Simulator::new(cfg.clone())
+        .and_then(|mut s| s.write_tlog(&expected))
+        .expect("simulated");
+    let read = |p: &std::path::Path| std::fs::read(p).unwrap_or_default();
+    assert!(!read(&tlog).is_empty());
+    assert!(
+        read(&tlog) == read(&expected),
+        "tlog differs from the configured flight"
+    );
+    // … and the wind really is in it: the calm flight's file differs.
+    cfg.wind = None;
+    cfg.drag = None;
+    Simulator::new(cfg)
+        .and_then(|mut s| s.write_tlog(&expected))
+        .expect("simulated");
+    assert!(read(&tlog) != read(&expected), "--wind changed nothing");
+    let _ = std::fs::remove_dir_all(&dir);
 }
