@@ -179,6 +179,8 @@ impl Simulator {
             scenario = %cfg.scenario,
             seed = s,
             duration_s = cfg.duration(),
+            wind = ?cfg.wind,
+            drag = ?cfg.drag,
             "simulator ready"
         );
         Ok(Self {
