@@ -9,7 +9,7 @@
 //!   the pure estimator core — no I/O, no wall clock, deterministic.
 //! - [`output`]: the outgoing MAVLink stream (estimate messages, status, heartbeat, STATUSTEXT).
 //! - [`pipeline`]: decode → estimator → output schedule, the one path live and replay share.
-//! - [`replay`] (tlog → core → CSV/tlog), [`daemon`] (live UDP), [`report`] (truth scoring, NEES, plots),
+//! - [`replay`] (tlog → core → CSV/tlog; [`replay_samples`] the same from DataFlash/ULog logs), [`daemon`] (live UDP), [`report`] (truth scoring, NEES, plots),
 //!   [`calib`] (static fit, Allan deviation), [`config`] (the TOML settings).
 
 pub mod calib;
@@ -23,6 +23,7 @@ pub mod link;
 pub mod output;
 pub mod pipeline;
 pub mod replay;
+pub mod replay_samples;
 pub mod report;
 pub mod sample;
 pub mod simrun;

@@ -72,18 +72,25 @@ impl Pipeline {
         }
         self.decoder
             .decode_into(rx_us, header, msg, &mut self.samples);
-        for s in &self.samples {
-            sink(Emitted::Sample(s));
-            let stepped = self.estimator.push(s);
-            for ev in self.estimator.drain_events() {
-                sink(Emitted::Event(&ev));
+        let samples = std::mem::take(&mut self.samples);
+        for s in &samples {
+            self.push_sample(s, sink);
+        }
+        self.samples = samples;
+    }
+
+    /// Feed one already decoded sample (flight logs that are not MAVLink: DataFlash, ULog).
+    pub fn push_sample(&mut self, s: &Sample, sink: &mut dyn FnMut(Emitted<'_>)) {
+        sink(Emitted::Sample(s));
+        let stepped = self.estimator.push(s);
+        for ev in self.estimator.drain_events() {
+            sink(Emitted::Event(&ev));
+        }
+        if stepped && s.t_us >= self.next_out_us {
+            if let Some(est) = self.estimator.estimate() {
+                sink(Emitted::Estimate(&est));
             }
-            if stepped && s.t_us >= self.next_out_us {
-                if let Some(est) = self.estimator.estimate() {
-                    sink(Emitted::Estimate(&est));
-                }
-                self.next_out_us = crate::output::next_multiple(s.t_us, self.period_us);
-            }
+            self.next_out_us = crate::output::next_multiple(s.t_us, self.period_us);
         }
     }
 }

@@ -1,17 +1,20 @@
-//! `mavins replay FILE.tlog`: the log through the estimator as fast as the CPU allows, a CSV,
-//! an output tlog, and the summary against truth and the autopilot's own estimate.
+//! `mavins replay FILE`: the log through the estimator as fast as the CPU allows, a CSV,
+//! an output tlog, and the summary against truth and the autopilot's own estimate. FILE is a
+//! tlog, an ArduPilot DataFlash log or a PX4 ULog, recognised by its content.
 
 use anyhow::Context;
 use mavins::config::Config;
 use mavins::estimate::AidKind;
 use mavins::filter::FilterKind;
+use mavins::link::flight_file::{detect, FlightFormat};
 use mavins::replay::{replay_file, ReplayOptions, ReplayResult};
+use mavins::replay_samples::{log_line, replay_log_file};
 use mavins::report::score::score;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The .tlog to replay.
+    /// The flight log to replay: .tlog, DataFlash .BIN or ULog .ulg (recognised by content).
     pub tlog: PathBuf,
     /// Write the estimate CSV here.
     #[arg(long)]
@@ -49,6 +52,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         out_tlog: a.out_tlog.clone(),
     };
     let started = std::time::Instant::now();
+    let format = detect(&a.tlog)?;
+    if format != FlightFormat::Tlog {
+        let log = replay_log_file(&a.tlog, format, &cfg, &opts)
+            .with_context(|| format!("replaying {}", a.tlog.display()))?;
+        println!("{}", log_line(&log));
+        print_summary(&a, &cfg, &log.result, started.elapsed().as_secs_f64());
+        return Ok(());
+    }
     let res = replay_file(&a.tlog, &cfg, &opts)
         .with_context(|| format!("replaying {}", a.tlog.display()))?;
     let wall = started.elapsed().as_secs_f64();

@@ -12,13 +12,20 @@
 //! - [`timeline`]: the autopilot-clock → monotonic-timeline mapping (reboot detection).
 //! - [`encode`]: an estimate → the output messages (covariance messages, ODOMETRY,
 //!   ESTIMATOR_STATUS, HEARTBEAT, STATUSTEXT).
+//! - [`flight_file`]: which flight-log format a file is (tlog, DataFlash, ULog) and a sample stream
+//!   over the self-describing ones; [`dataflash`] and [`ulog`] hold their readers and mappers
+//!   (over the [`logbuf`] read-ahead window).
 
 pub mod covariance;
+pub mod dataflash;
 pub mod decode;
 pub mod encode;
+pub mod flight_file;
 pub mod frame;
+pub mod logbuf;
 pub mod timeline;
 pub mod tlog;
+pub mod ulog;
 
 pub use decode::{AutopilotInfo, AutopilotKind, DecodeConfig, DecodeStats, Decoder, ImuStream};
 pub use frame::{frames_in, parse_frame, FrameError, ParsedFrame, RawFrame};

@@ -1,0 +1,347 @@
+//! Which kind of flight log a file is (by its content, not its name), and a sample-level source
+//! over the self-describing ones.
+//!
+//! - [`detect`] / [`detect_bytes`]: tlog, ArduPilot DataFlash (`.BIN`), PX4 ULog (`.ulg`), or an
+//!   error that names what the file looks like instead (empty, text, CSV, the first bytes).
+//! - [`SampleFile`]: a DataFlash or ULog file as a stream of [`Sample`]s (reader + mapper), with
+//!   [`FileStats`] of what was read and skipped. Tlogs go through the MAVLink decoder instead.
+//! - [`MapCounters`]: the decoder's counters, kept by the log mappers.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::fs::File;
+use std::io::{BufReader, Read};
+use std::path::{Path, PathBuf};
+
+use super::dataflash::{DataFlashReader, DfImu, DfMapConfig, DfMapper};
+use super::decode::{AutopilotKind, DecodeConfig, DecodeStats};
+use super::tlog::TlogReader;
+use super::ulog::{ULogReader, UlogMapConfig, UlogMapper};
+use crate::sample::{Sample, SampleData};
+
+/// Bytes looked at to recognise a file.
+const SNIFF_LEN: usize = 1 << 16;
+
+/// The flight-log formats mavins reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FlightFormat {
+    /// MAVLink telemetry log (receive stamp + frame per record).
+    Tlog,
+    /// ArduPilot DataFlash log (`.BIN`).
+    DataFlash,
+    /// PX4 ULog (`.ulg`).
+    ULog,
+}
+
+impl FlightFormat {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Tlog => "tlog",
+            Self::DataFlash => "DataFlash",
+            Self::ULog => "ULog",
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum FlightFileError {
+    #[error("cannot open {path}: {source}")]
+    Open {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path} is not a tlog, DataFlash (.BIN) or ULog (.ulg) flight log: {found}")]
+    Unrecognised { path: PathBuf, found: String },
+}
+
+/// Recognise a flight log from its first bytes; `Err` says what the bytes look like instead.
+pub fn detect_bytes(b: &[u8]) -> Result<FlightFormat, String> {
+    if b.is_empty() {
+        return Err("the file is empty (0 bytes)".into());
+    }
+    if b.len() >= 7 && b[..7] == super::ulog::reader::MAGIC {
+        return Ok(FlightFormat::ULog);
+    }
+    // DataFlash: a checked FMT record (the first thing a DataFlash log holds).
+    let mut df = DataFlashReader::new(b);
+    let fmts = df.by_ref().take(8).filter(|r| r.name() == "FMT").count();
+    if fmts > 0 && df.formats().count() > 1 {
+        return Ok(FlightFormat::DataFlash);
+    }
+    // Tlog: two records with a plausible stamp and a valid MAVLink checksum.
+    let mut tl = TlogReader::new(b);
+    if tl.by_ref().take(2).count() == 2 || (tl.stats().frames == 1 && b.len() < SNIFF_LEN) {
+        return Ok(FlightFormat::Tlog);
+    }
+    Err(describe(b))
+}
+
+/// What bytes that are no flight log look like, for the error message.
+fn describe(b: &[u8]) -> String {
+    let head = &b[..b.len().min(4096)];
+    let text = std::str::from_utf8(head)
+        .ok()
+        .or_else(|| {
+            // A multi-byte character cut at the end of the window is still text.
+            let valid = std::str::from_utf8(head).err()?.valid_up_to();
+            (head.len() - valid < 4).then(|| std::str::from_utf8(&head[..valid]).ok())?
+        })
+        .filter(|s| {
+            !s.is_empty()
+                && s.chars()
+                    .all(|c| !c.is_control() || matches!(c, '\n' | '\r' | '\t'))
+        });
+    let mut found = String::new();
+    match text {
+        Some(s) => {
+            let first = s.lines().next().unwrap_or("").trim();
+            let cut: String = first.chars().take(60).collect();
+            let kind = if first.matches(',').count() >= 2 {
+                "CSV"
+            } else {
+                "text"
+            };
+            let _ = write!(found, "it looks like {kind}, first line {cut:?}");
+        }
+        None => {
+            let _ = write!(found, "{} bytes starting", b.len().min(SNIFF_LEN));
+            for x in &b[..b.len().min(16)] {
+                let _ = write!(found, " {x:02x}");
+            }
+        }
+    }
+    found
+}
+
+/// Recognise the file at `path` by its content.
+pub fn detect(path: &Path) -> Result<FlightFormat, FlightFileError> {
+    let open_err = |source| FlightFileError::Open {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut f = File::open(path).map_err(open_err)?;
+    let mut b = Vec::with_capacity(SNIFF_LEN);
+    f.by_ref()
+        .take(SNIFF_LEN as u64)
+        .read_to_end(&mut b)
+        .map_err(open_err)?;
+    detect_bytes(&b).map_err(|found| FlightFileError::Unrecognised {
+        path: path.to_path_buf(),
+        found,
+    })
+}
+
+/// The decoder's counters, kept the same way by the log mappers.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct MapCounters {
+    pub stats: DecodeStats,
+}
+
+impl MapCounters {
+    pub fn count(&mut self, data: &SampleData) {
+        let s = &mut self.stats;
+        let c = match data {
+            SampleData::Imu(_) => &mut s.imu,
+            SampleData::Mag(_) => &mut s.mag,
+            SampleData::Gps(_) => &mut s.gps,
+            SampleData::Baro(_) => &mut s.baro,
+            SampleData::Attitude(_) => &mut s.attitude,
+            SampleData::AutopilotPosition(_) => &mut s.autopilot_position,
+            SampleData::Vision(_) => &mut s.vision,
+            SampleData::Flow(_) => &mut s.flow,
+            SampleData::Range(_) => &mut s.range,
+            SampleData::Odometry(_) => &mut s.odometry,
+            SampleData::WheelSpeed(_) => &mut s.wheel_speed,
+            SampleData::Truth(_) => &mut s.truth,
+        };
+        *c += 1;
+    }
+
+    /// A record of a handled type that could not be used (missing or non-finite fields).
+    pub fn unusable(&mut self) {
+        self.stats.unusable += 1;
+    }
+}
+
+/// What a sample file's reader saw.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct FileStats {
+    /// Records (DataFlash) or messages (ULog) taken.
+    pub records: u64,
+    pub bytes: u64,
+    pub skipped_bytes: u64,
+    pub resyncs: u64,
+    pub truncated_tail: bool,
+    /// Records per DataFlash type / data messages per ULog topic.
+    pub counts: BTreeMap<String, u64>,
+    /// First and last log time, µs since boot.
+    pub first_us: Option<u64>,
+    pub last_us: Option<u64>,
+}
+
+enum Inner {
+    DataFlash(Box<DataFlashReader<BufReader<File>>>, DfMapper),
+    ULog(Box<ULogReader<BufReader<File>>>, UlogMapper),
+}
+
+/// A DataFlash or ULog file as a stream of samples.
+pub struct SampleFile {
+    format: FlightFormat,
+    inner: Inner,
+    finished: bool,
+}
+
+impl SampleFile {
+    /// Open `path` (already recognised as `format`, which must not be a tlog).
+    pub fn open(
+        path: &Path,
+        format: FlightFormat,
+        cfg: &DecodeConfig,
+    ) -> Result<Self, FlightFileError> {
+        let file = File::open(path).map_err(|source| FlightFileError::Open {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let src = BufReader::with_capacity(1 << 16, file);
+        let age = |ms: f64| (ms.max(0.0) * 1e3) as u64;
+        let inner = match format {
+            FlightFormat::DataFlash => Inner::DataFlash(
+                Box::new(DataFlashReader::new(src)),
+                DfMapper::new(DfMapConfig {
+                    emit_truth: cfg.emit_truth,
+                }),
+            ),
+            FlightFormat::ULog => Inner::ULog(
+                Box::new(ULogReader::new(src)),
+                UlogMapper::new(UlogMapConfig {
+                    baro_age_us: age(cfg.baro_delay_px4_ms),
+                    range_sigma_m: cfg.range_sigma_m,
+                    emit_truth: cfg.emit_truth,
+                }),
+            ),
+            FlightFormat::Tlog => {
+                return Err(FlightFileError::Unrecognised {
+                    path: path.to_path_buf(),
+                    found: "a tlog (read it with the tlog reader)".into(),
+                })
+            }
+        };
+        Ok(Self {
+            format,
+            inner,
+            finished: false,
+        })
+    }
+
+    pub fn format(&self) -> FlightFormat {
+        self.format
+    }
+
+    /// The autopilot family that writes this format.
+    pub fn autopilot(&self) -> AutopilotKind {
+        match self.inner {
+            Inner::DataFlash(..) => AutopilotKind::ArduPilot,
+            Inner::ULog(..) => AutopilotKind::Px4,
+        }
+    }
+
+    /// Append the samples of the next record(s) to `out`; `false` once the file has ended.
+    pub fn next_samples(&mut self, out: &mut Vec<Sample>) -> bool {
+        if self.finished {
+            return false;
+        }
+        let more = match &mut self.inner {
+            Inner::DataFlash(r, m) => match r.next() {
+                Some(rec) => {
+                    m.map(&rec, out);
+                    true
+                }
+                None => {
+                    m.finish(out);
+                    false
+                }
+            },
+            Inner::ULog(r, m) => match r.next() {
+                Some(d) => {
+                    m.map(&d, out);
+                    true
+                }
+                None => false,
+            },
+        };
+        self.finished = !more;
+        more || !out.is_empty()
+    }
+
+    /// What the reader saw so far.
+    pub fn stats(&self) -> FileStats {
+        match &self.inner {
+            Inner::DataFlash(r, _) => {
+                let s = r.stats();
+                FileStats {
+                    records: s.records,
+                    bytes: s.bytes,
+                    skipped_bytes: s.skipped_bytes,
+                    resyncs: s.resyncs,
+                    truncated_tail: s.truncated_tail,
+                    counts: s.counts.clone(),
+                    first_us: s.first_time_us,
+                    last_us: s.last_time_us,
+                }
+            }
+            Inner::ULog(r, _) => {
+                let s = r.stats();
+                FileStats {
+                    records: s.messages,
+                    bytes: s.bytes,
+                    skipped_bytes: s.skipped_bytes,
+                    resyncs: s.resyncs,
+                    truncated_tail: s.truncated_tail,
+                    counts: s.counts.clone(),
+                    first_us: s.first_time_us,
+                    last_us: s.last_time_us,
+                }
+            }
+        }
+    }
+
+    /// The mappers' counters (the decoder's, for a tlog).
+    pub fn decode_stats(&self) -> &DecodeStats {
+        match &self.inner {
+            Inner::DataFlash(_, m) => &m.counters.stats,
+            Inner::ULog(_, m) => &m.counters.stats,
+        }
+    }
+
+    /// For DataFlash: which inertial record feeds the estimator (replay RISI or IMU).
+    pub fn dataflash_imu(&self) -> Option<DfImu> {
+        match &self.inner {
+            Inner::DataFlash(_, m) => Some(m.imu_kind()),
+            Inner::ULog(..) => None,
+        }
+    }
+
+    /// The I/O error that ended reading early, if any.
+    pub fn io_error(&self) -> Option<&std::io::Error> {
+        match &self.inner {
+            Inner::DataFlash(r, _) => r.io_error(),
+            Inner::ULog(r, _) => r.io_error(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn describes_what_is_not_a_log() {
+        assert!(detect_bytes(b"").unwrap_err().contains("empty"));
+        let csv = detect_bytes(b"t_s,lat,lon,alt\n0,1,2,3\n").unwrap_err();
+        assert!(csv.contains("CSV") && csv.contains("t_s,lat"), "{csv}");
+        let txt = detect_bytes(b"hello world\n").unwrap_err();
+        assert!(txt.contains("text"), "{txt}");
+        let bin = detect_bytes(&[0u8, 1, 2, 0xff, 0xfe]).unwrap_err();
+        assert!(bin.contains("00 01 02 ff fe"), "{bin}");
+    }
+}
