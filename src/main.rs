@@ -17,9 +17,11 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Summarise a .tlog: duration, message counts and rates, ids, autopilot, skipped bytes.
+    /// Summarise a flight log (.tlog, DataFlash .BIN, ULog .ulg): duration, message counts and
+    /// rates, ids, autopilot, skipped bytes.
     Inspect(cli::inspect::Args),
-    /// Run a .tlog through the estimator as fast as the CPU allows; CSV, output tlog, report.
+    /// Run a flight log (.tlog, DataFlash .BIN, ULog .ulg) through the estimator as fast as the CPU
+    /// allows; CSV, output tlog, report.
     Replay(cli::replay::Args),
     /// The lecture notes' Kalman filter examples: Simon's vehicle, the two thermometers.
     Demo(cli::demo::Args),

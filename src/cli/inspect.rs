@@ -1,6 +1,7 @@
 //! `mavins inspect FILE.tlog`: what is in a tlog — duration, per-message counts and rates, the
 //! system/component ids seen, the autopilot and vehicle from HEARTBEAT, what the reader skipped,
-//! and how many samples the decoder makes of it.
+//! and how many samples the decoder makes of it. DataFlash and ULog files (recognised by
+//! content) go to `inspect_log`; anything else is an error naming what the file looks like.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fmt::Write as _;
@@ -8,13 +9,14 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use mavins::link::decode::kind_name;
+use mavins::link::flight_file::{detect, FlightFormat};
 use mavins::link::{DecodeConfig, Decoder, ReadStats, TlogReader};
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::Message;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The .tlog file to summarise.
+    /// The flight log to summarise: .tlog, DataFlash .BIN or ULog .ulg (recognised by content).
     pub file: PathBuf,
     /// Print the summary as one JSON object instead of text.
     #[arg(long)]
@@ -283,6 +285,10 @@ fn json(s: &Summary) -> String {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    let format = detect(&a.file)?;
+    if format != FlightFormat::Tlog {
+        return super::inspect_log::run(&a.file, format, a.json);
+    }
     let s = summarise(&a)?;
     if a.json {
         println!("{}", json(&s));

@@ -3,6 +3,7 @@ pub mod calibrate;
 pub mod config;
 pub mod demo;
 pub mod inspect;
+pub mod inspect_log;
 pub mod logging;
 pub mod replay;
 pub mod run;

@@ -13,10 +13,10 @@ use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 
-use super::dataflash::{DataFlashReader, DfImu, DfMapConfig, DfMapper};
+use super::dataflash::{DataFlashReader, DfImu, DfMapConfig, DfMapper, DfStats};
 use super::decode::{AutopilotKind, DecodeConfig, DecodeStats};
 use super::tlog::TlogReader;
-use super::ulog::{ULogReader, UlogMapConfig, UlogMapper};
+use super::ulog::{ULogReader, ULogStats, UlogMapConfig, UlogMapper};
 use crate::sample::{Sample, SampleData};
 
 /// Bytes looked at to recognise a file.
@@ -104,7 +104,10 @@ fn describe(b: &[u8]) -> String {
             let _ = write!(found, "it looks like {kind}, first line {cut:?}");
         }
         None => {
-            let _ = write!(found, "{} bytes starting", b.len().min(SNIFF_LEN));
+            let _ = write!(
+                found,
+                "binary data with no tlog, DataFlash or ULog structure; first bytes"
+            );
             for x in &b[..b.len().min(16)] {
                 let _ = write!(found, " {x:02x}");
             }
@@ -177,6 +180,36 @@ pub struct FileStats {
     /// First and last log time, µs since boot.
     pub first_us: Option<u64>,
     pub last_us: Option<u64>,
+}
+
+impl From<&DfStats> for FileStats {
+    fn from(s: &DfStats) -> Self {
+        Self {
+            records: s.records,
+            bytes: s.bytes,
+            skipped_bytes: s.skipped_bytes,
+            resyncs: s.resyncs,
+            truncated_tail: s.truncated_tail,
+            counts: s.counts.clone(),
+            first_us: s.first_time_us,
+            last_us: s.last_time_us,
+        }
+    }
+}
+
+impl From<&ULogStats> for FileStats {
+    fn from(s: &ULogStats) -> Self {
+        Self {
+            records: s.messages,
+            bytes: s.bytes,
+            skipped_bytes: s.skipped_bytes,
+            resyncs: s.resyncs,
+            truncated_tail: s.truncated_tail,
+            counts: s.counts.clone(),
+            first_us: s.first_time_us,
+            last_us: s.last_time_us,
+        }
+    }
 }
 
 enum Inner {
@@ -276,32 +309,8 @@ impl SampleFile {
     /// What the reader saw so far.
     pub fn stats(&self) -> FileStats {
         match &self.inner {
-            Inner::DataFlash(r, _) => {
-                let s = r.stats();
-                FileStats {
-                    records: s.records,
-                    bytes: s.bytes,
-                    skipped_bytes: s.skipped_bytes,
-                    resyncs: s.resyncs,
-                    truncated_tail: s.truncated_tail,
-                    counts: s.counts.clone(),
-                    first_us: s.first_time_us,
-                    last_us: s.last_time_us,
-                }
-            }
-            Inner::ULog(r, _) => {
-                let s = r.stats();
-                FileStats {
-                    records: s.messages,
-                    bytes: s.bytes,
-                    skipped_bytes: s.skipped_bytes,
-                    resyncs: s.resyncs,
-                    truncated_tail: s.truncated_tail,
-                    counts: s.counts.clone(),
-                    first_us: s.first_time_us,
-                    last_us: s.last_time_us,
-                }
-            }
+            Inner::DataFlash(r, _) => r.stats().into(),
+            Inner::ULog(r, _) => r.stats().into(),
         }
     }
 
