@@ -9,9 +9,11 @@
 //! Guarantees of [`DataFlashReader`] (the same as the tlog reader's, for a format without
 //! checksums):
 //! - never panics, whatever the bytes;
-//! - a record is yielded only when its header names a type with a valid FMT and either the next
-//!   record header follows it, or the file ends there, or (while records follow each other without
-//!   a gap) no other valid record starts inside it;
+//! - a record is yielded only when its header names a type with a valid FMT, its `TimeUS` is
+//!   within a minute of the previous record's, no other record (a header with a plausible
+//!   `TimeUS` whose record is followed by another header) starts inside it, and either the next
+//!   record header follows it, or the file ends there, or records have followed each other
+//!   without a gap up to it;
 //! - FMT records are checked (known format characters, length equal to the sum of their sizes,
 //!   one column per character, an alphanumeric name) before they define a type;
 //! - after corrupt or truncated data it scans forward byte by byte for the next header followed
@@ -31,6 +33,13 @@ const FMT_TYPE: u8 = 128;
 const FMT_LEN: usize = 89;
 /// Largest record: the header byte `Length` is a u8.
 const MAX_LEN: usize = 255;
+/// Largest step of `TimeUS` from the previous record that is plausible, µs. Records are logged
+/// roughly in time order (IMU batches lag by well under a second); a value further off is
+/// corruption (a header joined to another record's bytes).
+const MAX_TIME_STEP_US: u64 = 60_000_000;
+/// After this many bytes skipped in a row, the time check is dropped (the previous time may
+/// itself have been a lucky corruption).
+const TIME_CHECK_GIVE_UP: u64 = 1 << 16;
 
 /// Size of one DataFlash format character (LogStructure.h "Format characters"), `None` if unknown.
 fn char_size(c: u8) -> Option<usize> {
@@ -57,6 +66,8 @@ pub struct Format {
     pub len: usize,
     /// Byte offset of each column in the payload (after the header).
     offsets: Vec<usize>,
+    /// Column of `TimeUS` (a `Q`), when the type has one.
+    time_idx: Option<usize>,
 }
 
 impl Format {
@@ -83,6 +94,10 @@ impl Format {
         if at + 3 != len || columns.iter().any(|c| c.is_empty()) {
             return None;
         }
+        let time_idx = columns
+            .iter()
+            .position(|c| c == "TimeUS")
+            .filter(|&i| format[i] == b'Q');
         Some(Self {
             type_id,
             name,
@@ -90,6 +105,7 @@ impl Format {
             columns,
             len,
             offsets,
+            time_idx,
         })
     }
 
@@ -104,9 +120,15 @@ impl Format {
                 .to_vec(),
             len: FMT_LEN,
             offsets: vec![0, 1, 2, 6, 22],
+            time_idx: None,
         };
         f.offsets.truncate(f.format.len());
         f
+    }
+
+    /// `TimeUS` of a payload, when the type has it.
+    pub fn time_us(&self, payload: &[u8]) -> Option<u64> {
+        self.uint(payload, self.time_idx?)
     }
 
     /// Index of a column by name.
@@ -201,8 +223,7 @@ impl DfRecord {
 
     /// `TimeUS`, µs since boot, when the type has it.
     pub fn time_us(&self) -> Option<u64> {
-        self.format
-            .uint(&self.payload, self.format.index("TimeUS")?)
+        self.format.time_us(&self.payload)
     }
 }
 
@@ -266,6 +287,9 @@ pub struct DataFlashReader<R> {
     formats: Vec<Option<Arc<Format>>>,
     units: Units,
     synced: bool,
+    /// Bytes skipped since the last yielded record.
+    skipping: u64,
+    last_time_us: Option<u64>,
     stats: DfStats,
 }
 
@@ -278,6 +302,8 @@ impl<R: Read> DataFlashReader<R> {
             formats,
             units: Units::default(),
             synced: true,
+            skipping: 0,
+            last_time_us: None,
             stats: DfStats::default(),
         }
     }
@@ -301,13 +327,34 @@ impl<R: Read> DataFlashReader<R> {
         self.buf.io_error()
     }
 
-    /// Length of the record whose header starts at `at` in the window, if its type is known.
-    fn len_at(&self, b: &[u8], at: usize) -> Option<usize> {
+    /// The format of the record whose header starts at `at` in the window, if its type is known.
+    fn format_at(&self, b: &[u8], at: usize) -> Option<&Format> {
         let h = b.get(at..at + 3)?;
         if h[..2] != HEAD {
             return None;
         }
-        self.formats[usize::from(h[2])].as_ref().map(|f| f.len)
+        self.formats[usize::from(h[2])].as_deref()
+    }
+
+    /// Length of the record whose header starts at `at` in the window, if its type is known.
+    fn len_at(&self, b: &[u8], at: usize) -> Option<usize> {
+        self.format_at(b, at).map(|f| f.len)
+    }
+
+    /// `TimeUS` of the (complete) record at `at`, if it has one.
+    fn time_at(&self, b: &[u8], at: usize) -> Option<u64> {
+        let f = self.format_at(b, at)?;
+        f.time_us(b.get(at + 3..at + f.len)?)
+    }
+
+    /// Is a record time plausible after the last yielded one?
+    fn time_ok(&self, t: Option<u64>) -> bool {
+        match (t, self.last_time_us) {
+            (Some(t), Some(last)) if self.skipping < TIME_CHECK_GIVE_UP => {
+                t.abs_diff(last) <= MAX_TIME_STEP_US
+            }
+            _ => true,
+        }
     }
 
     /// Does a header of a known type (or the type `defines`, an FMT's) start at `at`, or does the
@@ -325,7 +372,9 @@ impl<R: Read> DataFlashReader<R> {
         }
     }
 
-    /// A record that is followed by another header (or the end) starts at `at`.
+    /// A record with a plausible `TimeUS` that is followed by another header (or the end) starts
+    /// at `at`. Types without `TimeUS` do not count: their bytes cannot be checked, and a float
+    /// inside a real record reads as such a header now and then.
     fn chained_at(&self, b: &[u8], at: usize) -> bool {
         let Some(len) = self.len_at(b, at) else {
             return false;
@@ -333,8 +382,9 @@ impl<R: Read> DataFlashReader<R> {
         if at + len > b.len() {
             return false;
         }
+        let t = self.time_at(b, at);
         let defines = (b[at + 2] == FMT_TYPE).then(|| b[at + 3]);
-        self.header_or_end(b, at + len, defines)
+        t.is_some() && self.time_ok(t) && self.header_or_end(b, at + len, defines)
     }
 
     fn skip_byte(&mut self) {
@@ -344,6 +394,7 @@ impl<R: Read> DataFlashReader<R> {
             tracing::debug!("dataflash: lost sync at byte {}", self.buf.offset());
         }
         self.buf.advance(1);
+        self.skipping += 1;
         self.stats.skipped_bytes += 1;
     }
 
@@ -421,8 +472,13 @@ impl<R: Read> Iterator for DataFlashReader<R> {
                 continue;
             }
             let defines = (b[2] == FMT_TYPE).then(|| b[3]);
-            let ok = self.header_or_end(b, len, defines)
-                || (self.synced && !(1..len).any(|at| self.chained_at(b, at)));
+            // Nothing that is itself a chained record may start inside it (a record whose length
+            // happens to reach the next header across a deletion would swallow real records).
+            // Not inside its own header: IMU's type id is 0xA3, so `A3 95 A3 95` is common.
+            let inside = (3..len).any(|at| b[at] == HEAD[0] && self.chained_at(b, at));
+            let ok = (self.synced || self.header_or_end(b, len, defines))
+                && self.time_ok(self.time_at(b, 0))
+                && !inside;
             if !ok {
                 self.skip_byte();
                 continue;
@@ -432,6 +488,7 @@ impl<R: Read> Iterator for DataFlashReader<R> {
             let offset = self.buf.offset();
             self.buf.advance(len);
             self.synced = true;
+            self.skipping = 0;
             self.stats.records += 1;
             self.stats.record_bytes += len as u64;
             if type_id == FMT_TYPE {
@@ -455,6 +512,7 @@ impl<R: Read> Iterator for DataFlashReader<R> {
                 }
             }
             if let Some(t) = rec.time_us() {
+                self.last_time_us = Some(t);
                 self.stats.first_time_us.get_or_insert(t);
                 self.stats.last_time_us = Some(t);
             }

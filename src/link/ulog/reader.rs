@@ -12,9 +12,9 @@
 //! Guarantees of [`ULogReader`], as the tlog and DataFlash readers':
 //! - never panics, whatever the bytes;
 //! - a message is taken only when its header is plausible for its type (a `D` names a
-//!   subscribed message id and fits its topic's layout) and either the next message header is
-//!   plausible too, or the file ends there, or (while messages follow each other without a gap) no
-//!   other plausible message starts inside it;
+//!   subscribed message id and fits its topic's layout), no other message (a plausible header
+//!   followed by another) starts inside it, and either the next header is plausible too, or the
+//!   file ends there, or messages have followed each other without a gap up to it;
 //! - data appended after a gap (flag bits' `appended_offsets`) is read from its offset on;
 //! - after corrupt or truncated data it scans forward byte by byte for two chained plausible
 //!   headers; what it skipped is counted in [`ULogStats`] (`bytes == message_bytes +
@@ -509,8 +509,10 @@ impl<R: Read> Iterator for ULogReader<R> {
                     continue;
                 }
             }
-            let ok = self.header_or_end(b, len)
-                || (self.synced && !(1..len).any(|at| self.chained_at(b, at)));
+            // Nothing that is itself a chained message may start inside it (a message whose size
+            // happens to reach a header across a deletion would swallow real messages).
+            let inside = (MSG_HEAD..len).any(|at| self.chained_at(b, at));
+            let ok = (self.synced || self.header_or_end(b, len)) && !inside;
             if !ok {
                 self.skip(1);
                 continue;
