@@ -12,9 +12,10 @@
 //! Guarantees of [`ULogReader`], as the tlog and DataFlash readers':
 //! - never panics, whatever the bytes;
 //! - a message is taken only when its header is plausible for its type (a `D` names a
-//!   subscribed message id and fits its topic's layout), no other message (a plausible header
-//!   followed by another) starts inside it, and either the next header is plausible too, or the
-//!   file ends there, or messages have followed each other without a gap up to it;
+//!   subscribed message id, fits its topic's layout, and its timestamp is within a minute of the
+//!   previous one), no other data message (plausible, followed by another plausible header) starts
+//!   inside it, and either the next header is plausible too, or the file ends there, or messages
+//!   have followed each other without a gap up to it;
 //! - data appended after a gap (flag bits' `appended_offsets`) is read from its offset on;
 //! - after corrupt or truncated data it scans forward byte by byte for two chained plausible
 //!   headers; what it skipped is counted in [`ULogStats`] (`bytes == message_bytes +
@@ -37,6 +38,11 @@ const MSG_HEAD: usize = 3;
 const MAX_MSG: usize = MSG_HEAD + u16::MAX as usize;
 /// Nesting depth beyond which a format definition is taken as corrupt (PX4 uses 2–3 levels).
 const MAX_NESTING: usize = 8;
+/// Largest step of a data message's timestamp from the previous one that is plausible, µs
+/// (topics are logged in time order within a logger buffer; a value further off is corruption).
+const MAX_TIME_STEP_US: u64 = 60_000_000;
+/// After this many bytes skipped in a row, the time check is dropped.
+const TIME_CHECK_GIVE_UP: u64 = 1 << 16;
 
 /// A primitive ULog field type.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -270,6 +276,9 @@ pub struct ULogReader<R> {
     info: BTreeMap<String, String>,
     params: BTreeMap<String, f64>,
     log_lines: Vec<(u64, u8, String)>,
+    /// Bytes skipped since the last message taken.
+    skipping: u64,
+    last_time_us: Option<u64>,
     stats: ULogStats,
 }
 
@@ -288,6 +297,8 @@ impl<R: Read> ULogReader<R> {
             info: BTreeMap::new(),
             params: BTreeMap::new(),
             log_lines: Vec::new(),
+            skipping: 0,
+            last_time_us: None,
             stats: ULogStats::default(),
         }
     }
@@ -352,10 +363,36 @@ impl<R: Read> ULogReader<R> {
         self.plausible_at(b, at).is_some()
     }
 
-    /// A message that is followed by another plausible header (or the end) starts at `at`.
+    /// Timestamp of a complete data message at `at` (its first field, after the message id).
+    fn data_time_at(&self, b: &[u8], at: usize) -> Option<u64> {
+        if b.get(at + 2) != Some(&b'D') {
+            return None;
+        }
+        let t = b.get(at + 5..at + 13)?;
+        let mut w = [0u8; 8];
+        w.copy_from_slice(t);
+        Some(u64::from_le_bytes(w))
+    }
+
+    /// Is a data timestamp plausible after the last one taken?
+    fn time_ok(&self, t: Option<u64>) -> bool {
+        match (t, self.last_time_us) {
+            (Some(t), Some(last)) if self.skipping < TIME_CHECK_GIVE_UP => {
+                t.abs_diff(last) <= MAX_TIME_STEP_US
+            }
+            _ => true,
+        }
+    }
+
+    /// A data message with a plausible timestamp that is followed by another plausible header
+    /// (or the end) starts at `at`. Other types do not count: they cannot be checked, and bytes
+    /// inside a real message read as such a header now and then.
     fn chained_at(&self, b: &[u8], at: usize) -> bool {
         match self.plausible_at(b, at) {
-            Some(len) if at + len <= b.len() => self.header_or_end(b, at + len),
+            Some(len) if at + len <= b.len() => {
+                let t = self.data_time_at(b, at);
+                t.is_some() && self.time_ok(t) && self.header_or_end(b, at + len)
+            }
             _ => false,
         }
     }
@@ -367,6 +404,7 @@ impl<R: Read> ULogReader<R> {
             tracing::debug!("ulog: lost sync at byte {}", self.buf.offset());
         }
         self.buf.advance(n);
+        self.skipping += n as u64;
         self.stats.skipped_bytes += n as u64;
     }
 
@@ -512,7 +550,9 @@ impl<R: Read> Iterator for ULogReader<R> {
             // Nothing that is itself a chained message may start inside it (a message whose size
             // happens to reach a header across a deletion would swallow real messages).
             let inside = (MSG_HEAD..len).any(|at| self.chained_at(b, at));
-            let ok = (self.synced || self.header_or_end(b, len)) && !inside;
+            let ok = (self.synced || self.header_or_end(b, len))
+                && self.time_ok(self.data_time_at(b, 0))
+                && !inside;
             if !ok {
                 self.skip(1);
                 continue;
@@ -521,6 +561,7 @@ impl<R: Read> Iterator for ULogReader<R> {
             let payload = b[MSG_HEAD..len].to_vec();
             self.buf.advance(len);
             self.synced = true;
+            self.skipping = 0;
             self.stats.messages += 1;
             self.stats.message_bytes += len as u64;
             if kind != b'D' {
@@ -543,6 +584,7 @@ impl<R: Read> Iterator for ULogReader<R> {
             };
             *self.stats.counts.entry(key).or_insert(0) += 1;
             if let Some(t) = d.timestamp() {
+                self.last_time_us = Some(t);
                 self.stats.first_time_us = Some(self.stats.first_time_us.map_or(t, |f| f.min(t)));
                 self.stats.last_time_us = Some(self.stats.last_time_us.map_or(t, |l| l.max(t)));
             }
