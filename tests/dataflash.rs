@@ -3,11 +3,14 @@
 //! recovered), its record counts and values against pymavlink's DFReader, the units the log
 //! declares for the columns the mapper reads, and the mapped GPS against the same flight's tlog.
 
+#[path = "support/damage.rs"]
+mod damage;
 #[path = "support/pymavlink.rs"]
 mod pymavlink;
 
 use std::collections::{BTreeMap, HashSet};
 
+use damage::damage;
 use mavins::link::dataflash::{DataFlashReader, DfMapConfig, DfMapper, DfRecord, DfStats};
 use mavins::link::{DecodeConfig, Decoder, TlogReader};
 use mavins::sample::{GpsVelocity, SampleData};
@@ -81,49 +84,6 @@ fn prefix(len: usize) -> Prefix {
         ranges,
         after_formats,
     }
-}
-
-#[derive(Debug, Clone)]
-enum Damage {
-    Flip { mask: u8 },
-    Delete { len: usize },
-    Insert { junk: Vec<u8> },
-    Truncate,
-}
-
-impl Damage {
-    /// The damaged copy of `b` and the damaged range [lo, hi) in `b`'s coordinates.
-    fn apply(&self, b: &[u8], at: usize) -> (Vec<u8>, usize, usize) {
-        let mut out = b.to_vec();
-        match self {
-            Damage::Flip { mask } => {
-                out[at] ^= mask;
-                (out, at, at + 1)
-            }
-            Damage::Delete { len } => {
-                let end = (at + len).min(b.len());
-                out.drain(at..end);
-                (out, at, end)
-            }
-            Damage::Insert { junk } => {
-                out.splice(at..at, junk.iter().copied());
-                (out, at, at)
-            }
-            Damage::Truncate => {
-                out.truncate(at);
-                (out, at, usize::MAX)
-            }
-        }
-    }
-}
-
-fn damage() -> impl Strategy<Value = Damage> {
-    prop_oneof![
-        4 => (1_u8..=255).prop_map(|mask| Damage::Flip { mask }),
-        3 => (1_usize..400).prop_map(|len| Damage::Delete { len }),
-        3 => proptest::collection::vec(any::<u8>(), 1..300).prop_map(|junk| Damage::Insert { junk }),
-        1 => Just(Damage::Truncate),
-    ]
 }
 
 proptest! {

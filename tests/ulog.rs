@@ -3,10 +3,14 @@
 //! recovered), appended data, its per-topic counts and values against pyulog (PX4's reference
 //! parser), and the mapped samples' clocks against the same flight's tlog.
 
+#[path = "support/damage.rs"]
+mod damage;
+
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::process::Command;
 use std::sync::Once;
 
+use damage::damage;
 use mavins::link::ulog::{ULogData, ULogReader, ULogStats, UlogMapConfig, UlogMapper};
 use mavins::sample::SampleData;
 use proptest::prelude::*;
@@ -91,48 +95,6 @@ fn prefix(len: usize) -> Prefix {
         msgs,
         data_start,
     }
-}
-
-#[derive(Debug, Clone)]
-enum Damage {
-    Flip { mask: u8 },
-    Delete { len: usize },
-    Insert { junk: Vec<u8> },
-    Truncate,
-}
-
-impl Damage {
-    fn apply(&self, b: &[u8], at: usize) -> (Vec<u8>, usize, usize) {
-        let mut out = b.to_vec();
-        match self {
-            Damage::Flip { mask } => {
-                out[at] ^= mask;
-                (out, at, at + 1)
-            }
-            Damage::Delete { len } => {
-                let end = (at + len).min(b.len());
-                out.drain(at..end);
-                (out, at, end)
-            }
-            Damage::Insert { junk } => {
-                out.splice(at..at, junk.iter().copied());
-                (out, at, at)
-            }
-            Damage::Truncate => {
-                out.truncate(at);
-                (out, at, usize::MAX)
-            }
-        }
-    }
-}
-
-fn damage() -> impl Strategy<Value = Damage> {
-    prop_oneof![
-        4 => (1_u8..=255).prop_map(|mask| Damage::Flip { mask }),
-        3 => (1_usize..400).prop_map(|len| Damage::Delete { len }),
-        3 => proptest::collection::vec(any::<u8>(), 1..300).prop_map(|junk| Damage::Insert { junk }),
-        1 => Just(Damage::Truncate),
-    ]
 }
 
 proptest! {

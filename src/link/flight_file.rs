@@ -5,7 +5,8 @@
 //!   error that names what the file looks like instead (empty, text, CSV, the first bytes).
 //! - [`SampleFile`]: a DataFlash or ULog file as a stream of [`Sample`]s (reader + mapper), with
 //!   [`FileStats`] of what was read and skipped. Tlogs go through the MAVLink decoder instead.
-//! - [`MapCounters`]: the decoder's counters, kept by the log mappers.
+//! - [`MapCounters`]: the decoder's counters, kept by the log mappers; [`Fields`] and the
+//!   [`finite`]/[`vec3`]/[`quat`] column helpers they share.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -17,6 +18,8 @@ use super::dataflash::{DataFlashReader, DfImu, DfMapConfig, DfMapper, DfStats};
 use super::decode::{AutopilotKind, DecodeConfig, DecodeStats};
 use super::tlog::TlogReader;
 use super::ulog::{ULogReader, ULogStats, UlogMapConfig, UlogMapper};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
 use crate::sample::{Sample, SampleData};
 
 /// Bytes looked at to recognise a file.
@@ -164,6 +167,37 @@ impl MapCounters {
     pub fn unusable(&mut self) {
         self.stats.unusable += 1;
     }
+}
+
+/// A log record whose columns are found by name (a DataFlash record, a ULog data message).
+pub trait Fields {
+    /// Column `name` as a number, if the record has it.
+    fn field(&self, name: &str) -> Option<f64>;
+}
+
+/// A finite column value.
+pub fn finite<F: Fields + ?Sized>(r: &F, name: &str) -> Option<f64> {
+    r.field(name).filter(|v| v.is_finite())
+}
+
+/// Three finite columns as a vector.
+pub fn vec3<F: Fields + ?Sized>(r: &F, c: [&str; 3]) -> Option<Vector3<f64>> {
+    Some(Vector3::new(
+        finite(r, c[0])?,
+        finite(r, c[1])?,
+        finite(r, c[2])?,
+    ))
+}
+
+/// Four columns as a [w, x, y, z] quaternion, normalised; `None` if its norm is far from 1.
+pub fn quat<F: Fields + ?Sized>(r: &F, c: [&str; 4]) -> Option<UnitQuaternion<f64>> {
+    let q = Quaternion::new(
+        finite(r, c[0])?,
+        finite(r, c[1])?,
+        finite(r, c[2])?,
+        finite(r, c[3])?,
+    );
+    ((q.norm() - 1.0).abs() < 0.1).then(|| UnitQuaternion::from_quaternion(q))
 }
 
 /// What a sample file's reader saw.

@@ -18,11 +18,11 @@
 //! (µs since boot: the same clock as the tlog's `time_usec`), and `rx_us` equals it: a log has no
 //! receipt time, so truth is placed on the autopilot clock exactly (`stamped_by_receipt` false).
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 
 use super::reader::DfRecord;
 use crate::ins::rotation::quat_from_euler;
-use crate::link::flight_file::MapCounters;
+use crate::link::flight_file::{finite, quat, vec3, Fields, MapCounters};
 use crate::sample::{
     Attitude, AutopilotPosition, Baro, Gps, GpsVelocity, Imu, Mag, Sample, SampleData, Source,
     Truth,
@@ -391,26 +391,8 @@ impl DfMapper {
     }
 }
 
-/// A finite column value.
-fn finite(rec: &DfRecord, column: &str) -> Option<f64> {
-    rec.num(column).filter(|v| v.is_finite())
-}
-
-fn vec3(rec: &DfRecord, c: [&str; 3]) -> Option<Vector3<f64>> {
-    Some(Vector3::new(
-        finite(rec, c[0])?,
-        finite(rec, c[1])?,
-        finite(rec, c[2])?,
-    ))
-}
-
-/// A [w, x, y, z] quaternion column set, normalised; `None` if its norm is far from 1.
-fn quat(rec: &DfRecord, c: [&str; 4]) -> Option<UnitQuaternion<f64>> {
-    let q = Quaternion::new(
-        finite(rec, c[0])?,
-        finite(rec, c[1])?,
-        finite(rec, c[2])?,
-        finite(rec, c[3])?,
-    );
-    ((q.norm() - 1.0).abs() < 0.1).then(|| UnitQuaternion::from_quaternion(q))
+impl Fields for DfRecord {
+    fn field(&self, name: &str) -> Option<f64> {
+        self.num(name)
+    }
 }

@@ -17,11 +17,11 @@
 //! Every sample's `t_us` is the topic's sample time (µs since boot: the tlog's `time_usec` clock)
 //! and `rx_us` equals it (a log has no receipt time; truth is placed exactly).
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 
 use super::reader::ULogData;
 use crate::ins::earth::metres_per_radian;
-use crate::link::flight_file::MapCounters;
+use crate::link::flight_file::{finite, quat, vec3, Fields, MapCounters};
 use crate::sample::{
     Attitude, AutopilotPosition, Baro, Gps, GpsVelocity, Imu, Mag, Range, Sample, SampleData,
     Source, Truth,
@@ -37,6 +37,8 @@ pub struct UlogMapConfig {
     pub emit_truth: bool,
 }
 
+/// The quaternion fields of vehicle_attitude(_groundtruth), [w, x, y, z].
+const Q: [&str; 4] = ["q[0]", "q[1]", "q[2]", "q[3]"];
 /// distance_sensor.orientation for a downward-facing sensor (ROTATION_DOWNWARD_FACING).
 const DOWNWARD: f64 = 25.0;
 /// sensor_combined: "accelerometer_timestamp_relative" value meaning the accel data is invalid.
@@ -105,7 +107,17 @@ impl UlogMapper {
             "sensor_combined" => self.imu(d, out),
             "vehicle_gps_position" => self.gps(d, out),
             "vehicle_magnetometer" => {
-                if let (Some(t), Some(m)) = (sample_time(d), vec3(d, "magnetometer_ga")) {
+                if let (Some(t), Some(m)) = (
+                    sample_time(d),
+                    vec3(
+                        d,
+                        [
+                            "magnetometer_ga[0]",
+                            "magnetometer_ga[1]",
+                            "magnetometer_ga[2]",
+                        ],
+                    ),
+                ) {
                     out.push(sample(t, SampleData::Mag(Mag { field_gauss: m })));
                 } else {
                     self.counters.unusable();
@@ -114,7 +126,7 @@ impl UlogMapper {
             "vehicle_air_data" => self.baro(d, out),
             "distance_sensor" => self.range(d, out),
             "vehicle_attitude" => {
-                if let (Some(t), Some(q)) = (sample_time(d), quat(d, "q")) {
+                if let (Some(t), Some(q)) = (sample_time(d), quat(d, Q)) {
                     let a = Attitude {
                         q_nb: q,
                         rates_rps: self.last_gyro,
@@ -133,7 +145,7 @@ impl UlogMapper {
             "vehicle_local_position_groundtruth" if truth => self.truth_position(d),
             "vehicle_attitude_groundtruth" if truth => self.truth_attitude(d, out),
             "vehicle_angular_velocity_groundtruth" => {
-                if let Some(w) = vec3(d, "xyz") {
+                if let Some(w) = vec3(d, ["xyz[0]", "xyz[1]", "xyz[2]"]) {
                     self.truth_rates = w;
                 }
             }
@@ -147,8 +159,15 @@ impl UlogMapper {
     fn imu(&mut self, d: &ULogData, out: &mut Vec<Sample>) {
         let (Some(t), Some(g), Some(a), Some(gdt), Some(rel)) = (
             d.timestamp(),
-            vec3(d, "gyro_rad"),
-            vec3(d, "accelerometer_m_s2"),
+            vec3(d, ["gyro_rad[0]", "gyro_rad[1]", "gyro_rad[2]"]),
+            vec3(
+                d,
+                [
+                    "accelerometer_m_s2[0]",
+                    "accelerometer_m_s2[1]",
+                    "accelerometer_m_s2[2]",
+                ],
+            ),
             finite(d, "gyro_integral_dt"),
             finite(d, "accelerometer_timestamp_relative"),
         ) else {
@@ -309,7 +328,7 @@ impl UlogMapper {
     /// A truth attitude: completes a pending truth position at or before its time (the attitude
     /// slerped between the two latest to the position's time).
     fn truth_attitude(&mut self, d: &ULogData, out: &mut Vec<Sample>) {
-        let (Some(t), Some(q)) = (sample_time(d), quat(d, "q")) else {
+        let (Some(t), Some(q)) = (sample_time(d), quat(d, Q)) else {
             return self.counters.unusable();
         };
         self.truth_att = [self.truth_att[1], Some((t, q))];
@@ -352,31 +371,13 @@ fn sample_time(d: &ULogData) -> Option<u64> {
     }
 }
 
-fn finite(d: &ULogData, field: &str) -> Option<f64> {
-    d.num(field).filter(|v| v.is_finite())
-}
-
-/// `name[0..2]` as a vector.
-fn vec3(d: &ULogData, name: &str) -> Option<Vector3<f64>> {
-    Some(Vector3::new(
-        finite(d, &format!("{name}[0]"))?,
-        finite(d, &format!("{name}[1]"))?,
-        finite(d, &format!("{name}[2]"))?,
-    ))
+impl Fields for ULogData {
+    fn field(&self, name: &str) -> Option<f64> {
+        self.num(name)
+    }
 }
 
 /// vx, vy, vz (NED, m/s).
 fn vel3(d: &ULogData) -> Option<Vector3<f64>> {
-    Some(Vector3::new(
-        finite(d, "vx")?,
-        finite(d, "vy")?,
-        finite(d, "vz")?,
-    ))
-}
-
-/// `name[0..3]` as a [w, x, y, z] quaternion; `None` if its norm is far from 1.
-fn quat(d: &ULogData, name: &str) -> Option<UnitQuaternion<f64>> {
-    let c = |i: usize| finite(d, &format!("{name}[{i}]"));
-    let q = Quaternion::new(c(0)?, c(1)?, c(2)?, c(3)?);
-    ((q.norm() - 1.0).abs() < 0.1).then(|| UnitQuaternion::from_quaternion(q))
+    vec3(d, ["vx", "vy", "vz"])
 }
