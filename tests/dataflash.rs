@@ -331,3 +331,22 @@ fn whole_logs_read_exactly_their_records() {
         assert_eq!(stats.truncated_tail, tail > 0, "{name}");
     }
 }
+
+#[test]
+fn deletion_next_to_a_record_without_time_keeps_it() {
+    // Found by the property test: a record whose header survives a deletion runs on into a FILE
+    // record (a type without TimeUS) and must not swallow it.
+    let p = prefix(200_000);
+    let mut bytes = p.bytes.clone();
+    bytes.drain(163_779..163_839);
+    let (recs, stats) = read_all(&bytes);
+    check_accounting(&stats, bytes.len());
+    let clean = read_all(&p.bytes).0;
+    let have: HashSet<&[u8]> = recs.iter().map(|r| r.payload.as_slice()).collect();
+    let file_rec = clean
+        .iter()
+        .find(|r| r.offset == 163_894)
+        .expect("the FILE record");
+    assert_eq!(file_rec.name(), "FILE");
+    assert!(have.contains(file_rec.payload.as_slice()));
+}

@@ -372,9 +372,9 @@ impl<R: Read> DataFlashReader<R> {
         }
     }
 
-    /// A record with a plausible `TimeUS` that is followed by another header (or the end) starts
-    /// at `at`. Types without `TimeUS` do not count: their bytes cannot be checked, and a float
-    /// inside a real record reads as such a header now and then.
+    /// A record that is followed by another header (or the end) starts at `at`, with a plausible
+    /// `TimeUS`; a type without `TimeUS` (its bytes cannot be checked, and a float inside a real
+    /// record reads as such a header now and then) must be followed by two chained records.
     fn chained_at(&self, b: &[u8], at: usize) -> bool {
         let Some(len) = self.len_at(b, at) else {
             return false;
@@ -384,7 +384,15 @@ impl<R: Read> DataFlashReader<R> {
         }
         let t = self.time_at(b, at);
         let defines = (b[at + 2] == FMT_TYPE).then(|| b[at + 3]);
-        t.is_some() && self.time_ok(t) && self.header_or_end(b, at + len, defines)
+        if !self.time_ok(t) || !self.header_or_end(b, at + len, defines) {
+            return false;
+        }
+        let next = at + len;
+        t.is_some()
+            || (next == b.len() && self.buf.at_eof())
+            || self
+                .len_at(b, next)
+                .is_some_and(|l| next + l <= b.len() && self.header_or_end(b, next + l, None))
     }
 
     fn skip_byte(&mut self) {
@@ -448,8 +456,8 @@ impl<R: Read> Iterator for DataFlashReader<R> {
 
     fn next(&mut self) -> Option<DfRecord> {
         loop {
-            // A record, the next one's header, and room to look for a record starting inside it.
-            let avail = self.buf.fill(2 * MAX_LEN + 3);
+            // A record, and room to look for a record (and the two after it) starting inside it.
+            let avail = self.buf.fill(3 * MAX_LEN + 3);
             self.stats.bytes = self.buf.bytes_read();
             if avail == 0 {
                 return None;

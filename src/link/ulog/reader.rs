@@ -34,7 +34,7 @@ const HEADER_LEN: usize = 16;
 const SYNC_MAGIC: [u8; 8] = [0x2F, 0x73, 0x13, 0x20, 0x25, 0x0C, 0xBB, 0x12];
 /// Message header: u16 size + u8 type.
 const MSG_HEAD: usize = 3;
-/// Largest message (u16 size) plus the next header.
+/// Largest message (u16 size with its header).
 const MAX_MSG: usize = MSG_HEAD + u16::MAX as usize;
 /// Nesting depth beyond which a format definition is taken as corrupt (PX4 uses 2–3 levels).
 const MAX_NESTING: usize = 8;
@@ -384,17 +384,24 @@ impl<R: Read> ULogReader<R> {
         }
     }
 
-    /// A data message with a plausible timestamp that is followed by another plausible header
-    /// (or the end) starts at `at`. Other types do not count: they cannot be checked, and bytes
-    /// inside a real message read as such a header now and then.
+    /// A message that is followed by another plausible header (or the end) starts at `at`: a data
+    /// message with a plausible timestamp, or any other type followed by two chained messages
+    /// (its bytes cannot be checked, and bytes inside a real message read as such a header now
+    /// and then).
     fn chained_at(&self, b: &[u8], at: usize) -> bool {
-        match self.plausible_at(b, at) {
-            Some(len) if at + len <= b.len() => {
-                let t = self.data_time_at(b, at);
-                t.is_some() && self.time_ok(t) && self.header_or_end(b, at + len)
-            }
-            _ => false,
+        let Some(len) = self.plausible_at(b, at).filter(|l| at + l <= b.len()) else {
+            return false;
+        };
+        let t = self.data_time_at(b, at);
+        if !self.time_ok(t) || !self.header_or_end(b, at + len) {
+            return false;
         }
+        let next = at + len;
+        t.is_some()
+            || (next == b.len() && self.buf.at_eof())
+            || self
+                .plausible_at(b, next)
+                .is_some_and(|l| next + l <= b.len() && self.header_or_end(b, next + l))
     }
 
     fn skip(&mut self, n: usize) {
@@ -516,7 +523,8 @@ impl<R: Read> Iterator for ULogReader<R> {
             self.header();
         }
         loop {
-            let avail = self.buf.fill(2 * MAX_MSG);
+            // A message, and room to look for messages (and the two after them) inside it.
+            let avail = self.buf.fill(3 * MAX_MSG);
             self.stats.bytes = self.buf.bytes_read();
             if avail == 0 {
                 return None;
