@@ -384,24 +384,17 @@ impl<R: Read> ULogReader<R> {
         }
     }
 
-    /// A message that is followed by another plausible header (or the end) starts at `at`: a data
-    /// message with a plausible timestamp, or any other type followed by two chained messages
-    /// (its bytes cannot be checked, and bytes inside a real message read as such a header now
-    /// and then).
+    /// A data message with a plausible timestamp that is followed by another plausible header
+    /// (or the end) starts at `at`. Other types do not count: their checks are loose (text,
+    /// parameters), and bytes inside a real message read as such headers too often.
     fn chained_at(&self, b: &[u8], at: usize) -> bool {
-        let Some(len) = self.plausible_at(b, at).filter(|l| at + l <= b.len()) else {
-            return false;
-        };
-        let t = self.data_time_at(b, at);
-        if !self.time_ok(t) || !self.header_or_end(b, at + len) {
-            return false;
+        match self.plausible_at(b, at) {
+            Some(len) if at + len <= b.len() => {
+                let t = self.data_time_at(b, at);
+                t.is_some() && self.time_ok(t) && self.header_or_end(b, at + len)
+            }
+            _ => false,
         }
-        let next = at + len;
-        t.is_some()
-            || (next == b.len() && self.buf.at_eof())
-            || self
-                .plausible_at(b, next)
-                .is_some_and(|l| next + l <= b.len() && self.header_or_end(b, next + l))
     }
 
     fn skip(&mut self, n: usize) {
@@ -523,8 +516,8 @@ impl<R: Read> Iterator for ULogReader<R> {
             self.header();
         }
         loop {
-            // A message, and room to look for messages (and the two after them) inside it.
-            let avail = self.buf.fill(3 * MAX_MSG);
+            // A message, and room to look for a message (and the one after it) inside it.
+            let avail = self.buf.fill(2 * MAX_MSG);
             self.stats.bytes = self.buf.bytes_read();
             if avail == 0 {
                 return None;
