@@ -10,7 +10,8 @@
 //! - [`output`]: the outgoing MAVLink stream (estimate messages, status, heartbeat, STATUSTEXT).
 //! - [`pipeline`]: decode → estimator → output schedule, the one path live and replay share.
 //! - [`replay`] (tlog → core → CSV/tlog; [`replay_samples`] the same from DataFlash/ULog logs),
-//!   [`daemon`] (live UDP), [`report`] (truth scoring, NEES, plots), [`calib`] (static fit, Allan deviation), [`config`] (the TOML settings).
+//!   [`daemon`] (live UDP), [`report`] (truth scoring, NEES, plots), [`calib`] (static fit,
+//!   Allan deviation), [`config`] (the TOML settings).
 
 pub mod calib;
 pub mod config;
