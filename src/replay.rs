@@ -178,7 +178,7 @@ fn fit_clock<R: Read>(mut reader: TlogReader<R>, cfg: &Config) -> Option<ClockLi
 }
 
 /// How a replay scores.
-enum Scoring {
+pub(crate) enum Scoring {
     Off,
     /// Keep everything, score at the end.
     Collect(Box<Track>),
@@ -211,7 +211,7 @@ pub struct Sinks<'a> {
 }
 
 impl<'a> Sinks<'a> {
-    fn new(
+    pub(crate) fn new(
         cfg: &Config,
         opts: &ReplayOptions,
         scoring: Scoring,
@@ -312,7 +312,11 @@ impl<'a> Sinks<'a> {
 
     /// After an input: write the messages it made due (stamped with its receive time), and
     /// report the first write error.
-    fn after_input(&mut self, rx_us: u64, autopilot_sysid: Option<u8>) -> Result<(), ReplayError> {
+    pub(crate) fn after_input(
+        &mut self,
+        rx_us: u64,
+        autopilot_sysid: Option<u8>,
+    ) -> Result<(), ReplayError> {
         if let Some(o) = self.out.as_mut() {
             if let Some(sys) = autopilot_sysid {
                 let header = MavHeader {
@@ -336,7 +340,7 @@ impl<'a> Sinks<'a> {
     }
 
     /// Flush the files; the track (or the streamed score) and the counts.
-    fn finish(mut self) -> Result<(Track, Vec<Event>, u64, u64, u64), ReplayError> {
+    pub(crate) fn finish(mut self) -> Result<(Track, Vec<Event>, u64, u64, u64), ReplayError> {
         if let Some((c, p)) = self.csv.as_mut() {
             c.flush().map_err(write_err(p))?;
         }

@@ -1,5 +1,6 @@
-//! `mavins replay FILE.tlog…`: logs through the estimator as fast as the CPU allows, a CSV,
-//! an output tlog, and the summary against truth and the autopilot's own estimate.
+//! `mavins replay FILE…`: logs through the estimator as fast as the CPU allows, a CSV,
+//! an output tlog, and the summary against truth and the autopilot's own estimate. FILE is a
+//! tlog, an ArduPilot DataFlash log or a PX4 ULog, recognised by its content.
 //!
 //! One file prints the full summary. Several files run as a batch on `--jobs` threads with
 //! progress across the batch, one line per finished log, and `--summary FILE.jsonl` (one JSON
@@ -10,9 +11,11 @@ use anyhow::{bail, Context};
 use mavins::config::Config;
 use mavins::estimate::AidKind;
 use mavins::filter::FilterKind;
+use mavins::link::flight_file::{detect, FlightFormat};
 use mavins::link::ReadStats;
 use mavins::pipeline::Emitted;
 use mavins::replay::{replay_file_with, Hooks, ReplayOptions, ReplayResult};
+use mavins::replay_samples::{log_line, replay_log_file_with};
 use mavins::report::score::{score, Rmse, Score, RMSE_COLUMNS};
 use mavins::report::series::{ReportSeries, SeriesCollector};
 use serde_json::{json, Value};
@@ -24,7 +27,7 @@ use std::time::{Duration, Instant};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The .tlog file(s) to replay.
+    /// The flight log(s) to replay: .tlog, DataFlash .BIN or ULog .ulg (recognised by content).
     #[arg(required = true)]
     pub tlog: Vec<PathBuf>,
     /// Write the estimate CSV here (with several logs: a directory, one STEM.csv per log).
@@ -106,8 +109,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 .then_some(&mut observe as &mut dyn FnMut(&Emitted<'_>)),
             ..Hooks::default()
         };
-        let res = replay_file_with(p, &cfg, &opts, hooks)
-            .with_context(|| format!("replaying {}", p.display()))?;
+        let res = replay_any(p, &cfg, &opts, hooks, true)?;
         print_summary(p, &a, &cfg, &res, started.elapsed().as_secs_f64());
         if let Some(dir) = &a.report {
             let title = format!("mavins replay of {}", p.display());
@@ -271,8 +273,28 @@ fn replay_one(
         bytes_read: Some(bytes),
         ..Hooks::default()
     };
-    replay_file_with(path, cfg, &opts, hooks)
-        .with_context(|| format!("replaying {}", path.display()))
+    replay_any(path, cfg, &opts, hooks, false)
+}
+
+/// Replay one file of whichever format its content says (`verbose`: print the log reader's line).
+fn replay_any(
+    path: &Path,
+    cfg: &Config,
+    opts: &ReplayOptions,
+    hooks: Hooks<'_>,
+    verbose: bool,
+) -> anyhow::Result<ReplayResult> {
+    let ctx = || format!("replaying {}", path.display());
+    match detect(path).with_context(ctx)? {
+        FlightFormat::Tlog => replay_file_with(path, cfg, opts, hooks).with_context(ctx),
+        format => {
+            let log = replay_log_file_with(path, format, cfg, opts, hooks).with_context(ctx)?;
+            if verbose {
+                println!("{}", log_line(&log));
+            }
+            Ok(log.result)
+        }
+    }
 }
 
 fn rmse_json(r: &Rmse) -> Value {
