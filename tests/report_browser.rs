@@ -14,7 +14,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// Logs replayed with `--report` (tests/data).
-const REPLAYS: &[&str] = &["box.tlog", "gpsglitch.tlog"];
+const REPLAYS: &[&str] = &["box.tlog", "gpsglitch.tlog", "ap47-box.BIN", "px4-box2.ulg"];
 
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

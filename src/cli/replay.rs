@@ -117,11 +117,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 "{:?} filter; {} IMU steps; {} frames read, {} bytes skipped",
                 cfg.filter.kind, res.counters.imu_steps, res.read.frames, res.read.skipped_bytes
             )];
+            // The source counts are the replay's final ones, as the text report prints them.
+            let mut page_series = series.finish();
+            page_series.aid = res.aid.or(page_series.aid);
             let page = write_report(
                 dir,
                 &title,
                 &facts,
-                &series.finish(),
+                &page_series,
                 score(&res.track).as_ref(),
             )?;
             println!("report: {}", page.display());
