@@ -34,6 +34,11 @@ pub enum ConfigError {
         path: PathBuf,
         source: toml::de::Error,
     },
+    #[error("invalid config {path}: {source}")]
+    Check {
+        path: PathBuf,
+        source: crate::config_check::CheckError,
+    },
 }
 
 /// The documented default configuration, as shipped.
@@ -46,7 +51,7 @@ impl Config {
             path: path.to_path_buf(),
             source,
         })?;
-        toml::from_str(&text).map_err(|source| ConfigError::Parse {
+        crate::config_check::parse(&text).map_err(|source| ConfigError::Check {
             path: path.to_path_buf(),
             source,
         })
