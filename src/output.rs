@@ -1,7 +1,8 @@
 //! The estimator's outgoing MAVLink stream, shared by the daemon and replay's output tlog:
 //! estimate messages at the output rate, ESTIMATOR_STATUS at its own rate, HEARTBEAT at 1 Hz
 //! (all on the autopilot clock, so live and replay produce the same messages), STATUSTEXT
-//! for estimator events.
+//! for estimator events. A non-finite estimate is never emitted (last-line guard: counted in
+//! [`OutputStream::non_finite`], logged).
 
 use crate::estimate::Estimate;
 use crate::filter::{Event, Severity};
@@ -17,7 +18,10 @@ pub struct OutputConfig {
     pub estimate_hz: f64,
     /// Rate of ESTIMATOR_STATUS, Hz.
     pub status_hz: f64,
-    /// Our MAVLink component id (MAV_COMP_ID_ONBOARD_COMPUTER = 191); the system id is the autopilot's.
+    /// Our MAVLink component id; the system id is the autopilot's. 97 lies in the range MAVLink
+    /// leaves to privately managed components (MAV_COMP_ID_USER1..USER75 = 25..99), which no
+    /// standard device claims; 191 (MAV_COMP_ID_ONBOARD_COMPUTER) is a companion computer's own
+    /// id, whose vision or odometry must not be mistaken for ours.
     pub component_id: u8,
 }
 
@@ -26,9 +30,33 @@ impl Default for OutputConfig {
         Self {
             estimate_hz: 50.0,
             status_hz: 5.0,
-            component_id: 191,
+            component_id: 97,
         }
     }
+}
+
+/// Message ids we emit (HEARTBEAT, COMMAND_LONG for stream requests, GLOBAL_POSITION_INT_COV,
+/// ATTITUDE_QUATERNION_COV, LOCAL_POSITION_NED_COV, ESTIMATOR_STATUS, STATUSTEXT, ODOMETRY):
+/// frames from our own (system, component) with one of these are our echo and never fed back.
+pub const EMITTED_IDS: [u32; 8] = [0, 76, 63, 61, 64, 230, 253, 331];
+
+/// Is `msg_id` one we emit.
+pub fn is_own_message(msg_id: u32) -> bool {
+    EMITTED_IDS.contains(&msg_id)
+}
+
+/// Every number of an estimate is finite (position, velocity, attitude, covariance, biases).
+pub fn is_finite(est: &Estimate) -> bool {
+    [est.lat_rad, est.lon_rad, est.alt_msl_m]
+        .iter()
+        .all(|x| x.is_finite())
+        && est.pos_ned_m.iter().all(|x| x.is_finite())
+        && est.vel_ned_mps.iter().all(|x| x.is_finite())
+        && est.q_nb.coords.iter().all(|x| x.is_finite())
+        && est.rates_rps.iter().all(|x| x.is_finite())
+        && est.gyro_bias_rps.iter().all(|x| x.is_finite())
+        && est.accel_bias_mps2.iter().all(|x| x.is_finite())
+        && est.cov.iter().all(|x| x.is_finite())
 }
 
 pub struct OutputStream {
@@ -40,6 +68,8 @@ pub struct OutputStream {
     statustext_id: u16,
     /// Emit HEARTBEAT on the autopilot clock (off in the daemon, which sends its own on the wall clock).
     heartbeat: bool,
+    /// Estimates withheld because a number in them was not finite.
+    pub non_finite: u64,
 }
 
 fn period(hz: f64) -> u64 {
@@ -85,6 +115,7 @@ impl OutputStream {
             next_heartbeat_us: 0,
             statustext_id: 0,
             heartbeat: true,
+            non_finite: 0,
         }
     }
 
@@ -97,6 +128,15 @@ impl OutputStream {
 
     /// The messages due for this estimate (often none).
     pub fn on_estimate(&mut self, est: &Estimate, out: &mut Vec<MavMessage>) {
+        if !is_finite(est) {
+            self.non_finite += 1;
+            tracing::error!(
+                t_s = est.t_us as f64 * 1e-6,
+                "non-finite estimate withheld ({} so far)",
+                self.non_finite
+            );
+            return;
+        }
         let t = est.t_us;
         if self.heartbeat && t >= self.next_heartbeat_us {
             out.push(MavMessage::HEARTBEAT(encode::heartbeat(&est.health)));

@@ -27,8 +27,8 @@ pub struct Pipeline {
     period_us: u64,
     next_out_us: u64,
     samples: Vec<Sample>,
-    /// Our own component id: frames from it (our outputs, e.g. in a recording of a live
-    /// session) are never fed back into the estimator.
+    /// Our own component id: frames from it carrying a message we emit (our outputs, e.g. in a
+    /// recording of a live session) are never fed back into the estimator.
     own_component: u8,
 }
 
@@ -67,7 +67,14 @@ impl Pipeline {
         sink: &mut dyn FnMut(Emitted<'_>),
     ) {
         self.samples.clear();
-        if header.component_id == self.own_component {
+        let own_system = self
+            .decoder
+            .autopilot()
+            .is_none_or(|a| u32::from(a.system_id) == header.system_id);
+        if header.component_id == self.own_component
+            && own_system
+            && crate::output::is_own_message(mavlink::Message::message_id(msg))
+        {
             return;
         }
         self.decoder

@@ -35,7 +35,7 @@ const SPEED: f64 = 10.0;
 const PAUSE_AT_S: f64 = 100.0;
 const PAUSE_S: f64 = 10.0;
 const SKIP_S: f64 = 0.0;
-const OUR_COMPONENT: u32 = 191;
+const OUR_COMPONENT: u32 = 97;
 
 /// The pymavlink ground station: prints one line per message of interest.
 const GCS: &str = r#"
@@ -314,7 +314,7 @@ fn ground_station_decodes_every_output_type_with_sane_values() {
         "STATUSTEXT",
     ] {
         let n = of_kind(s, kind).count();
-        assert!(n > 0, "no {kind} from component 191 at the ground station");
+        assert!(n > 0, "no {kind} from our component at the ground station");
         eprintln!("{kind}: {n} received by pymavlink");
     }
     // HEARTBEAT: onboard controller, no autopilot, the autopilot's system id, 1 Hz on the wall clock.
@@ -466,7 +466,7 @@ fn lost_autopilot_is_reported_waited_for_and_estimates_resume() {
         .sender
         .heartbeats
         .iter()
-        .filter(|(t, h, _)| *t > start && *t < end && h.component_id == 191)
+        .filter(|(t, h, _)| *t > start && *t < end && h.component_id == OUR_COMPONENT as u8)
         .count();
     assert!(during >= 8, "{during} heartbeats during a 10 s silence");
     // Estimates after the silence, well past it on the autopilot clock.
@@ -487,7 +487,7 @@ fn streams_are_requested_refusal_logged_and_asked_again_after_the_loss() {
         .commands
         .iter()
         .filter(|(_, h, c)| {
-            h.component_id == 191 && c.target_system == 1 && c.target_component == 1
+            h.component_id == OUR_COMPONENT as u8 && c.target_system == 1 && c.target_component == 1
         })
         .map(|(_, _, c)| (c.param1 as u32, c.param2))
         .collect();
@@ -565,6 +565,7 @@ fn library_run_binds_port_zero_and_publishes_estimates() {
                 "tcpin:127.0.0.1:0".parse().expect("endpoint"),
             ],
             record: None,
+            signing_key: None,
         };
         let daemon = mavins::daemon::Daemon::bind(mavins::config::Config::default(), opts)
             .await
@@ -609,7 +610,11 @@ fn library_run_binds_port_zero_and_publishes_estimates() {
             .borrow_and_update()
             .clone()
             .expect("an estimate was published");
-        // The autopilot "reboots": its boot clock starts again from the beginning of the log.
+        // The autopilot "reboots": its boot clock starts again from the beginning of the log, and
+        // it comes back from a new UDP port, which the daemon takes for the autopilot's once the
+        // old source has been silent for `autopilot_timeout_s` (3 s; before that, frames with its
+        // identity from elsewhere are dropped as spoofed).
+        tokio::time::sleep(Duration::from_millis(3500)).await;
         let rebooted = play(20.0).await.expect("sender");
         let _ = stop_tx.send(());
         let summary = task.await.expect("session");
@@ -736,6 +741,7 @@ fn serial_link_through_a_pty() {
             autopilot: format!("serial:{tty}:921600").parse().expect("endpoint"),
             gcs: vec![],
             record: None,
+            signing_key: None,
         };
         let daemon = mavins::daemon::Daemon::bind(mavins::config::Config::default(), opts)
             .await
@@ -757,7 +763,7 @@ fn serial_link_through_a_pty() {
         .collect();
     let heartbeats = frames_of(&bytes)
         .into_iter()
-        .filter(|(c, m)| *c == 191 && matches!(m, MavMessage::HEARTBEAT(_)))
+        .filter(|(c, m)| *c == OUR_COMPONENT as u8 && matches!(m, MavMessage::HEARTBEAT(_)))
         .count();
     eprintln!(
         "serial: {} frames in, {} estimates, {} HEARTBEATs back, {:?}",

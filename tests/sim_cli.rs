@@ -184,7 +184,7 @@ fn sim_streams_estimates_that_pymavlink_decodes_and_truth_confirms() {
     );
     assert_eq!(n("BAD_DATA"), 0, "pymavlink rejected frames");
     assert!(
-        sources.iter().all(|(s, c)| s == "1" && c == "191"),
+        sources.iter().all(|(s, c)| s == "1" && c == "97"),
         "{sources:?}"
     );
 

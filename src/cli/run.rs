@@ -24,6 +24,10 @@ pub struct Args {
     /// Aiding scheme, overriding the config: eskf (default), reset (Fig. 6.20), ins (unaided).
     #[arg(long, value_enum)]
     pub filter: Option<FilterKind>,
+    /// MAVLink 2 signing key of the autopilot link (32 raw bytes or 64 hex digits; never
+    /// printed): what we send is signed, and only validly signed frames are accepted.
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: Option<PathBuf>,
 }
 
 /// Resolves on SIGINT or SIGTERM.
@@ -56,6 +60,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         autopilot: a.autopilot,
         gcs: a.gcs,
         record: a.record,
+        signing_key: a.signing_key,
     };
     // One thread: the session is a single sequential loop, and this keeps latency low.
     let rt = tokio::runtime::Builder::new_current_thread()

@@ -38,6 +38,26 @@ pub struct DaemonConfig {
     pub status_interval_s: f64,
     /// The `--record` tlog is flushed at least this often, s.
     pub record_flush_s: f64,
+    /// An autopilot is locked onto after this many HEARTBEATs (each within `autopilot_timeout_s`
+    /// of the last) … (2: one interval observed, 1 s at ArduPilot's and PX4's 1 Hz).
+    pub lock_heartbeats: u32,
+    /// … and this many IMU frames from the same system and component since its first one (0.1 s
+    /// of a 200 Hz stream, 2 s of ArduPilot's 10 Hz default): a forged HEARTBEAT alone never wins.
+    pub lock_imu_frames: u32,
+    /// A tcpin client that sends nothing for this long is closed, s.
+    pub tcp_idle_timeout_s: f64,
+    /// tcpin clients kept at once (a new one closes the one silent longest).
+    pub tcp_max_clients: u32,
+    /// Frames decoded per second per (system, component, message); the rest is shed and counted.
+    /// 20000 = 100x the fastest stream the estimator uses (a 200 Hz IMU), so a
+    /// recorded flight played 100x faster is still whole; 0 = no limit.
+    pub max_decode_hz: f64,
+    /// Streams are asked for again after an autopilot reboot at most this often, s.
+    pub reboot_restream_s: f64,
+    /// MAVLink 2 signing key file per link, in order: the autopilot link, then each `--gcs`
+    /// ("" = unsigned). A link with a key signs what it sends and accepts only validly signed
+    /// frames. 32 raw bytes or 64 hex digits; `--signing-key` sets the autopilot link's.
+    pub signing_key_files: Vec<String>,
 }
 
 impl Default for DaemonConfig {
@@ -58,6 +78,13 @@ impl Default for DaemonConfig {
             send_to_autopilot: false,
             status_interval_s: 5.0,
             record_flush_s: 1.0,
+            lock_heartbeats: 2,
+            lock_imu_frames: 20,
+            tcp_idle_timeout_s: 10.0,
+            tcp_max_clients: 8,
+            max_decode_hz: 20_000.0,
+            reboot_restream_s: 10.0,
+            signing_key_files: Vec::new(),
         }
     }
 }

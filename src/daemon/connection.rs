@@ -4,18 +4,24 @@
 //!
 //! | string | meaning |
 //! |---|---|
-//! | `udpin:0.0.0.0:14551` | listen on a UDP port; replies go to the last sender |
+//! | `udpin:0.0.0.0:14551` | listen on a UDP port; replies go to the peer the session names (the source of the locked autopilot; on a ground-station link, the last sender of a valid frame) |
 //! | `udpout:127.0.0.1:14550` | send to a UDP address (from an ephemeral local port); replies come back on it |
 //! | `tcpout:127.0.0.1:5760` | connect to a TCP server (reconnects every second when it drops) |
-//! | `tcpin:0.0.0.0:5762` | accept TCP clients (the latest one is the peer) |
+//! | `tcpin:0.0.0.0:5762` | accept TCP clients, every one read; replies go to the client the session names, or to all |
 //! | `serial:/dev/ttyACM0:115200` | a serial port at a baud rate (8N1, no flow control) |
 //!
 //! `udp:` is accepted as MAVProxy's `--out udp:` spelling, i.e. `udpout:`.
 //!
 //! Every link has a reader task that hands the received bytes (one datagram, or what a stream read
-//! returned) with their receive time to the session over one channel; frames are cut out there
-//! (`framing`). Sending never blocks the session: UDP sends are `try_send_to`, stream transports
-//! have a writer task behind a bounded queue; a full queue or socket drops the frame and counts it.
+//! returned) with their receive time and [`Source`] to the session over one channel; frames are
+//! cut out there (`framing`). Sending never blocks the session: UDP sends are `try_send_to`, stream
+//! transports have a writer task behind a bounded queue; a full queue or socket drops the frame
+//! and counts it.
+//!
+//! `tcpin` accepts every connection and reads each in its own task, so an idle client cannot
+//! stall another: a client that sends nothing for `tcp_idle_timeout_s` is closed, and at most
+//! `tcp_max_clients` are kept (a new one evicts the one silent longest). UDP sockets ask the
+//! kernel for a [`UDP_RCVBUF`] receive buffer (200 Hz of IMU plus the rest, with bursts).
 
 use std::fmt;
 use std::io;
@@ -33,6 +39,38 @@ const MAX_DATAGRAM: usize = 65_536;
 const WRITE_QUEUE: usize = 1024;
 /// Wait between reconnection attempts of `tcpout`, and after a serial error.
 const RECONNECT: Duration = Duration::from_secs(1);
+/// UDP receive buffer asked of the kernel: 1 s of a 200 Hz IMU stream and everything else an
+/// autopilot sends (≈ 600 frames/s × ≤ 300 B incl. kernel overhead ≈ 0.2 MB), × 2 for bursts.
+pub const UDP_RCVBUF: usize = 512 * 1024;
+
+/// `tcpin` limits (from `[daemon]`).
+#[derive(Debug, Clone, Copy)]
+pub struct TcpLimits {
+    /// A client silent for this long is closed.
+    pub idle_timeout: Duration,
+    /// Clients kept at once.
+    pub max_clients: usize,
+}
+
+impl Default for TcpLimits {
+    fn default() -> Self {
+        Self {
+            idle_timeout: Duration::from_secs(10),
+            max_clients: 8,
+        }
+    }
+}
+
+/// Who sent the bytes, on one link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Source {
+    /// A link with one fixed peer (udpout, tcpout, serial).
+    Fixed,
+    /// A udpin datagram's sender.
+    Addr(SocketAddr),
+    /// A tcpin client, numbered from 1 in order of connection.
+    Client(u64),
+}
 
 /// A parsed connection string.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -76,7 +114,16 @@ impl std::str::FromStr for Endpoint {
         };
         match scheme {
             "udpin" => Ok(Endpoint::UdpIn(addr(rest)?)),
-            "udpout" | "udp" => Ok(Endpoint::UdpOut(addr(rest)?)),
+            "udpout" | "udp" => {
+                let to = addr(rest)?;
+                if to.port() == 0 {
+                    return Err(ConnectionError::Address {
+                        text: s.to_string(),
+                        reason: "port 0: nothing can be sent to it".into(),
+                    });
+                }
+                Ok(Endpoint::UdpOut(to))
+            }
             "tcpin" => Ok(Endpoint::TcpIn(addr(rest)?)),
             "tcpout" | "tcp" => {
                 addr(rest)?;
@@ -86,10 +133,16 @@ impl std::str::FromStr for Endpoint {
                 let (port, baud) = rest
                     .rsplit_once(':')
                     .ok_or_else(|| ConnectionError::Syntax(s.to_string()))?;
-                let baud = baud.parse().map_err(|_| ConnectionError::Address {
+                let baud: u32 = baud.parse().map_err(|_| ConnectionError::Address {
                     text: s.to_string(),
                     reason: format!("baud rate {baud:?} is not a number"),
                 })?;
+                if baud == 0 {
+                    return Err(ConnectionError::Address {
+                        text: s.to_string(),
+                        reason: "baud rate 0".into(),
+                    });
+                }
                 if port.is_empty() {
                     return Err(ConnectionError::Syntax(s.to_string()));
                 }
@@ -130,7 +183,10 @@ pub struct Inbound {
     pub rx_us: u64,
     /// Monotonic receive instant (latency measurement).
     pub rx_at: std::time::Instant,
+    pub source: Source,
     pub data: Vec<u8>,
+    /// The source has gone (a tcpin client closed or dropped): `data` is empty.
+    pub closed: bool,
 }
 
 /// Why a frame was not sent.
@@ -148,15 +204,80 @@ pub enum SendOutcome {
 pub enum LinkTx {
     Udp {
         socket: Arc<UdpSocket>,
-        /// Fixed (udpout) or learned from the last datagram received (udpin).
+        /// Fixed (udpout) or named by the session (udpin).
         peer: Arc<Mutex<Option<SocketAddr>>>,
     },
     Stream(mpsc::Sender<Vec<u8>>),
+    /// tcpin: every connected client; frames go to the named one, or to all when none is named.
+    Clients(Arc<Mutex<Clients>>),
+}
+
+/// The connected tcpin clients.
+#[derive(Debug, Default)]
+pub struct Clients {
+    next_id: u64,
+    by_id: std::collections::BTreeMap<u64, Client>,
+    peer: Option<u64>,
+    /// Once a peer has been named, frames go to it only (none while it is gone).
+    named: bool,
+}
+
+#[derive(Debug)]
+struct Client {
+    tx: mpsc::Sender<Vec<u8>>,
+    last_rx: std::time::Instant,
+    reader: tokio::task::AbortHandle,
 }
 
 impl LinkTx {
+    /// Name the peer replies go to (udpin address, tcpin client); ignored on fixed links.
+    pub fn set_peer(&self, source: Source) {
+        match (self, source) {
+            (LinkTx::Udp { peer, .. }, Source::Addr(a)) => {
+                if let Ok(mut p) = peer.lock() {
+                    *p = Some(a);
+                }
+            }
+            (LinkTx::Clients(c), Source::Client(id)) => {
+                if let Ok(mut c) = c.lock() {
+                    c.peer = Some(id);
+                    c.named = true;
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// The peer replies go to now (udp links), for logs and tests.
+    pub fn udp_peer(&self) -> Option<SocketAddr> {
+        match self {
+            LinkTx::Udp { peer, .. } => peer.lock().ok().and_then(|p| *p),
+            _ => None,
+        }
+    }
+
     pub fn send(&self, frame: &[u8]) -> SendOutcome {
         match self {
+            LinkTx::Clients(clients) => {
+                let Ok(c) = clients.lock() else {
+                    return SendOutcome::NoPeer;
+                };
+                let mut outcome = SendOutcome::NoPeer;
+                if c.named && c.peer.is_none() {
+                    return outcome;
+                }
+                for (id, client) in &c.by_id {
+                    if c.peer.is_some_and(|p| p != *id) {
+                        continue;
+                    }
+                    outcome = match client.tx.try_send(frame.to_vec()) {
+                        Ok(()) if outcome != SendOutcome::Dropped => SendOutcome::Sent,
+                        Ok(()) => outcome,
+                        Err(_) => SendOutcome::Dropped,
+                    };
+                }
+                outcome
+            }
             LinkTx::Udp { socket, peer } => {
                 let Some(to) = peer.lock().ok().and_then(|p| *p) else {
                     return SendOutcome::NoPeer;
@@ -192,12 +313,14 @@ fn now_unix_us() -> u64 {
         .map_or(0, |d| d.as_micros() as u64)
 }
 
-fn inbound(link: usize, data: Vec<u8>) -> Inbound {
+fn inbound(link: usize, source: Source, data: Vec<u8>) -> Inbound {
     Inbound {
         link,
         rx_us: now_unix_us(),
         rx_at: std::time::Instant::now(),
+        source,
         data,
+        closed: false,
     }
 }
 
@@ -206,6 +329,7 @@ pub async fn open(
     endpoint: &Endpoint,
     link: usize,
     sink: mpsc::Sender<Inbound>,
+    tcp: TcpLimits,
 ) -> Result<Link, ConnectionError> {
     let open_err = |source| ConnectionError::Open {
         endpoint: endpoint.to_string(),
@@ -237,12 +361,12 @@ pub async fn open(
         Endpoint::TcpIn(bind) => {
             let listener = TcpListener::bind(bind).await.map_err(open_err)?;
             let local_addr = listener.local_addr().ok();
-            let (tx, rx) = mpsc::channel(WRITE_QUEUE);
-            tokio::spawn(tcp_in(listener, link, sink, rx));
+            let clients = Arc::new(Mutex::new(Clients::default()));
+            tokio::spawn(tcp_in(listener, link, sink, clients.clone(), tcp));
             Ok(Link {
                 endpoint: endpoint.clone(),
                 local_addr,
-                tx: LinkTx::Stream(tx),
+                tx: LinkTx::Clients(clients),
             })
         }
         Endpoint::Serial { port, baud } => {
@@ -269,24 +393,26 @@ fn udp_link(
     sink: mpsc::Sender<Inbound>,
 ) -> Result<Link, ConnectionError> {
     let local_addr = socket.local_addr().ok();
+    set_recv_buffer(&socket, UDP_RCVBUF);
     let peer = Arc::new(Mutex::new(fixed_peer));
-    let learn = fixed_peer.is_none();
-    let (rx_socket, rx_peer) = (socket.clone(), peer.clone());
+    let fixed = fixed_peer.is_some();
+    let rx_socket = socket.clone();
     let name = endpoint.to_string();
     tokio::spawn(async move {
         let mut buf = vec![0_u8; MAX_DATAGRAM];
         loop {
             match rx_socket.recv_from(&mut buf).await {
                 Ok((n, from)) => {
-                    if learn {
-                        if let Ok(mut p) = rx_peer.lock() {
-                            if *p != Some(from) {
-                                tracing::info!("{name}: peer is {from}");
-                                *p = Some(from);
-                            }
-                        }
-                    }
-                    if sink.send(inbound(link, buf[..n].to_vec())).await.is_err() {
+                    let source = if fixed {
+                        Source::Fixed
+                    } else {
+                        Source::Addr(from)
+                    };
+                    if sink
+                        .send(inbound(link, source, buf[..n].to_vec()))
+                        .await
+                        .is_err()
+                    {
                         return;
                     }
                 }
@@ -305,6 +431,13 @@ fn udp_link(
     })
 }
 
+/// Ask the kernel for a larger receive buffer (it may cap it at `net.core.rmem_max`).
+fn set_recv_buffer(socket: &UdpSocket, bytes: usize) {
+    if let Err(e) = socket2::SockRef::from(socket).set_recv_buffer_size(bytes) {
+        tracing::debug!("cannot set the UDP receive buffer to {bytes} B: {e}");
+    }
+}
+
 /// Pump one TCP connection until it closes: reads go to `sink`, `outgoing` is written.
 /// Returns false when the session has gone (stop for good).
 async fn pump_tcp(
@@ -321,7 +454,7 @@ async fn pump_tcp(
             r = rd.read(&mut buf) => match r {
                 Ok(0) | Err(_) => return true,
                 Ok(n) => {
-                    if sink.send(inbound(link, buf[..n].to_vec())).await.is_err() {
+                    if sink.send(inbound(link, Source::Fixed, buf[..n].to_vec())).await.is_err() {
                         return false;
                     }
                 }
@@ -370,29 +503,160 @@ async fn tcp_out(
     }
 }
 
+/// Tell the session a tcpin client has gone (its partial frame is dropped).
+async fn client_closed(link: usize, id: u64, sink: &mpsc::Sender<Inbound>) {
+    let mut c = inbound(link, Source::Client(id), Vec::new());
+    c.closed = true;
+    let _ = sink.send(c).await;
+}
+
+/// Register a new tcpin client (evicting the one silent longest when full) and start its
+/// reader; returns its id and write queue, the client evicted, and how many are connected.
+fn admit_client(
+    clients: &Arc<Mutex<Clients>>,
+    rd: tokio::net::tcp::OwnedReadHalf,
+    link: usize,
+    sink: &mpsc::Sender<Inbound>,
+    limits: TcpLimits,
+) -> Option<Admitted> {
+    let (tx, rx) = mpsc::channel(WRITE_QUEUE);
+    let mut table = clients.lock().ok()?;
+    table.next_id += 1;
+    let id = table.next_id;
+    let mut evicted = None;
+    if table.by_id.len() >= limits.max_clients.max(1) {
+        if let Some((&old, _)) = table.by_id.iter().min_by_key(|(_, c)| c.last_rx) {
+            if let Some(c) = table.by_id.remove(&old) {
+                c.reader.abort();
+                if table.peer == Some(old) {
+                    table.peer = None;
+                }
+            }
+            evicted = Some(old);
+        }
+    }
+    let reader = tokio::spawn(tcp_client_reader(
+        rd,
+        link,
+        id,
+        sink.clone(),
+        clients.clone(),
+        limits.idle_timeout,
+    ));
+    table.by_id.insert(
+        id,
+        Client {
+            tx,
+            last_rx: std::time::Instant::now(),
+            reader: reader.abort_handle(),
+        },
+    );
+    Some(Admitted {
+        id,
+        rx,
+        evicted,
+        connected: table.by_id.len(),
+    })
+}
+
+/// A client just registered by [`admit_client`].
+struct Admitted {
+    id: u64,
+    rx: mpsc::Receiver<Vec<u8>>,
+    evicted: Option<u64>,
+    connected: usize,
+}
+
+/// Accept every client; each is read by its own task and written by another.
 async fn tcp_in(
     listener: TcpListener,
     link: usize,
     sink: mpsc::Sender<Inbound>,
-    mut outgoing: mpsc::Receiver<Vec<u8>>,
+    clients: Arc<Mutex<Clients>>,
+    limits: TcpLimits,
 ) {
     loop {
-        tokio::select! {
-            accepted = listener.accept() => match accepted {
-                Ok((stream, from)) => {
-                    tracing::info!("tcpin: client {from} connected");
-                    if !pump_tcp(stream, link, &sink, &mut outgoing).await {
-                        return;
+        let (stream, from) = match listener.accept().await {
+            Ok(a) => a,
+            Err(e) => {
+                tracing::warn!("tcpin: accept failed: {e}");
+                tokio::time::sleep(Duration::from_millis(100)).await;
+                continue;
+            }
+        };
+        if sink.is_closed() {
+            return;
+        }
+        let _ = stream.set_nodelay(true);
+        let (rd, wr) = stream.into_split();
+        let Some(Admitted {
+            id,
+            rx,
+            evicted,
+            connected: n,
+        }) = admit_client(&clients, rd, link, &sink, limits)
+        else {
+            return;
+        };
+        tokio::spawn(tcp_client_writer(wr, rx));
+        tracing::info!("tcpin: client {id} ({from}) connected, {n} connected");
+        if let Some(old) = evicted {
+            tracing::warn!(
+                "tcpin: {} clients already: closed client {old}, silent the longest",
+                limits.max_clients
+            );
+            client_closed(link, old, &sink).await;
+        }
+    }
+}
+
+async fn tcp_client_reader(
+    mut rd: tokio::net::tcp::OwnedReadHalf,
+    link: usize,
+    id: u64,
+    sink: mpsc::Sender<Inbound>,
+    clients: Arc<Mutex<Clients>>,
+    idle: Duration,
+) {
+    let mut buf = vec![0_u8; MAX_DATAGRAM];
+    let why = loop {
+        match tokio::time::timeout(idle, rd.read(&mut buf)).await {
+            Err(_) => break format!("silent for {:.0} s, closed", idle.as_secs_f64()),
+            Ok(Ok(0)) => break "gone".to_string(),
+            Ok(Err(e)) => break format!("gone ({e})"),
+            Ok(Ok(n)) => {
+                if let Ok(mut t) = clients.lock() {
+                    if let Some(c) = t.by_id.get_mut(&id) {
+                        c.last_rx = std::time::Instant::now();
                     }
-                    tracing::info!("tcpin: client {from} gone");
                 }
-                Err(e) => {
-                    tracing::warn!("tcpin: accept failed: {e}");
-                    tokio::time::sleep(RECONNECT).await;
+                if sink
+                    .send(inbound(link, Source::Client(id), buf[..n].to_vec()))
+                    .await
+                    .is_err()
+                {
+                    return;
                 }
-            },
-            // No client: drop what the session sends.
-            frame = outgoing.recv() => if frame.is_none() { return },
+            }
+        }
+    };
+    if let Ok(mut t) = clients.lock() {
+        t.by_id.remove(&id);
+        if t.peer == Some(id) {
+            t.peer = None;
+        }
+    }
+    tracing::info!("tcpin: client {id} {why}");
+    client_closed(link, id, &sink).await;
+}
+
+async fn tcp_client_writer(
+    mut wr: tokio::net::tcp::OwnedWriteHalf,
+    mut rx: mpsc::Receiver<Vec<u8>>,
+) {
+    while let Some(f) = rx.recv().await {
+        if wr.write_all(&f).await.is_err() {
+            return;
         }
     }
 }
@@ -419,7 +683,7 @@ fn serial_threads(
                     Ok(0) => {}
                     Ok(n) => {
                         if sink
-                            .blocking_send(inbound(link, buf[..n].to_vec()))
+                            .blocking_send(inbound(link, Source::Fixed, buf[..n].to_vec()))
                             .is_err()
                         {
                             return;

@@ -7,8 +7,14 @@
 //!   send loop (the same pipeline and output schedule as replay), HEARTBEAT at 1 Hz on the wall
 //!   clock, autopilot liveness, the periodic status line.
 //! - [`streams`]: SET_MESSAGE_INTERVAL requests, their COMMAND_ACKs, the rates actually received.
+//! - [`select`]: which autopilot is listened to (locked after HEARTBEATs *and* IMU traffic, only
+//!   from its source, re-selected when lost); [`limits`]: the wall-clock bounds (STATUSTEXT
+//!   budget, per-source decode limit, event ring); [`log_limit`]: per-statement log line budget;
+//!   [`forge`]: forged traffic (reboot storm) for the hardening tests and benchmark.
 //! - [`record`]: `--record` tlog of every frame in and out; [`summary`]: the end-of-session report;
 //!   [`config`]: `[daemon]` settings; [`latency`]: receive-to-send latency histogram.
+//! - MAVLink 2 signing per link (`crate::link::signing`): keys from `[daemon] signing_key_files`
+//!   or `--signing-key` (the autopilot link).
 //!
 //! Library use (tests, `mavins sim`): [`Daemon::bind`] opens the links (port 0 allowed; the bound
 //! addresses are in [`Daemon::local_addrs`]) and hands out a [`tokio::sync::watch`] receiver of the
@@ -17,9 +23,13 @@
 
 pub mod config;
 pub mod connection;
+pub mod forge;
 pub mod framing;
 pub mod latency;
+pub mod limits;
+pub mod log_limit;
 pub mod record;
+pub mod select;
 mod session;
 pub mod streams;
 pub mod summary;
@@ -51,12 +61,18 @@ pub struct RunOptions {
     pub gcs: Vec<Endpoint>,
     /// Write every frame in and out to this tlog.
     pub record: Option<PathBuf>,
+    /// MAVLink 2 signing key file of the autopilot link (overrides the config's first entry).
+    pub signing_key: Option<PathBuf>,
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum DaemonError {
     #[error(transparent)]
     Connection(#[from] ConnectionError),
+    #[error(transparent)]
+    Key(#[from] crate::link::signing::KeyError),
+    #[error("{0}")]
+    Options(String),
     #[error("cannot create the recording {path}: {source}")]
     Record {
         path: PathBuf,
@@ -96,13 +112,45 @@ pub struct Daemon {
 impl Daemon {
     /// Open every link and the recording. Must be called inside a tokio runtime.
     pub async fn bind(cfg: Config, opts: RunOptions) -> Result<Self, DaemonError> {
+        let n_links = 1 + opts.gcs.len();
+        let files = &cfg.daemon.signing_key_files;
+        if files.len() > n_links {
+            return Err(DaemonError::Options(format!(
+                "[daemon] signing_key_files names {} keys for {n_links} links (the autopilot, then each --gcs)",
+                files.len()
+            )));
+        }
+        let mut signing = Vec::with_capacity(n_links);
+        for i in 0..n_links {
+            let path = match (i, &opts.signing_key) {
+                (0, Some(p)) => Some(p.clone()),
+                _ => files.get(i).filter(|f| !f.is_empty()).map(PathBuf::from),
+            };
+            signing.push(match path {
+                Some(p) => {
+                    let key = crate::link::signing::read_key(&p)?;
+                    tracing::info!("link {i}: MAVLink 2 signing on (key {})", p.display());
+                    Some(session::LinkSigning {
+                        signer: crate::link::signing::Signer::new(key.clone(), i as u8),
+                        verifier: crate::link::signing::Verifier::new(key),
+                    })
+                }
+                None => None,
+            });
+        }
+        let tcp = connection::TcpLimits {
+            idle_timeout: std::time::Duration::from_secs_f64(
+                cfg.daemon.tcp_idle_timeout_s.clamp(0.1, 86_400.0),
+            ),
+            max_clients: cfg.daemon.tcp_max_clients.max(1) as usize,
+        };
         let (tx, rx) = mpsc::channel(INBOUND_QUEUE);
-        let mut links = Vec::with_capacity(1 + opts.gcs.len());
+        let mut links = Vec::with_capacity(n_links);
         for (i, ep) in std::iter::once(&opts.autopilot)
             .chain(&opts.gcs)
             .enumerate()
         {
-            let link = connection::open(ep, i, tx.clone()).await?;
+            let link = connection::open(ep, i, tx.clone(), tcp).await?;
             tracing::info!(
                 "{} {ep}{}",
                 if i == 0 {
@@ -133,7 +181,7 @@ impl Daemon {
         };
         let (est_tx, est_rx) = watch::channel(None);
         Ok(Self {
-            session: session::Session::new(cfg, links, rx, record, est_tx),
+            session: session::Session::new(cfg, links, signing, rx, record, est_tx),
             addrs,
             estimates: est_rx,
         })

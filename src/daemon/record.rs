@@ -37,6 +37,7 @@ impl Recorder {
         })
     }
 
+    /// Frames written (after a write error: complete frames the file holds).
     pub fn path(&self) -> &Path {
         &self.path
     }
@@ -56,7 +57,9 @@ impl Recorder {
         );
         tracing::error!("{text}");
         self.error = Some(text);
+        // What was buffered is lost with the writer: count what the file holds.
         self.writer = None;
+        self.frames = frames_in_file(&self.path);
     }
 
     /// One frame exactly as it went over the wire.
@@ -83,5 +86,17 @@ impl Recorder {
                 self.fail("flush", &e);
             }
         }
+    }
+}
+
+/// Complete frames in a tlog (a truncated last record is not counted).
+fn frames_in_file(path: &Path) -> u64 {
+    // Only a regular file can be read back (a device such as /dev/full reads endless zeros).
+    if !std::fs::metadata(path).is_ok_and(|m| m.is_file()) {
+        return 0;
+    }
+    match crate::link::tlog::TlogReader::open(path) {
+        Ok(r) => r.count() as u64,
+        Err(_) => 0,
     }
 }

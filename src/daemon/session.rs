@@ -10,19 +10,28 @@ use mavlink::dialects::ardupilotmega::{MavMessage, MavSeverity};
 use mavlink::{MavHeader, Message};
 use tokio::sync::{mpsc, watch};
 
-use super::connection::{Inbound, Link, SendOutcome};
+use super::connection::{Inbound, Link, SendOutcome, Source};
 use super::framing::{Framer, FramingStats};
 use super::latency::LatencyHistogram;
+use super::limits::{DecodeLimiter, EventRing, TextBudget};
 use super::record::Recorder;
+use super::select::{Held, Selector, Verdict};
 use super::streams::StreamRequester;
 use super::summary::{MessageCounts, SessionSummary};
 use super::DaemonEvent;
 use crate::config::Config;
 use crate::estimate::{Estimate, Health};
 use crate::filter::Severity;
+use crate::link::signing::{Signer, Verifier};
 use crate::link::{encode, frame};
-use crate::output::{mav_severity, OutputStream};
+use crate::output::{is_own_message, mav_severity, OutputStream};
 use crate::pipeline::{Emitted, Pipeline};
+
+/// Signing of one link: outgoing frames signed, incoming ones verified.
+pub(super) struct LinkSigning {
+    pub signer: Signer,
+    pub verifier: Verifier,
+}
 
 /// Housekeeping tick (heartbeat, requests, liveness, flush, status): 20 Hz.
 const TICK: Duration = Duration::from_millis(50);
@@ -78,6 +87,26 @@ pub(super) struct Session {
     /// Link 0 is the autopilot, then the ground stations in order.
     links: Vec<Link>,
     framers: Vec<Framer>,
+    /// tcpin clients' framers (a stream each), by (link, client).
+    client_framers: HashMap<(usize, u64), Framer>,
+    /// Framing counts of closed clients.
+    closed_framing: FramingStats,
+    signing: Vec<Option<LinkSigning>>,
+    selector: Selector,
+    limiter: DecodeLimiter,
+    texts: TextBudget,
+    /// Frames from another sender with our (system, component) but not our messages.
+    identity_clashes: u64,
+    /// Our own frames echoed back (our identity and one of our message ids), dropped.
+    own_echoes: u64,
+    /// A stream restart after a reboot waits until this instant (rate limit).
+    next_restream: Instant,
+    restream_pending: bool,
+    /// Estimator restarts after a non-finite estimate, and the estimates withheld before them.
+    non_finite_restarts: u64,
+    withheld_before: u64,
+    /// GCS udpin links: the peer last named (to log a change once).
+    gcs_peers: Vec<Option<Source>>,
     inbound: mpsc::Receiver<Inbound>,
     pipeline: Pipeline,
     outputs: OutputStream,
@@ -88,7 +117,7 @@ pub(super) struct Session {
     sequence: u8,
     frame_buf: Vec<u8>,
     msgs: Vec<MavMessage>,
-    all_events: Vec<DaemonEvent>,
+    all_events: EventRing,
     text_id: u16,
     rx_counts: Counts,
     tx_counts: Counts,
@@ -120,11 +149,21 @@ impl Session {
     pub(super) fn new(
         cfg: Config,
         links: Vec<Link>,
+        signing: Vec<Option<LinkSigning>>,
         inbound: mpsc::Receiver<Inbound>,
         record: Option<Recorder>,
         estimates: watch::Sender<Option<Estimate>>,
     ) -> Self {
         let now = Instant::now();
+        let d = &cfg.daemon;
+        let selector = Selector::new(
+            d.lock_heartbeats,
+            d.lock_imu_frames,
+            Duration::from_secs_f64(d.autopilot_timeout_s.clamp(0.1, 3600.0)),
+            cfg.decode.system_id.map(|s| (s, cfg.decode.component_id)),
+        );
+        let limiter = DecodeLimiter::new(d.max_decode_hz, now);
+        let gcs_peers = vec![None; links.len()];
         let pipeline = Pipeline::new(&cfg, OutputStream::pipeline_rate_hz(&cfg.output));
         let outputs = OutputStream::new(&cfg.output).without_heartbeat();
         let streams = StreamRequester::new(&cfg.daemon, now);
@@ -133,6 +172,19 @@ impl Session {
         Self {
             links,
             framers,
+            client_framers: HashMap::new(),
+            closed_framing: FramingStats::default(),
+            signing,
+            selector,
+            limiter,
+            texts: TextBudget::new(now),
+            identity_clashes: 0,
+            own_echoes: 0,
+            next_restream: now,
+            restream_pending: false,
+            gcs_peers,
+            non_finite_restarts: 0,
+            withheld_before: 0,
             inbound,
             pipeline,
             outputs,
@@ -148,7 +200,7 @@ impl Session {
             sequence: 0,
             frame_buf: Vec::with_capacity(frame::MAX_FRAME_LEN),
             msgs: Vec::with_capacity(16),
-            all_events: Vec::new(),
+            all_events: EventRing::default(),
             text_id: DAEMON_TEXT_ID0,
             rx_counts: Counts::default(),
             tx_counts: Counts::default(),
@@ -188,11 +240,25 @@ impl Session {
     }
 
     fn on_bytes(&mut self, chunk: Inbound) {
-        let Some(framer) = self.framers.get_mut(chunk.link) else {
+        if chunk.link >= self.framers.len() {
             return;
+        }
+        let client = match chunk.source {
+            Source::Client(id) => Some(id),
+            _ => None,
         };
+        if chunk.closed {
+            if let Some(f) = client.and_then(|id| self.client_framers.remove(&(chunk.link, id))) {
+                add_framing(&mut self.closed_framing, f.stats());
+            }
+            return;
+        }
         self.bytes_in += chunk.data.len() as u64;
         let datagram = self.links[chunk.link].endpoint.is_datagram();
+        let framer = match client {
+            Some(id) => self.client_framers.entry((chunk.link, id)).or_default(),
+            None => &mut self.framers[chunk.link],
+        };
         // Frames are cut out first (borrowing the framer), then handled one by one.
         let mut frames: Vec<(Vec<u8>, MavHeader, MavMessage)> = Vec::new();
         framer.push(&chunk.data, datagram, &mut |raw, msg| {
@@ -200,7 +266,7 @@ impl Session {
         });
         let sent_before = self.tx_counts.frames;
         for (raw, header, msg) in frames {
-            self.on_frame(chunk.link, chunk.rx_us, &raw, &header, &msg);
+            self.on_frame(chunk.link, chunk.source, chunk.rx_us, &raw, &header, &msg);
         }
         if self.tx_counts.frames > sent_before {
             self.latency.add(chunk.rx_at.elapsed());
@@ -210,16 +276,134 @@ impl Session {
     fn on_frame(
         &mut self,
         link: usize,
+        source: Source,
         rx_us: u64,
         raw: &[u8],
         header: &MavHeader,
         msg: &MavMessage,
     ) {
         let id = msg.message_id();
+        if let Some(sg) = self.signing[link].as_mut() {
+            if let Err(why) = sg.verifier.check(raw) {
+                tracing::warn!(
+                    "link {link}: {} frame {} from {}/{} refused ({why:?})",
+                    if why == crate::link::signing::Rejected::Unsigned {
+                        "unsigned"
+                    } else {
+                        "badly signed"
+                    },
+                    msg.message_name(),
+                    header.system_id,
+                    header.component_id
+                );
+                return;
+            }
+        }
         self.rx_counts.add(id);
         if let Some(r) = self.record.as_mut() {
             r.write(rx_us, raw);
         }
+        let now = Instant::now();
+        // Our own identity: our echo is dropped; anyone else using it is reported.
+        let our_system = self.selector.locked().map(|l| u32::from(l.system));
+        if header.component_id == self.cfg.output.component_id
+            && our_system.is_none_or(|s| s == header.system_id)
+        {
+            if is_own_message(id) {
+                self.own_echoes += 1;
+                return;
+            }
+            self.identity_clashes += 1;
+            tracing::warn!(
+                "another sender uses our identity {}/{} ({}; {} frames so far)",
+                header.system_id,
+                header.component_id,
+                msg.message_name(),
+                self.identity_clashes
+            );
+        }
+        if !self
+            .limiter
+            .admit(header.system_id, header.component_id, id, now)
+        {
+            return;
+        }
+        if link > 0
+            && self.links[link].endpoint.is_datagram()
+            && self.gcs_peers[link] != Some(source)
+        {
+            // A ground-station udpin link answers whoever last sent it a valid frame.
+            if self.gcs_peers[link].is_none() {
+                tracing::info!("{}: peer is {source:?}", self.links[link].endpoint);
+            }
+            self.gcs_peers[link] = Some(source);
+            self.links[link].tx.set_peer(source);
+        }
+        let before = self.selector.locked();
+        match self
+            .selector
+            .observe((link, source), rx_us, header, msg, now)
+        {
+            Verdict::Hold => {}
+            Verdict::Forward => {
+                let after = self.selector.locked();
+                if after.map(|l| l.origin) != before.map(|l| l.origin) {
+                    self.peer_changed();
+                }
+                self.feed(link, rx_us, header, msg);
+            }
+            Verdict::Lock { frames, previous } => self.on_lock(frames, previous),
+        }
+    }
+
+    /// The locked autopilot's source is named as the reply peer of its link.
+    fn peer_changed(&mut self) {
+        if let Some((link, source)) = self.selector.locked().and_then(|l| l.origin) {
+            if link == 0 {
+                self.links[0].tx.set_peer(source);
+                tracing::info!("autopilot link: replies go to {source:?}");
+            }
+        }
+    }
+
+    /// A new autopilot is locked: a fresh pipeline, fed its held frames.
+    fn on_lock(&mut self, frames: Vec<Held>, previous: Option<super::select::Locked>) {
+        let Some(l) = self.selector.locked() else {
+            return;
+        };
+        let now = Instant::now();
+        self.pipeline = Pipeline::new(&self.cfg, OutputStream::pipeline_rate_hz(&self.cfg.output));
+        self.outputs = OutputStream::new(&self.cfg.output).without_heartbeat();
+        self.streams = StreamRequester::new(&self.cfg.daemon, now);
+        self.live.last_heartbeat = None;
+        self.live.lost_since = None;
+        self.live.reboots_seen = 0;
+        self.peer_changed();
+        let who = format!("{}/{}", l.system, l.component.unwrap_or(0));
+        let text = match previous {
+            None => format!("autopilot {who} locked"),
+            Some(p) => format!(
+                "autopilot switched from {}/{} (lost) to {who}",
+                p.system,
+                p.component.unwrap_or(0)
+            ),
+        };
+        self.daemon_events(vec![DaemonEvent::new(
+            if previous.is_some() {
+                Severity::Warning
+            } else {
+                Severity::Notice
+            },
+            text,
+        )]);
+        for h in frames {
+            self.feed(h.link, h.rx_us, &h.header, &h.msg);
+        }
+    }
+
+    /// One frame of the locked system through the pipeline, and the daemon's reactions.
+    fn feed(&mut self, link: usize, rx_us: u64, header: &MavHeader, msg: &MavMessage) {
+        let id = msg.message_id();
         let known_before = self
             .pipeline
             .decoder()
@@ -228,24 +412,23 @@ impl Session {
             .is_some();
         // Every received frame goes through the pipeline, in order, as replay of the recording does.
         self.msgs.clear();
-        let (outputs, msgs, estimates, count, events) = (
+        let mut events = Vec::new();
+        let (outputs, msgs, estimates, count) = (
             &mut self.outputs,
             &mut self.msgs,
             &self.estimates,
             &mut self.estimates_out,
-            &mut self.all_events,
         );
         self.pipeline.push(rx_us, header, msg, &mut |em| match em {
             Emitted::Sample(_) => {}
-            Emitted::Event(ev) => {
-                tracing::info!("estimator: {}", ev.text);
-                events.push(DaemonEvent::new(ev.severity, ev.text.clone()));
-                outputs.on_event(ev, msgs);
-            }
+            Emitted::Event(ev) => events.push(DaemonEvent::new(ev.severity, ev.text.clone())),
             Emitted::Estimate(est) => {
-                *count += 1;
-                estimates.send_replace(Some(est.clone()));
+                let before = outputs.non_finite;
                 outputs.on_estimate(est, msgs);
+                if outputs.non_finite == before {
+                    *count += 1;
+                    estimates.send_replace(Some(est.clone()));
+                }
             }
         });
         let out = std::mem::take(&mut self.msgs);
@@ -253,6 +436,13 @@ impl Session {
             self.send(m, Dest::Outputs);
         }
         self.msgs = out;
+        for ev in events {
+            self.announce(ev, "estimator: ");
+        }
+        if self.outputs.non_finite > 0 {
+            self.restart_estimator();
+            return;
+        }
 
         let Some(ap) = self.pipeline.decoder().autopilot() else {
             return;
@@ -275,16 +465,54 @@ impl Session {
         }
         let reboots = self.pipeline.decoder().stats().reboots;
         if reboots > self.live.reboots_seen {
+            let n = reboots - self.live.reboots_seen;
             self.live.reboots_seen = reboots;
             self.daemon_events(vec![DaemonEvent::new(
                 Severity::Warning,
-                "autopilot reboot detected".into(),
+                if n == 1 {
+                    format!("autopilot reboot detected ({reboots} in all)")
+                } else {
+                    format!("{n} autopilot reboots detected ({reboots} in all)")
+                },
             )]);
-            self.streams.start(
-                self.pipeline.decoder().primary_imu(),
-                Instant::now(),
-                "after a reboot",
-            );
+            // Streams asked for again, at most every reboot_restream_s.
+            self.restream_pending = true;
+            self.maybe_restream(Instant::now());
+        }
+    }
+
+    /// The estimator produced a non-finite estimate (withheld by the output stream): it cannot
+    /// recover by itself, so it is started afresh on the same autopilot (counted, reported).
+    fn restart_estimator(&mut self) {
+        self.non_finite_restarts += 1;
+        self.withheld_before += self.outputs.non_finite;
+        let known = self.pipeline.decoder().autopilot();
+        self.pipeline = Pipeline::new(&self.cfg, OutputStream::pipeline_rate_hz(&self.cfg.output));
+        self.outputs = OutputStream::new(&self.cfg.output).without_heartbeat();
+        self.live.reboots_seen = 0;
+        if known.is_some() {
+            // The fresh decoder learns the autopilot again from its next HEARTBEAT.
+            self.live.last_heartbeat = None;
+        }
+        self.announce(
+            DaemonEvent::new(
+                Severity::Error,
+                format!(
+                    "non-finite estimate withheld: estimator restarted ({} restarts)",
+                    self.non_finite_restarts
+                ),
+            ),
+            "",
+        );
+    }
+
+    fn maybe_restream(&mut self, now: Instant) {
+        if self.restream_pending && now >= self.next_restream {
+            self.restream_pending = false;
+            self.next_restream =
+                now + Duration::from_secs_f64(self.cfg.daemon.reboot_restream_s.clamp(0.1, 3600.0));
+            self.streams
+                .start(self.pipeline.decoder().primary_imu(), now, "after a reboot");
         }
     }
 
@@ -292,7 +520,11 @@ impl Session {
         let now = Instant::now();
         self.live.last_heartbeat = Some(now);
         let imu = self.pipeline.decoder().primary_imu();
-        if !known_before {
+        if !known_before && self.non_finite_restarts > 0 {
+            // Found again after an estimator restart: asked again, rate-limited like a reboot.
+            self.restream_pending = true;
+            self.maybe_restream(now);
+        } else if !known_before {
             self.streams.start(imu, now, "autopilot found");
         } else if let Some(since) = self.live.lost_since.take() {
             let gone =
@@ -306,6 +538,7 @@ impl Session {
     }
 
     fn on_tick(&mut self, now: Instant) {
+        self.maybe_restream(now);
         let ap = self.pipeline.decoder().autopilot();
         if let Some(ap) = ap {
             if now >= self.next_heartbeat {
@@ -403,28 +636,33 @@ impl Session {
     /// Log daemon events and announce them with STATUSTEXT.
     fn daemon_events(&mut self, events: Vec<DaemonEvent>) {
         for ev in events {
-            match ev.severity {
-                Severity::Critical | Severity::Error => tracing::error!("{}", ev.text),
-                Severity::Warning => tracing::warn!("{}", ev.text),
-                Severity::Notice | Severity::Info => tracing::info!("{}", ev.text),
-            }
+            self.announce(ev, "");
+        }
+    }
+
+    /// Log an event, keep it (bounded) and send it as STATUSTEXT within the text budget.
+    fn announce(&mut self, ev: DaemonEvent, prefix: &str) {
+        match ev.severity {
+            Severity::Critical | Severity::Error => tracing::error!("{prefix}{}", ev.text),
+            Severity::Warning => tracing::warn!("{prefix}{}", ev.text),
+            Severity::Notice | Severity::Info => tracing::info!("{prefix}{}", ev.text),
+        }
+        if let Some(text) = self
+            .texts
+            .admit(&format!("mavins: {}", ev.text), Instant::now())
+        {
             self.text_id = self.text_id.wrapping_add(1).max(DAEMON_TEXT_ID0);
-            let text = format!("mavins: {}", ev.text);
             let sev: MavSeverity = mav_severity(ev.severity);
             for chunk in encode::statustext(sev, &text, self.text_id) {
                 self.send(&MavMessage::STATUSTEXT(chunk), Dest::Outputs);
             }
-            self.all_events.push(ev);
         }
+        self.all_events.push(ev);
     }
 
     /// Frame `msg` from (autopilot system, our component), record it, send it where it goes.
     fn send(&mut self, msg: &MavMessage, dest: Dest) {
-        let system_id = self
-            .pipeline
-            .decoder()
-            .autopilot()
-            .map_or(0, |a| a.system_id);
+        let system_id = self.selector.locked().map_or(0, |a| a.system);
         if system_id == 0 {
             return;
         }
@@ -443,13 +681,25 @@ impl Session {
             Dest::Outputs => self.cfg.daemon.send_to_autopilot,
             Dest::Autopilot | Dest::All => true,
         };
-        for (i, link) in self.links.iter().enumerate() {
+        let extra = MavMessage::extra_crc(msg.message_id());
+        for i in 0..self.links.len() {
             let wanted = if i == 0 {
                 to_autopilot
             } else {
                 dest != Dest::Autopilot
             };
-            if wanted && link.tx.send(&self.frame_buf) == SendOutcome::Dropped {
+            if !wanted {
+                continue;
+            }
+            let outcome = match self.signing[i].as_mut() {
+                Some(sg) => {
+                    let mut signed = self.frame_buf.clone();
+                    sg.signer.sign(&mut signed, extra);
+                    self.links[i].tx.send(&signed)
+                }
+                None => self.links[i].tx.send(&self.frame_buf),
+            };
+            if outcome == SendOutcome::Dropped {
                 self.send_dropped += 1;
             }
         }
@@ -459,14 +709,9 @@ impl Session {
         if let Some(r) = self.record.as_mut() {
             r.flush();
         }
-        let mut framing = FramingStats::default();
-        for f in &self.framers {
-            let s = f.stats();
-            framing.frames += s.frames;
-            framing.bad_bytes += s.bad_bytes;
-            framing.crc_errors += s.crc_errors;
-            framing.unknown_ids += s.unknown_ids;
-            framing.undecodable += s.undecodable;
+        let mut framing = self.closed_framing.clone();
+        for f in self.framers.iter().chain(self.client_framers.values()) {
+            add_framing(&mut framing, f.stats());
         }
         let est = self.pipeline.estimator();
         SessionSummary {
@@ -484,7 +729,26 @@ impl Session {
             aid: est.estimate().map(|e| e.aid),
             estimates: self.estimates_out,
             latency: self.latency.figures(),
-            events: self.all_events,
+            events_dropped: self.all_events.dropped,
+            events: self.all_events.into_vec(),
+            statustext_suppressed: self.texts.suppressed,
+            shed: self.limiter.shed,
+            shed_by_id: self
+                .limiter
+                .shed_by_id
+                .iter()
+                .map(|(&id, &n)| (id, n))
+                .collect(),
+            non_finite_withheld: self.withheld_before + self.outputs.non_finite,
+            non_finite_restarts: self.non_finite_restarts,
+            own_echoes: self.own_echoes,
+            identity_clashes: self.identity_clashes,
+            select: self.selector.stats().clone(),
+            signing: self
+                .signing
+                .iter()
+                .map(|s| s.as_ref().map(|s| s.verifier.stats().clone()))
+                .collect(),
             autopilot_losses: self.live.losses,
             streams: self.streams.reports(),
             record: self.record.as_ref().map(|r| {
@@ -496,4 +760,12 @@ impl Session {
             }),
         }
     }
+}
+
+fn add_framing(total: &mut FramingStats, s: &FramingStats) {
+    total.frames += s.frames;
+    total.bad_bytes += s.bad_bytes;
+    total.crc_errors += s.crc_errors;
+    total.unknown_ids += s.unknown_ids;
+    total.undecodable += s.undecodable;
 }

@@ -6,11 +6,13 @@ use std::path::PathBuf;
 
 use super::framing::FramingStats;
 use super::latency::LatencyFigures;
+use super::select::SelectStats;
 use super::streams::{RequestState, StreamReport};
 use super::DaemonEvent;
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::estimator::Counters;
 use crate::link::decode::{AutopilotInfo, DecodeStats};
+use crate::link::signing::SigningStats;
 
 /// Per-message-name frame counts.
 pub type MessageCounts = BTreeMap<&'static str, u64>;
@@ -40,8 +42,26 @@ pub struct SessionSummary {
     pub estimates: u64,
     /// Receive → send latency of the inputs that produced output (inside the daemon).
     pub latency: LatencyFigures,
-    /// Estimator and daemon events, in order.
+    /// Estimator and daemon events, in order (the latest `limits::EVENTS_KEPT`).
     pub events: Vec<DaemonEvent>,
+    /// Older events not kept.
+    pub events_dropped: u64,
+    /// STATUSTEXT not sent (over the text budget).
+    pub statustext_suppressed: u64,
+    /// Frames shed by the per-source decode limit, in all and per message id.
+    pub shed: u64,
+    pub shed_by_id: Vec<(u32, u64)>,
+    /// Estimates withheld because a number in them was not finite, and the estimator restarts
+    /// that followed.
+    pub non_finite_withheld: u64,
+    pub non_finite_restarts: u64,
+    /// Our own frames received back, dropped; frames of others using our identity.
+    pub own_echoes: u64,
+    pub identity_clashes: u64,
+    /// Autopilot selection: locks, spoofed frames, held frames dropped.
+    pub select: SelectStats,
+    /// Per link (autopilot first): what signature checking accepted and refused.
+    pub signing: Vec<Option<SigningStats>>,
     pub autopilot_losses: u64,
     pub streams: Vec<StreamReport>,
     /// The recording: path, frames written, the error that stopped it.
@@ -141,7 +161,47 @@ impl fmt::Display for SessionSummary {
             }
             None => writeln!(f, "the estimator never aligned")?,
         }
-        writeln!(f, "{} events:", self.events.len())?;
+        writeln!(
+            f,
+            "bounds: {} frames shed by the decode limit{}, {} STATUSTEXT suppressed, {} non-finite estimates withheld ({} estimator restarts), {} events not kept",
+            self.shed,
+            if self.shed_by_id.is_empty() {
+                String::new()
+            } else {
+                let mut v = self.shed_by_id.clone();
+                v.sort_by_key(|e| std::cmp::Reverse(e.1));
+                let names: Vec<String> = v
+                    .iter()
+                    .take(5)
+                    .map(|(id, n)| format!("{} {n}", message_name(*id)))
+                    .collect();
+                format!(" ({})", names.join(", "))
+            },
+            self.statustext_suppressed,
+            self.non_finite_withheld,
+            self.non_finite_restarts,
+            self.events_dropped
+        )?;
+        let sel = &self.select;
+        writeln!(
+            f,
+            "identity: {} autopilot locks, {} frames claiming the autopilot from another source dropped, {} held frames dropped, {} own frames echoed back, {} frames of others using our identity",
+            sel.locks, sel.spoofed, sel.held_dropped, self.own_echoes, self.identity_clashes
+        )?;
+        for (i, s) in self.signing.iter().enumerate() {
+            if let Some(s) = s {
+                writeln!(
+                    f,
+                    "signing on link {i}: {} accepted; refused {} unsigned, {} bad signature, {} replayed, {} stale",
+                    s.accepted, s.unsigned, s.bad_signature, s.replayed, s.stale
+                )?;
+            }
+        }
+        writeln!(
+            f,
+            "{} events:",
+            self.events.len() as u64 + self.events_dropped
+        )?;
         for e in self.events.iter().take(30) {
             writeln!(f, "  [{:?}] {}", e.severity, e.text)?;
         }
@@ -153,4 +213,10 @@ impl fmt::Display for SessionSummary {
         }
         Ok(())
     }
+}
+
+fn message_name(id: u32) -> &'static str {
+    use mavlink::Message;
+    mavlink::dialects::ardupilotmega::MavMessage::default_message_from_id(id)
+        .map_or("unknown", |m| m.message_name())
 }

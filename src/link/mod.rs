@@ -10,6 +10,7 @@
 //!   monotonic boot-time timeline; learns the autopilot from HEARTBEAT and ignores other senders.
 //! - [`covariance`]: MAVLink covariance array layouts (upper triangle / full, row-major).
 //! - [`timeline`]: the autopilot-clock → monotonic-timeline mapping (reboot detection).
+//! - [`signing`]: MAVLink 2 message signing (sign outgoing frames, verify incoming ones).
 //! - [`encode`]: an estimate → the output messages (covariance messages, ODOMETRY,
 //!   ESTIMATOR_STATUS, HEARTBEAT, STATUSTEXT).
 
@@ -17,6 +18,7 @@ pub mod covariance;
 pub mod decode;
 pub mod encode;
 pub mod frame;
+pub mod signing;
 pub mod timeline;
 pub mod tlog;
 

@@ -75,6 +75,7 @@ pub async fn run_live(
             autopilot: Endpoint::UdpIn(opts.listen),
             gcs: opts.gcs.clone(),
             record: opts.record.clone(),
+            signing_key: None,
         },
     )
     .await?;
