@@ -59,6 +59,47 @@ pub fn is_finite(est: &Estimate) -> bool {
         && est.cov.iter().all(|x| x.is_finite())
 }
 
+/// A covariance array is finite, or marked unknown by MAVLink's convention (first element NaN).
+fn covariance_ok(c: &[f32]) -> bool {
+    c.first().is_some_and(|x| x.is_nan()) || c.iter().all(|x| x.is_finite())
+}
+
+/// Every number of an encoded estimate message that must be finite is (the f64 → f32 narrowing
+/// can overflow where the estimate itself was finite). MAVLink's NaN markers are allowed:
+/// LOCAL_POSITION_NED_COV's acceleration and its covariance rows, an unknown covariance.
+pub fn message_is_finite(msg: &MavMessage) -> bool {
+    let all = |v: &[f32]| v.iter().all(|x| x.is_finite());
+    match msg {
+        MavMessage::ATTITUDE_QUATERNION_COV(m) => {
+            all(&m.q)
+                && all(&[m.rollspeed, m.pitchspeed, m.yawspeed])
+                && covariance_ok(&m.covariance)
+        }
+        MavMessage::LOCAL_POSITION_NED_COV(m) => {
+            // Upper triangle of the 9×9 (position, velocity, acceleration) row by row: the
+            // position/velocity block is the first 6 − i entries of row i < 6.
+            let mut start = 0;
+            let mut ok = all(&[m.x, m.y, m.z, m.vx, m.vy, m.vz]);
+            for i in 0..6 {
+                ok &= all(&m.covariance[start..start + 6 - i]);
+                start += 9 - i;
+            }
+            ok
+        }
+        MavMessage::GLOBAL_POSITION_INT_COV(m) => {
+            all(&[m.vx, m.vy, m.vz]) && covariance_ok(&m.covariance)
+        }
+        MavMessage::ODOMETRY(m) => {
+            all(&[m.x, m.y, m.z, m.vx, m.vy, m.vz])
+                && all(&m.q)
+                && all(&[m.rollspeed, m.pitchspeed, m.yawspeed])
+                && covariance_ok(&m.pose_covariance)
+                && covariance_ok(&m.velocity_covariance)
+        }
+        _ => true,
+    }
+}
+
 pub struct OutputStream {
     estimate_period_us: u64,
     status_period_us: u64,
@@ -143,7 +184,17 @@ impl OutputStream {
             self.next_heartbeat_us = next_slot(t, 1_000_000);
         }
         if t >= self.next_estimate_us {
-            out.extend(encode::estimate_messages(est));
+            let msgs = encode::estimate_messages(est);
+            if !msgs.iter().all(message_is_finite) {
+                self.non_finite += 1;
+                tracing::error!(
+                    t_s = est.t_us as f64 * 1e-6,
+                    "estimate with a number beyond f32 withheld ({} so far)",
+                    self.non_finite
+                );
+                return;
+            }
+            out.extend(msgs);
             self.next_estimate_us = next_slot(t, self.estimate_period_us);
         }
         if t >= self.next_status_us {

@@ -176,47 +176,31 @@ fn estimates(got: &[Got]) -> impl Iterator<Item = &Got> {
         .filter(|g| g.component == OURS && ESTIMATE_IDS.contains(&g.msg.message_id()))
 }
 
-/// A covariance array is finite, or marked unknown by MAVLink's convention (first element NaN).
-fn cov_ok(c: &[f32]) -> bool {
-    c.first().is_some_and(|x| x.is_nan()) || c.iter().all(|x| x.is_finite())
-}
-
-/// Every number of an estimate message that must be finite is (MAVLink's NaN markers aside:
-/// LOCAL_POSITION_NED_COV's acceleration and its covariance rows, an unknown covariance).
+/// Every number of an estimate message that must be finite is, checked independently of the
+/// daemon's own guard (MAVLink's NaN markers aside: LOCAL_POSITION_NED_COV's acceleration and
+/// its covariance rows, an unknown covariance marked by a NaN first element).
 fn finite(msg: &MavMessage) -> bool {
+    let cov = |c: &[f32]| c.first().is_some_and(|x| x.is_nan()) || c.iter().all(|x| x.is_finite());
+    let all = |v: &[f32]| v.iter().all(|x| x.is_finite());
     match msg {
         MavMessage::ATTITUDE_QUATERNION_COV(m) => {
-            m.q.iter()
-                .chain(&[m.rollspeed, m.pitchspeed, m.yawspeed])
-                .all(|x| x.is_finite())
-                && cov_ok(&m.covariance)
+            all(&m.q) && all(&[m.rollspeed, m.pitchspeed, m.yawspeed]) && cov(&m.covariance)
         }
         MavMessage::LOCAL_POSITION_NED_COV(m) => {
-            // Upper triangle of the 9×9 (position, velocity, acceleration), row by row: the
-            // position/velocity block is the first 6 − i entries of each row i < 6.
-            let mut start = 0;
-            let mut pv = Vec::new();
-            for i in 0..9 {
-                if i < 6 {
-                    pv.extend_from_slice(&m.covariance[start..start + 6 - i]);
-                }
-                start += 9 - i;
-            }
-            [m.x, m.y, m.z, m.vx, m.vy, m.vz]
-                .iter()
-                .chain(&pv)
-                .all(|x| x.is_finite())
+            // The position/velocity entries of the 9×9 upper triangle, row by row.
+            let rows = [0usize, 9, 17, 24, 30, 35];
+            all(&[m.x, m.y, m.z, m.vx, m.vy, m.vz])
+                && rows
+                    .iter()
+                    .enumerate()
+                    .all(|(i, &r)| all(&m.covariance[r..r + 6 - i]))
         }
-        MavMessage::GLOBAL_POSITION_INT_COV(m) => {
-            [m.vx, m.vy, m.vz].iter().all(|x| x.is_finite()) && cov_ok(&m.covariance)
-        }
+        MavMessage::GLOBAL_POSITION_INT_COV(m) => all(&[m.vx, m.vy, m.vz]) && cov(&m.covariance),
         MavMessage::ODOMETRY(m) => {
-            [m.x, m.y, m.z, m.vx, m.vy, m.vz]
-                .iter()
-                .chain(&m.q)
-                .all(|x| x.is_finite())
-                && cov_ok(&m.pose_covariance)
-                && cov_ok(&m.velocity_covariance)
+            all(&[m.x, m.y, m.z, m.vx, m.vy, m.vz])
+                && all(&m.q)
+                && cov(&m.pose_covariance)
+                && cov(&m.velocity_covariance)
         }
         _ => true,
     }
