@@ -42,6 +42,7 @@ fn main() -> anyhow::Result<()> {
     let command = Cli::parse().command;
     match &command {
         // `mavins sim` keeps its first screen for the error table and the events.
+        #[cfg(feature = "sim")]
         Command::Sim(_) => cli::sim::init_logging(),
         _ => cli::logging::init(),
     }

@@ -27,8 +27,8 @@ pub struct Pipeline {
     period_us: u64,
     next_out_us: u64,
     samples: Vec<Sample>,
-    /// Our own component id: frames from it (our outputs, e.g. in a recording of a live
-    /// session) are never fed back into the estimator.
+    /// Our own component id: frames from it carrying a message we emit (our outputs, e.g. in a
+    /// recording of a live session) are never fed back into the estimator.
     own_component: u8,
 }
 
@@ -70,11 +70,24 @@ impl Pipeline {
     /// the samples the pipeline would feed it, in order.
     pub fn decode(&mut self, rx_us: u64, header: &MavHeader, msg: &MavMessage) -> &[Sample] {
         self.samples.clear();
-        if header.component_id != self.own_component {
+        if !self.is_own_frame(header, msg) {
             self.decoder
                 .decode_into(rx_us, header, msg, &mut self.samples);
         }
         &self.samples
+    }
+
+    /// One of our own output frames (a recording of a live session, a loop): our component id
+    /// on the autopilot's system *and* a message id we emit. Anything else from a sender using
+    /// our component id (a companion computer's vision, say) is decoded as usual.
+    fn is_own_frame(&self, header: &MavHeader, msg: &MavMessage) -> bool {
+        let own_system = self
+            .decoder
+            .autopilot()
+            .is_none_or(|a| u32::from(a.system_id) == header.system_id);
+        header.component_id == self.own_component
+            && own_system
+            && crate::output::is_own_message(mavlink::Message::message_id(msg))
     }
 
     /// Feed one received message (`rx_us` is its receive time; only scoring looks at it).

@@ -18,6 +18,8 @@ def toml_value(expr):
     expr = expr.strip()
     if expr == "None":
         return None
+    if expr == "Vec::new()":
+        return "[]"
     m = re.match(r"Some\((.+)\)$", expr)
     if m:
         return toml_value(m.group(1))

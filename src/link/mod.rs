@@ -14,6 +14,7 @@
 //! - [`covariance`]: MAVLink covariance array layouts (upper triangle / full, row-major).
 //! - [`wanted`]: the message ids the decoder reads (a replay steps over the others unchecked).
 //! - [`timeline`]: the autopilot-clock → monotonic-timeline mapping (reboot detection).
+//! - [`signing`]: MAVLink 2 message signing (sign outgoing frames, verify incoming ones).
 //! - [`encode`]: an estimate → the output messages (covariance messages, ODOMETRY,
 //!   ESTIMATOR_STATUS, HEARTBEAT, STATUSTEXT).
 //! - [`flight_file`]: which flight-log format a file is (tlog, DataFlash, ULog) and a sample stream
@@ -27,6 +28,7 @@ pub mod encode;
 pub mod flight_file;
 pub mod frame;
 pub mod logbuf;
+pub mod signing;
 pub mod timeline;
 pub mod tlog;
 pub mod ulog;
