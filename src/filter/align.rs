@@ -14,6 +14,10 @@ use crate::ins::rotation::quat_from_euler;
 use crate::sample::Imu;
 use nalgebra::Vector3;
 
+/// GPS ground speed below which the vehicle may count as still, m/s: 3σ of a standalone
+/// receiver's Doppler speed noise (0.15 m/s per axis, `gps_vel_sd_min_mps`) with margin.
+const ALIGN_STILL_SPEED_MPS: f64 = 0.5;
+
 /// Collects IMU samples in fixed windows and reports the latest window's statistics.
 #[derive(Debug, Clone)]
 pub struct Leveller {
@@ -154,7 +158,20 @@ impl Estimator {
             .map(|(_, g)| g);
         let mag = self.last_mag.map(|(_, m)| m).filter(|_| self.cfg.use_mag);
         let mag_ready = mag.is_some() || !self.cfg.use_mag;
-        if !(timed_out || is_static && gps.is_some() && mag_ready) {
+        // Still only when the GPS agrees: a steady cruise has a quiet IMU too.
+        let still = self
+            .motion
+            .speed_mps()
+            .is_none_or(|s| s < ALIGN_STILL_SPEED_MPS);
+        // Moving by the GPS: align in motion. (A quiet IMU with the GPS still is levelled as
+        // before; a busy IMU with the GPS still — hover, a vibrating airframe on the ground —
+        // waits for a still window or the timeout and is levelled then.)
+        if let (Some(g), true, false) = (gps, mag_ready, still) {
+            if self.align_in_motion(t_us, &g, mag) || !timed_out {
+                return;
+            }
+        }
+        if !(timed_out || is_static && still && gps.is_some() && mag_ready) {
             return;
         }
         let (roll, pitch) = stats.level();
@@ -248,6 +265,124 @@ impl Estimator {
                 }
             ),
         );
+    }
+}
+
+impl Estimator {
+    /// Hook (guard): a fix's velocity kept for alignment in motion, at its time of validity.
+    pub(crate) fn motion_align_fix(&mut self, t_us: u64, g: &crate::sample::Gps) {
+        use crate::sample::GpsVelocity;
+        let (v, vertical) = match g.velocity {
+            GpsVelocity::Ned(v) => (v, true),
+            GpsVelocity::SpeedCourse {
+                speed_mps,
+                course_rad,
+            } => (
+                Vector3::new(
+                    speed_mps * course_rad.cos(),
+                    speed_mps * course_rad.sin(),
+                    0.0,
+                ),
+                false,
+            ),
+            GpsVelocity::None => return,
+        };
+        let t_valid = t_us.saturating_sub((self.gps_delay_ms * 1e3) as u64);
+        self.motion.push_fix(t_valid, &v, vertical);
+    }
+
+    /// Align in motion from the fix pair, specific force and compass (guard/motion_align.rs);
+    /// false when the data do not allow it yet.
+    fn align_in_motion(
+        &mut self,
+        t_us: u64,
+        g: &crate::sample::Gps,
+        mag: Option<Vector3<f64>>,
+    ) -> bool {
+        let field = crate::ins::wmm::field(g.lat_rad, g.lon_rad, g.alt_msl_m, self.cfg.wmm_year);
+        let mag_pair = match (mag, field) {
+            (Some(m), Some(f)) => Some((m, f.ned_gauss)),
+            _ => None,
+        };
+        let vel_sd = g
+            .vel_acc_mps
+            .filter(|_| self.cfg.gps_use_reported_accuracy)
+            .unwrap_or(0.0)
+            .max(self.cfg.gps_vel_sd_min_mps);
+        let probe = crate::ins::mechanization::NavState {
+            lat_rad: g.lat_rad,
+            lon_rad: g.lon_rad,
+            h_m: g.alt_msl_m,
+            ..self.nominal.nav
+        };
+        let gravity = crate::ins::mechanization::gravity(&probe, &self.mech).z;
+        let Some(fix) = self.motion.solve(mag_pair, vel_sd, gravity) else {
+            return false;
+        };
+        let decl = field.map(|f| f.declination_rad).unwrap_or(0.0);
+        self.nominal.nav = crate::ins::mechanization::NavState {
+            v_ned: fix.v_ned,
+            q_nb: fix.q_nb,
+            ..probe
+        };
+        self.nominal.declination_rad = decl;
+        self.nominal.gyro_bias = Vector3::zeros();
+        self.init_covariance(
+            1e3,
+            1e2,
+            fix.yaw_sd_rad.max(self.cfg.yaw_init_sd_deg.to_radians()),
+        );
+        self.position_prior_from_fix(g);
+        // The fix is `gps_delay_ms` old: carry it to now at the fix's velocity, and widen the
+        // position by the velocity's uncertainty over that time (NED, m).
+        let age_s =
+            self.gps_delay_ms * 1e-3 + t_us.saturating_sub(self.last_gps_fix_us) as f64 * 1e-6;
+        let mut dx = super::state::ErrVec::zeros();
+        dx.fixed_rows_mut::<3>(super::state::POS)
+            .copy_from(&(fix.v_ned * age_s));
+        self.nominal.inject(&dx);
+        let tilt = fix.tilt_sd_rad.max(self.cfg.tilt_init_sd_deg.to_radians());
+        for i in 0..3 {
+            let pos = super::state::POS + i;
+            self.p[(pos, pos)] += (fix.vel_sd_mps * age_s).powi(2);
+            let vel = super::state::VEL + i;
+            self.reset_block(vel, 1, fix.vel_sd_mps.powi(2));
+        }
+        for i in 0..2 {
+            let att = super::state::ATT + i;
+            self.reset_block(att, 1, tilt * tilt);
+        }
+        if self.origin.is_none() {
+            self.origin = Some(GeoOrigin {
+                lat_rad: g.lat_rad,
+                lon_rad: g.lon_rad,
+                alt_msl_m: g.alt_msl_m,
+            });
+            self.health.has_origin = true;
+        }
+        self.aligned = true;
+        self.health.aligned = true;
+        self.history.clear();
+        self.motion.clear();
+        let (roll, pitch, yaw) = crate::ins::rotation::euler_from_quat(&fix.q_nb);
+        self.event(
+            t_us,
+            Severity::Info,
+            format!(
+                "aligned in motion ({} heading): roll {:.1} pitch {:.1} yaw {:.1} deg (1-sigma tilt {:.1}, yaw {:.1}), speed {:.1} m/s",
+                match fix.heading {
+                    super::guard::motion_align::HeadingSource::Compass => "compass",
+                    super::guard::motion_align::HeadingSource::Course => "GPS course",
+                },
+                roll.to_degrees(),
+                pitch.to_degrees(),
+                yaw.to_degrees(),
+                tilt.to_degrees(),
+                fix.yaw_sd_rad.to_degrees(),
+                fix.v_ned.xy().norm()
+            ),
+        );
+        true
     }
 }
 

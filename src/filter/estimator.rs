@@ -85,6 +85,10 @@ pub struct Estimator {
     pub(crate) gps_inconsistent: bool,
     pub(crate) counters: Counters,
     pub(crate) events: Vec<Event>,
+    /// Hook (guard): IMU and GPS velocity kept for alignment in motion.
+    pub(crate) motion: super::guard::motion_align::MotionAligner,
+    /// Hook (guard): the evidence for resetting onto a GPS the filter keeps rejecting.
+    pub(crate) gps_recovery: super::guard::gps_recovery::GpsRecovery,
 }
 
 /// Covariance prediction interval, s: the filter runs at 50 Hz, the mechanization every IMU
@@ -172,6 +176,8 @@ impl Estimator {
             gps_inconsistent: false,
             counters: Counters::default(),
             events: Vec::new(),
+            motion: super::guard::motion_align::MotionAligner::new(),
+            gps_recovery: super::guard::gps_recovery::GpsRecovery::new(),
         }
     }
 
@@ -272,6 +278,7 @@ impl Estimator {
         }
         if !self.aligned {
             self.leveller.push(t_us, imu);
+            self.motion.push_imu(t_us, &imu.gyro_rps, &imu.accel_mps2);
             self.try_align(t_us);
             if self.aligned {
                 self.history.push(t_us, self.nominal.nav);

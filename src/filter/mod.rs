@@ -7,6 +7,7 @@
 //! - `history`: the short state history that delayed measurements are compared against.
 //! - `align`: levelling, magnetic heading, initial covariance.
 //! - `aiding/`: one file per aiding source.
+//! - `guard/`: alignment in motion, GPS recovery, IMU clipping, covariance health.
 //! - `estimator`: the `Estimator` that ties them together; `events`: what it tells people.
 pub mod aiding;
 pub mod align;
@@ -14,6 +15,7 @@ pub mod config;
 pub mod estimator;
 pub mod events;
 pub mod fuse;
+pub mod guard;
 pub mod history;
 pub mod nominal;
 pub mod predict;

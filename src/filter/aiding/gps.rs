@@ -16,9 +16,24 @@ use crate::estimate::{AidKind, GeoOrigin};
 use crate::filter::config::FilterKind;
 use crate::filter::estimator::Estimator;
 use crate::filter::events::Severity;
-use crate::filter::state::{ErrVec, Hmat, BARO, GPSB, POS, VEL};
+use crate::filter::state::{ErrVec, Hmat, ATT, BARO, GPSB, POS, VEL};
 use crate::sample::{Gps, GpsVelocity};
 use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+
+/// A fix's horizontal velocity (NED north, east; m/s), when it has one.
+fn gps_velocity_ne(g: &Gps) -> Option<Vector2<f64>> {
+    match g.velocity {
+        GpsVelocity::SpeedCourse {
+            speed_mps,
+            course_rad,
+        } => Some(Vector2::new(
+            speed_mps * course_rad.cos(),
+            speed_mps * course_rad.sin(),
+        )),
+        GpsVelocity::Ned(v) => Some(Vector2::new(v.x, v.y)),
+        GpsVelocity::None => None,
+    }
+}
 
 impl Estimator {
     pub(crate) fn on_gps(&mut self, t_us: u64, g: &Gps) {
@@ -33,6 +48,7 @@ impl Estimator {
         self.last_gps_fix_us = t_us;
         self.last_gps = Some((t_us, *g));
         if !self.aligned {
+            self.motion_align_fix(t_us, g);
             return;
         }
         let Some(origin) = self.origin else {
@@ -65,10 +81,79 @@ impl Estimator {
                 let innov = z - p_hat - self.nominal.gps_bias_m;
                 let inconsistent = self.gps_inconsistency(t_us, &z, g);
                 self.fuse_gps_position(t_us, &z, &innov, sd_h, sd_v, inconsistent);
+                if self.gps_recovery_hook(t_us, g, &z, &innov, &nav.v_ned) {
+                    return;
+                }
                 let v_now = self.state_at(t_valid).map_or(nav.v_ned, |n| n.v_ned);
                 self.fuse_gps_velocity(t_us, g, &v_now);
             }
         }
+    }
+
+    /// Hook (guard/gps_recovery.rs): feed the recovery evidence; when it says the filter is
+    /// wrong, reset position and velocity onto the fix (returns true: the fix is used up).
+    fn gps_recovery_hook(
+        &mut self,
+        t_us: u64,
+        g: &Gps,
+        z: &Vector3<f64>,
+        innov: &Vector3<f64>,
+        v_hat: &Vector3<f64>,
+    ) -> bool {
+        let Some(v) = gps_velocity_ne(g) else {
+            return false;
+        };
+        let pos = Vector2::new(z.x, z.y);
+        if self.status(AidKind::GpsPos).fused {
+            self.gps_recovery.on_fused(t_us, pos, v);
+            return false;
+        }
+        let limit = self.cfg.gps_consistency_max_m.max(1.0);
+        let Some(verdict) =
+            self.gps_recovery
+                .on_rejected(t_us, pos, v, Vector2::new(innov.x, innov.y), limit)
+        else {
+            return false;
+        };
+        // Position onto the fix (the GPS-bias estimate starts again with it), horizontal
+        // velocity onto the fix's, both with the fix's covariance; heading widened to the
+        // alignment prior, since a wrong position often came from a wrong heading.
+        let mut dx = ErrVec::zeros();
+        dx.fixed_rows_mut::<3>(POS)
+            .copy_from(&(innov + self.nominal.gps_bias_m));
+        dx[VEL] = v.x - v_hat.x;
+        dx[VEL + 1] = v.y - v_hat.y;
+        self.apply_correction(&dx);
+        self.position_prior_from_fix(g);
+        let vel_sd = g
+            .vel_acc_mps
+            .filter(|_| self.cfg.gps_use_reported_accuracy)
+            .unwrap_or(0.0)
+            .max(self.cfg.gps_vel_sd_min_mps);
+        self.reset_block(VEL, 2, vel_sd * vel_sd);
+        let yaw_var = self.cfg.yaw_init_sd_deg.to_radians().powi(2);
+        if self.p[(ATT + 2, ATT + 2)] < yaw_var {
+            self.reset_block(ATT + 2, 1, yaw_var);
+        }
+        self.gps_recovery.clear();
+        self.gps_consistency.clear();
+        self.gps_inconsistent = false;
+        self.gps_pos_rejected_since = None;
+        self.health.gps_glitch = false;
+        self.last_pos_fused_us = t_us;
+        self.event(
+            t_us,
+            Severity::Warning,
+            format!(
+                "GPS recovery: position rejected {:.1} s while GPS stayed self-consistent ({:.1} m over {:.1} s{}) and the innovations one-sided (mean {:.1} m): filter reset onto GPS",
+                verdict.rejected_s,
+                verdict.residual_m,
+                verdict.span_s,
+                if verdict.continuous { ", since the last fused fix" } else { "" },
+                verdict.mean_innovation_m
+            ),
+        );
+        true
     }
 
     fn set_origin_from(&mut self, t_us: u64, g: &Gps) {
@@ -195,14 +280,7 @@ impl Estimator {
 
     /// The position–velocity discrepancy (m) when it exceeds the configured limit.
     fn gps_inconsistency(&mut self, t_us: u64, z: &Vector3<f64>, g: &Gps) -> Option<f64> {
-        let v = match g.velocity {
-            GpsVelocity::SpeedCourse {
-                speed_mps,
-                course_rad,
-            } => Vector2::new(speed_mps * course_rad.cos(), speed_mps * course_rad.sin()),
-            GpsVelocity::Ned(v) => Vector2::new(v.x, v.y),
-            GpsVelocity::None => return None,
-        };
+        let v = gps_velocity_ne(g)?;
         if self.cfg.gps_consistency_max_m <= 0.0 || !v.iter().all(|x| x.is_finite()) {
             return None;
         }

@@ -1,0 +1,128 @@
+//! Start anywhere: every shared log cut to begin 25 %, 50 % and 75 % of the way through its
+//! flight (first to last airborne truth sample: the daemon started late, the link up at
+//! altitude) must converge: over its airborne time after the
+//! first 30 s of output, horizontal RMSE < 2 m, roll/pitch/yaw RMSE < 2°, and truth inside 3σ
+//! ≥ 95 % for position, velocity and attitude.
+
+#[path = "support/window.rs"]
+mod window;
+
+use mavins::config::Config;
+use std::path::PathBuf;
+use window::{airborne_span, cut_tlog_at, replay_bytes, score_from};
+
+const LOGS: [&str; 8] = [
+    "box",
+    "fig8",
+    "gpsglitch",
+    "noisy-box",
+    "px4-box",
+    "ap47-box",
+    "ap47-fig8-noisy",
+    "px4-box2",
+];
+const CUTS: [f64; 3] = [0.25, 0.5, 0.75];
+/// Output ignored after the start while the estimate converges, s.
+const SETTLE_S: f64 = 30.0;
+/// Airborne time after the settling time below which the whole remaining output is scored, s.
+const MIN_SCORED_S: f64 = 10.0;
+/// Shortest settling time, for cuts that leave less than SETTLE_S + MIN_SCORED_S of output, s.
+const MIN_SETTLE_S: f64 = 10.0;
+
+fn data(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(format!("{name}.tlog"))
+}
+
+/// Output time (s from the first estimate) up to the last estimate or the end of truth, which
+/// the recorder may stop a little before the log ends.
+fn scorable_output_s(track: &mavins::report::track::Track) -> f64 {
+    let (Some(first), Some(last), Some(truth_end), Some(clock)) = (
+        track.estimates.first(),
+        track.estimates.last(),
+        track.truth.last(),
+        mavins::report::clock::ClockFit::fit(&track.clock_pairs),
+    ) else {
+        return 0.0;
+    };
+    let truth_end_us = (truth_end.rx_us as f64 - clock.a) / clock.b;
+    (truth_end_us.min(last.t_us as f64) - first.t_us as f64) * 1e-6
+}
+
+/// One row of the table: (log, cut, airborne s, roll, pitch, yaw, horiz, in-3σ pos/vel/att).
+fn check(name: &str, bytes: &[u8], failures: &mut Vec<String>) {
+    let whole = replay_bytes(bytes, &Config::default());
+    let ground = whole.track.truth.first().copied();
+    let Some((air0, air1)) = airborne_span(&whole.track.truth) else {
+        failures.push(format!("{name}: no airborne truth"));
+        return;
+    };
+    for cut in CUTS {
+        let t_cut = air0 + ((air1 - air0) as f64 * cut) as u64;
+        let part = cut_tlog_at(bytes, t_cut);
+        let res = replay_bytes(&part, &Config::default());
+        // A cut late in a short flight leaves less than the settling time of output: then the
+        // last MIN_SCORED_S of it are scored, after at least MIN_SETTLE_S.
+        let out_s = scorable_output_s(&res.track);
+        let settle = (out_s - MIN_SCORED_S).clamp(MIN_SETTLE_S, SETTLE_S);
+        // Little flight left after the settling time: score the landing and the ground too.
+        let airborne = score_from(&res.track, ground, settle, false);
+        let (s, what) = match airborne {
+            Some(s) if s.airborne_s >= MIN_SCORED_S => (s, "airborne"),
+            _ => match score_from(&res.track, ground, settle, true) {
+                Some(s) => (s, "all"),
+                None => {
+                    failures.push(format!("{name} @{cut}: nothing to score"));
+                    continue;
+                }
+            },
+        };
+        let m = s.mavins_airborne.values;
+        let c = s.consistency.within_3sigma;
+        println!(
+            "| {name} | {:.0} % | {settle:.0} | {:.0} {what} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} / {:.1} / {:.1} |",
+            cut * 100.0,
+            s.airborne_s,
+            m[0],
+            m[1],
+            m[2],
+            m[3],
+            100.0 * c[0],
+            100.0 * c[1],
+            100.0 * c[2]
+        );
+        let mut bad = Vec::new();
+        if !(s.airborne_s >= MIN_SCORED_S) {
+            bad.push(format!("only {:.0} s scored", s.airborne_s));
+        }
+        for (i, n) in ["roll", "pitch", "yaw"].iter().enumerate() {
+            if !(m[i] < 2.0) {
+                bad.push(format!("{n} {:.2} deg", m[i]));
+            }
+        }
+        if !(m[3] < 2.0) {
+            bad.push(format!("horiz {:.2} m", m[3]));
+        }
+        for (i, n) in ["position", "velocity", "attitude"].iter().enumerate() {
+            if !(c[i] >= 0.95) {
+                bad.push(format!("{n} inside 3-sigma {:.1} %", 100.0 * c[i]));
+            }
+        }
+        if !bad.is_empty() {
+            failures.push(format!("{name} @{:.0} %: {}", cut * 100.0, bad.join(", ")));
+        }
+    }
+}
+
+#[test]
+fn every_shared_log_started_part_way_converges() {
+    println!("| log | cut | settle s | scored s | roll | pitch | yaw | horiz m | in 3σ pos / vel / att % |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    let mut failures = Vec::new();
+    for name in LOGS {
+        let bytes = std::fs::read(data(name)).expect("tests/data log");
+        check(name, &bytes, &mut failures);
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
