@@ -30,6 +30,8 @@ pub struct Pipeline {
     /// Our own component id: frames from it (our outputs, e.g. in a recording of a live
     /// session) are never fed back into the estimator.
     own_component: u8,
+    /// Autopilot reboots the estimator has been told about.
+    reboots_seen: u64,
 }
 
 impl Pipeline {
@@ -47,6 +49,7 @@ impl Pipeline {
             next_out_us: 0,
             samples: Vec::with_capacity(4),
             own_component: cfg.output.component_id,
+            reboots_seen: 0,
         }
     }
 
@@ -72,6 +75,14 @@ impl Pipeline {
         }
         self.decoder
             .decode_into(rx_us, header, msg, &mut self.samples);
+        // A new epoch of the autopilot's clock (reboot): the estimator re-derives its state.
+        let reboots = self.decoder.stats().reboots;
+        if reboots != self.reboots_seen {
+            self.reboots_seen = reboots;
+            if let Some(t) = self.samples.first().map(|s| s.t_us) {
+                self.estimator.on_new_epoch(t);
+            }
+        }
         for s in &self.samples {
             sink(Emitted::Sample(s));
             let stepped = self.estimator.push(s);

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use nalgebra::Vector2;
 
 use crate::error::SitlError;
-use crate::faults::{Faults, GpsGlitch, SpoofRamp, TimeWindow};
+use crate::faults::{Faults, GpsGlitch, Reboot, SpoofRamp, TimeWindow};
 use crate::scenario::Scenario;
 use crate::sensors::NoiseProfile;
 use crate::simulator::{SimConfig, Simulator};
@@ -51,6 +51,16 @@ pub struct SimArgs {
     /// GPS spoof ramp START,END,NORTH_MPS,EAST_MPS (s, s, m/s, m/s); repeatable
     #[arg(long, value_parser = parse_spoof)]
     pub spoof_ramp: Vec<SpoofRamp>,
+    /// Autopilot reboot in flight AT,OUTAGE (s, s): silent for OUTAGE, then a new boot clock
+    /// from zero while the vehicle keeps flying; repeatable
+    #[arg(long, value_parser = parse_reboot)]
+    pub reboot: Vec<Reboot>,
+    /// Saturated IMU START,END (s): every RAW_IMU field at its int16 extreme; repeatable
+    #[arg(long, value_parser = parse_loss)]
+    pub imu_saturate: Vec<TimeWindow>,
+    /// Forged RAW_IMU with time_usec = 2^64-1 at this time (s), after the real one; repeatable
+    #[arg(long)]
+    pub forge_imu_time: Vec<f64>,
     /// GPS fix rate, Hz (default: the preset's 5 Hz)
     #[arg(long)]
     pub gps_rate: Option<f64>,
@@ -92,6 +102,17 @@ fn parse_loss(s: &str) -> Result<TimeWindow, String> {
     window(v[0], v[1])
 }
 
+fn parse_reboot(s: &str) -> Result<Reboot, String> {
+    let v = numbers(s, 2)?;
+    if v[1] < 0.0 {
+        return Err(format!("outage {} must not be negative", v[1]));
+    }
+    Ok(Reboot {
+        at_s: v[0],
+        outage_s: v[1],
+    })
+}
+
 fn parse_spoof(s: &str) -> Result<SpoofRamp, String> {
     let v = numbers(s, 4)?;
     Ok(SpoofRamp {
@@ -114,6 +135,14 @@ impl SimArgs {
             gps_glitch: self.gps_glitch.clone(),
             gps_loss: self.gps_loss.clone(),
             spoof_ramp: self.spoof_ramp.clone(),
+            reboot: self.reboot.clone(),
+            imu_saturation: self.imu_saturate.clone(),
+            forged_imu_time_s: self
+                .forge_imu_time
+                .iter()
+                .copied()
+                .filter(|t| t.is_finite())
+                .collect(),
         };
         cfg
     }
@@ -163,5 +192,13 @@ mod tests {
         assert!(parse_loss("5,4").is_err());
         assert!(parse_spoof("0,10,NaN,1").is_err());
         assert!(parse_spoof("0,10,x,1").is_err());
+        assert_eq!(
+            parse_reboot("60,3").expect("valid"),
+            Reboot {
+                at_s: 60.0,
+                outage_s: 3.0
+            }
+        );
+        assert!(parse_reboot("60,-1").is_err());
     }
 }

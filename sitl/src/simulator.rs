@@ -269,11 +269,34 @@ impl Simulator {
             return;
         }
         let truth = self.truth.truth_at(t);
+        let faults = &self.cfg.faults;
+        // A reboot in progress sends nothing; after it, stamps count from the new boot.
+        let Some(boot_s) = faults.boot_time_s(t) else {
+            return;
+        };
+        let (shift_s, saturate) = (t - boot_s, faults.imu_saturated(t));
+        let forge = faults.forge_imu_time(t, TICK_US as f64 * 1e-6);
         for s in due {
             let msg = self.message_for(s, now_us, &truth);
-            if let Some(msg) = msg {
+            if let Some(mut msg) = msg {
+                crate::faults::restamp(&mut msg, shift_s);
+                if saturate {
+                    crate::faults::saturate_raw_imu(&mut msg);
+                }
+                let forged = match (&msg, forge) {
+                    (MavMessage::RAW_IMU(d), true) => {
+                        let mut d = d.clone();
+                        d.time_usec = u64::MAX;
+                        Some(MavMessage::RAW_IMU(d))
+                    }
+                    _ => None,
+                };
                 let h = self.header();
                 out.push((t, h, msg));
+                if let Some(f) = forged {
+                    let h = self.header();
+                    out.push((t, h, f));
+                }
             }
         }
     }

@@ -44,6 +44,7 @@ fn gps_reports_lagged_truth_at_5_hz_sent_at_10_hz_with_glitch_loss_and_spoof() {
             },
             rate_ne_mps: Vector2::new(0.5, -0.3),
         }],
+        ..Default::default()
     };
     let mut sim = Simulator::new(cfg).expect("valid config");
     let msgs = gps_messages(&mut sim, 120.0);

@@ -41,6 +41,11 @@ pub struct Counters {
     pub imu_gaps: u64,
     pub samples_ignored: u64,
     pub samples_too_old: u64,
+    /// IMU samples at the end of the sensor's range, not integrated (guard/imu_clip.rs).
+    pub imu_clipped: u64,
+    /// Covariance repairs (guard/cov_health.rs) and re-alignments of a broken state.
+    pub cov_repairs: u64,
+    pub realignments: u64,
 }
 
 #[derive(Debug, Clone)]
@@ -89,6 +94,10 @@ pub struct Estimator {
     pub(crate) motion: super::guard::motion_align::MotionAligner,
     /// Hook (guard): the evidence for resetting onto a GPS the filter keeps rejecting.
     pub(crate) gps_recovery: super::guard::gps_recovery::GpsRecovery,
+    /// Hook (guard): the current run of clipped IMU samples; time of the last covariance-repair
+    /// event (rate limit).
+    pub(crate) imu_clip: super::guard::imu_clip::ClipRun,
+    pub(crate) last_repair_event_us: Option<u64>,
 }
 
 /// Covariance prediction interval, s: the filter runs at 50 Hz, the mechanization every IMU
@@ -178,6 +187,8 @@ impl Estimator {
             events: Vec::new(),
             motion: super::guard::motion_align::MotionAligner::new(),
             gps_recovery: super::guard::gps_recovery::GpsRecovery::new(),
+            imu_clip: super::guard::imu_clip::ClipRun::default(),
+            last_repair_event_us: None,
         }
     }
 
@@ -253,6 +264,20 @@ impl Estimator {
             tracing::warn!(t_us, "IMU sample with non-finite values rejected");
             return false;
         }
+        // Hook (guard/imu_clip.rs): a clipped sample is not integrated; the run is crossed as a gap.
+        if super::guard::imu_clip::is_clipped(imu) {
+            self.counters.imu_rejected += 1;
+            self.counters.imu_clipped += 1;
+            if self.imu_clip.clipped(t_us) {
+                self.event(
+                    t_us,
+                    Severity::Warning,
+                    "IMU clipping (a reading at the end of the sensor's range): samples not integrated, covariance inflated".into(),
+                );
+            }
+            return false;
+        }
+        let clip_run = self.imu_clip.end();
         self.first_imu_us.get_or_insert(t_us);
         let Some((t_prev, prev)) = self.last_imu else {
             self.last_imu = Some((t_us, *imu));
@@ -264,6 +289,20 @@ impl Estimator {
         }
         let dt = (t_us - t_prev) as f64 * 1e-6;
         self.last_imu = Some((t_us, *imu));
+        if let Some((since, n)) = clip_run {
+            self.event(
+                t_us,
+                Severity::Notice,
+                format!(
+                    "IMU clipping over after {n} samples ({:.2} s): crossed at constant velocity with the covariance of an unknown acceleration",
+                    t_us.saturating_sub(since) as f64 * 1e-6
+                ),
+            );
+            if self.aligned {
+                self.bridge_gap(t_us, dt.min(10.0));
+            }
+            return false;
+        }
         if dt > self.cfg.imu_max_gap_s {
             self.counters.imu_gaps += 1;
             self.event(
@@ -304,9 +343,102 @@ impl Estimator {
         if self.cov_dt >= COV_INTERVAL_S - 1e-9 {
             self.flush_cov();
         }
+        if !self.nav_finite() {
+            self.realign(t_us, "non-finite state after an IMU step");
+            return false;
+        }
         self.history.push(t_us, self.nominal.nav);
         self.counters.imu_steps += 1;
         true
+    }
+
+    /// Hook (guard/cov_health.rs): the nominal state is finite.
+    pub(crate) fn nav_finite(&self) -> bool {
+        let n = &self.nominal;
+        [
+            n.nav.lat_rad,
+            n.nav.lon_rad,
+            n.nav.h_m,
+            n.baro_bias_m,
+            n.declination_rad,
+        ]
+        .iter()
+        .chain(n.nav.v_ned.iter())
+        .chain(n.nav.q_nb.coords.iter())
+        .chain(n.gyro_bias.iter())
+        .chain(n.accel_bias.iter())
+        .chain(n.gps_bias_m.iter())
+        .all(|v| v.is_finite())
+    }
+
+    /// Hook (guard/cov_health.rs): check the covariance after a prediction or update, repair it
+    /// and say so (at most one event per 10 s; every repair is counted).
+    pub(crate) fn cov_guard(&mut self, t_us: u64) {
+        let f = super::guard::cov_health::check_and_repair(&mut self.p);
+        if !f.any() {
+            return;
+        }
+        self.counters.cov_repairs += 1;
+        if self
+            .last_repair_event_us
+            .is_some_and(|l| t_us.saturating_sub(l) < 10_000_000)
+        {
+            return;
+        }
+        self.last_repair_event_us = Some(t_us);
+        self.event(
+            t_us,
+            if f.reset.is_empty() {
+                Severity::Notice
+            } else {
+                Severity::Warning
+            },
+            format!(
+                "covariance repaired: blocks reset {:?}, variances capped {}, correlations clipped {}, symmetrised {}",
+                f.reset, f.capped, f.clipped, f.symmetrised
+            ),
+        );
+    }
+
+    /// Start again from alignment (a broken state, an autopilot reboot): the estimate stops
+    /// until the vehicle is aligned again, still or in motion; the origin is kept.
+    pub(crate) fn realign(&mut self, t_us: u64, why: &str) {
+        self.counters.realignments += 1;
+        self.aligned = false;
+        self.health.aligned = false;
+        self.health.gps_glitch = false;
+        self.leveller = Leveller::new(1.0);
+        self.motion.clear();
+        self.first_imu_us = Some(t_us);
+        self.history.clear();
+        self.gps_recovery.clear();
+        self.gps_consistency.clear();
+        self.gps_inconsistent = false;
+        self.gps_pos_rejected_since = None;
+        self.imu_clip = Default::default();
+        self.cov_dt = 0.0;
+        self.cov_fn_dt = Vector3::zeros();
+        self.cov_turn_rad = 0.0;
+        if !self.nav_finite() {
+            self.nominal.gyro_bias = Vector3::zeros();
+            self.nominal.accel_bias = Vector3::zeros();
+            self.nominal.baro_bias_m = 0.0;
+            self.nominal.gps_bias_m = Vector3::zeros();
+            self.nominal.declination_rad = 0.0;
+        }
+        self.event(
+            t_us,
+            Severity::Warning,
+            format!("{why}: re-aligning (estimate paused until aligned again)"),
+        );
+    }
+
+    /// A new epoch of the autopilot's clock (a reboot): the position prior and the rest of the
+    /// state are re-derived by a new alignment rather than kept.
+    pub fn on_new_epoch(&mut self, t_us: u64) {
+        if self.aligned {
+            self.realign(t_us, "autopilot reboot (new boot clock)");
+        }
     }
 
     /// Cross an IMU gap of `dt` s: the vehicle keeps moving, so carry the position at constant
@@ -337,6 +469,7 @@ impl Estimator {
         // The history no longer connects to the new state.
         self.history.clear();
         self.history.push(t_us, self.nominal.nav);
+        self.cov_guard(t_us);
     }
 
     /// Bring the covariance prediction up to the latest IMU time.
@@ -360,6 +493,9 @@ impl Estimator {
         self.cov_dt = 0.0;
         self.cov_fn_dt = Vector3::zeros();
         self.cov_turn_rad = 0.0;
+        if let Some((t, _)) = self.last_imu {
+            self.cov_guard(t);
+        }
     }
 
     /// The state at a measurement's time of validity, and whether it is usable.
@@ -416,7 +552,7 @@ impl Estimator {
 
     /// The current estimate (at the latest IMU time), or `None` before alignment.
     pub fn estimate(&self) -> Option<Estimate> {
-        if !self.aligned {
+        if !self.aligned || !self.nav_finite() {
             return None;
         }
         let (t_us, imu) = self.last_imu?;

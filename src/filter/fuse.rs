@@ -40,7 +40,11 @@ impl Estimator {
         let mut dx = ErrVec::zeros();
         let res = gated_update(&mut dx, &mut self.p, innov, h, r, gate);
         if res.fused() {
-            self.apply_correction(&dx);
+            // Hook (guard/cov_health.rs): a non-finite correction is never injected.
+            if dx.iter().all(|v| v.is_finite()) {
+                self.apply_correction(&dx);
+            }
+            self.cov_guard(t_us);
         }
         let st = &mut self.aid[kind.index()];
         st.t_us = t_us;

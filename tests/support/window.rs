@@ -75,3 +75,49 @@ pub fn score_from(
     }
     score(&t)
 }
+
+/// Score the estimates whose receipt time (through the track's clock fit) lies in
+/// [`rx_from_us`, `rx_to_us`).
+pub fn score_rx_window(
+    track: &Track,
+    ground: Option<TruthRow>,
+    rx_from_us: f64,
+    rx_to_us: f64,
+    all_rows: bool,
+) -> Option<Score> {
+    let clock = mavins::report::clock::ClockFit::fit(&track.clock_pairs)?;
+    let mut t = track.clone();
+    t.estimates.retain(|e| {
+        let rx = clock.rx_of(e.t_us);
+        rx >= rx_from_us && rx < rx_to_us
+    });
+    let first = t.estimates.first()?.t_us;
+    let last_skip = 0.0;
+    let _ = first;
+    score_from(&t, ground, last_skip, all_rows)
+}
+
+/// Every estimate kept is finite (state and covariance).
+pub fn all_finite(track: &Track) -> bool {
+    track.estimates.iter().all(|e| {
+        [e.lat_rad, e.lon_rad, e.alt_msl_m]
+            .iter()
+            .chain(e.vel_ned.iter())
+            .chain(e.q_nb.coords.iter())
+            .chain(e.cov.iter())
+            .all(|v| v.is_finite())
+    })
+}
+
+/// Largest gap between successive estimates on receipt time, s, and the receipt time of the
+/// last one (µs).
+pub fn output_gaps(track: &Track) -> Option<(f64, f64)> {
+    let clock = mavins::report::clock::ClockFit::fit(&track.clock_pairs)?;
+    let rx: Vec<f64> = track
+        .estimates
+        .iter()
+        .map(|e| clock.rx_of(e.t_us))
+        .collect();
+    let gap = rx.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max) * 1e-6;
+    Some((gap, *rx.last()?))
+}

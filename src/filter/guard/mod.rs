@@ -2,5 +2,9 @@
 //! Each depends only on the state layout, the nominal state, `ins` and `sample`:
 //! - `motion_align`: attitude and velocity from GPS, specific force and compass in motion.
 //! - `gps_recovery`: when to reset onto a GPS the filter has been rejecting.
+//! - `imu_clip`: saturated IMU samples, crossed like a gap.
+//! - `cov_health`: the covariance checked and repaired after every step and update.
+pub mod cov_health;
 pub mod gps_recovery;
+pub mod imu_clip;
 pub mod motion_align;
