@@ -104,6 +104,27 @@ impl MotionAligner {
         }
     }
 
+    /// A fix's velocity (NED, or speed and course without a vertical part) at its time of
+    /// validity.
+    pub fn push_gps(&mut self, t_valid_us: u64, g: &crate::sample::Gps) {
+        use crate::sample::GpsVelocity;
+        match g.velocity {
+            GpsVelocity::Ned(v) => self.push_fix(t_valid_us, &v, true),
+            GpsVelocity::SpeedCourse {
+                speed_mps,
+                course_rad,
+            } => {
+                let v = Vector3::new(
+                    speed_mps * course_rad.cos(),
+                    speed_mps * course_rad.sin(),
+                    0.0,
+                );
+                self.push_fix(t_valid_us, &v, false)
+            }
+            GpsVelocity::None => {}
+        }
+    }
+
     /// The latest GPS ground speed, m/s.
     pub fn speed_mps(&self) -> Option<f64> {
         self.fixes.back().map(|(_, v, _)| v.xy().norm())
