@@ -1,8 +1,11 @@
-//! Faults in flight, on the built-in simulator's box flight (copter cruising at 7 m/s; truth
-//! known): an autopilot reboot (3 s of silence, then a new boot clock), a 1 s burst of saturated
+//! Faults in flight, on the built-in simulator's figure-eight flight (copter at up to ~10 m/s;
+//! truth known): an autopilot reboot (3 s of silence, then a new boot clock), a 1 s burst of saturated
 //! RAW_IMU samples, a forged RAW_IMU stamped 2^64−1, and an unpaced flood of the stream with 70 %
 //! of the datagrams dropped and the stream looping. Each must leave the estimate finite and
 //! flowing, back within 5 m of truth within 30 s, and truth inside its 3σ around the fault.
+//! (The figure-eight flight: on the box flight, seed 7, attitude coverage from 55 s on is 95.0 %
+//! with no fault at all, too close to the bound to tell faults apart.) Also: vision before GPS
+//! must not block GPS.
 
 #[path = "support/window.rs"]
 mod window;
@@ -183,4 +186,39 @@ fn flood_with_drops_and_a_looping_stream() {
         2.0 * DURATION_S,
         SQUEEZE,
     );
+}
+
+#[path = "support/still_vehicle.rs"]
+mod still_vehicle;
+
+/// Vision arriving before GPS makes up an origin where the vehicle is (latitude and longitude
+/// 0 without a fix); when GPS appears, the origin is re-anchored at the fix and GPS fused.
+#[test]
+fn vision_before_gps_does_not_block_gps() {
+    use mavins::estimate::AidKind;
+    use mavins::filter::{Estimator, FilterConfig};
+    use mavins::sample::{SampleData, VisionPosition};
+    use nalgebra::Vector3;
+    use still_vehicle::{feed, feed_still, sample, LAT, LON};
+    let mut est = Estimator::new(FilterConfig::default());
+    let mut vision = |e: &mut Estimator, t: u64| {
+        if t.is_multiple_of(100_000) {
+            e.push(&sample(
+                t,
+                SampleData::Vision(VisionPosition {
+                    pos_ned_m: Vector3::new(1.0, 2.0, -3.0),
+                    sigma_m: Vector3::repeat(0.05),
+                }),
+            ));
+        }
+    };
+    let t = feed(&mut est, 1_000_000, 15, None, &mut vision);
+    assert!(est.estimate().expect("aligned on vision").lat_rad.abs() < 1e-6);
+    feed_still(&mut est, t, 10, 0.0);
+    let e = est.estimate().expect("aligned");
+    let gps = e.aid_status(AidKind::GpsPos);
+    assert!(gps.fused_count >= 40, "GPS fused {} times", gps.fused_count);
+    let err_m =
+        ((e.lat_rad - LAT).powi(2) + ((e.lon_rad - LON) * LAT.cos()).powi(2)).sqrt() * 6.371e6;
+    assert!(err_m < 1.0, "{err_m} m from the GPS position");
 }

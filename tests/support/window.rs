@@ -91,10 +91,7 @@ pub fn score_rx_window(
         let rx = clock.rx_of(e.t_us);
         rx >= rx_from_us && rx < rx_to_us
     });
-    let first = t.estimates.first()?.t_us;
-    let last_skip = 0.0;
-    let _ = first;
-    score_from(&t, ground, last_skip, all_rows)
+    score_from(&t, ground, 0.0, all_rows)
 }
 
 /// Every estimate kept is finite (state and covariance).

@@ -71,7 +71,9 @@ impl GpsSource {
         if !core.is_aligned() {
             return;
         }
-        let Some(origin) = core.origin() else {
+        // An origin from vision alone (made up where the vehicle was, no GPS yet) is re-anchored
+        // at the first good fix, so that GPS is never blocked by it.
+        let Some(origin) = core.origin().filter(|_| core.health().has_origin) else {
             origin::set_origin_from(core, t_us, g);
             return;
         };

@@ -1,5 +1,6 @@
-//! The origin of the local NED frame from the first good GPS fix (when alignment had none):
-//! the position moves there, the history restarts, and the position prior comes from the fix.
+//! The origin of the local NED frame from the first good GPS fix (when alignment had none, or
+//! only vision had made one up): the position moves there, the history restarts, and the
+//! position prior comes from the fix.
 
 use super::fusion::position_prior_from_fix;
 use crate::estimate::GeoOrigin;
