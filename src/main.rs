@@ -1,4 +1,5 @@
 //! The `mavins` command line: each subcommand's arguments and body live in `cli/<name>.rs`.
+//! `mavins sim` exists with the `sim` cargo feature (on by default).
 
 mod cli;
 
@@ -31,18 +32,25 @@ enum Command {
     Config(cli::config::Args),
     /// The built-in simulated vehicle and mavins together over loopback UDP, scored against truth
     /// (--tlog FILE: fast mode; --compare: the scenario × filter RMSE table).
+    #[cfg(feature = "sim")]
     Sim(Box<cli::sim::Args>),
 }
 
 fn main() -> anyhow::Result<()> {
-    cli::logging::init();
-    match Cli::parse().command {
+    let command = Cli::parse().command;
+    match &command {
+        // `mavins sim` keeps its first screen for the error table and the events.
+        Command::Sim(_) => cli::sim::init_logging(),
+        _ => cli::logging::init(),
+    }
+    match command {
         Command::Inspect(a) => cli::inspect::run(a),
         Command::Replay(a) => cli::replay::run(a),
         Command::Demo(a) => cli::demo::run(a),
         Command::Calibrate(a) => cli::calibrate::run(a),
         Command::Run(a) => cli::run::run(a),
         Command::Config(a) => cli::config::run(a),
+        #[cfg(feature = "sim")]
         Command::Sim(a) => cli::sim::run(*a),
     }
 }

@@ -7,9 +7,9 @@ import re
 SECTIONS = [
     ("src/filter/config.rs", "FilterConfig", "filter"),
     ("src/filter/timing.rs", "Delays", "delays"),
-    ("src/link/decode.rs", "DecodeConfig", "decode"),
+    ("src/link/decode/mod.rs", "DecodeConfig", "decode"),
     ("src/output.rs", "OutputConfig", "output"),
-    ("src/daemon/config.rs", "DaemonConfig", "daemon"),
+    ("src/config/daemon.rs", "DaemonConfig", "daemon"),
 ]
 CONSTS = {"STANDARD_GRAVITY": 9.80665}
 
