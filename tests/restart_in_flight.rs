@@ -9,7 +9,6 @@
 mod window;
 
 use mavins::config::Config;
-use mavins::replay::{replay_file, ReplayOptions};
 use mavins_sitl::{NoiseProfile, Scenario, SimConfig, Simulator, UdpOptions};
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
@@ -17,7 +16,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-use window::{all_finite, score_from};
+use window::{all_finite, replay_bytes, score_from};
 
 /// Sim seconds per wall second.
 const SPEEDUP: f64 = 4.0;
@@ -100,15 +99,9 @@ fn a_daemon_restarted_in_flight_recovers_within_30_s() {
         summary.frames_sent, summary.sim_time_s
     );
 
-    let res = replay_file(
-        &record,
-        &Config::default(),
-        &ReplayOptions {
-            csv_rate_hz: 50.0,
-            ..Default::default()
-        },
-    )
-    .expect("replay of the restarted daemon's record");
+    // Replayed from memory: `replay_reader` keeps the whole track for windowed scoring.
+    let bytes = std::fs::read(&record).expect("the restarted daemon's record");
+    let res = replay_bytes(&bytes, &Config::default());
     for e in &res.events {
         println!("    {:.2} s {}", e.t_us as f64 * 1e-6, e.text);
     }
