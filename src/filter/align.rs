@@ -13,10 +13,16 @@
 use super::aiding::gps::{fusion::position_prior_from_fix, origin::good_for_origin};
 use super::core::FilterCore;
 use super::events::Severity;
+use super::guard::motion_align::{HeadingSource, MotionAligner};
+use super::state::{ATT, POS, VEL};
 use crate::estimate::GeoOrigin;
 use crate::ins::rotation::quat_from_euler;
 use crate::sample::Imu;
 use nalgebra::Vector3;
+
+/// GPS ground speed below which the vehicle may count as still, m/s: 3σ of a standalone
+/// receiver's Doppler speed noise (0.15 m/s per axis, `gps_vel_sd_min_mps`) with margin.
+const ALIGN_STILL_SPEED_MPS: f64 = 0.5;
 
 /// Collects IMU samples in fixed windows and reports the latest window's statistics.
 #[derive(Debug, Clone)]
@@ -136,7 +142,12 @@ fn adapt_noise(core: &mut FilterCore, stats: &WindowStats) {
 /// Align when the vehicle is still (or after the timeout) and GPS/mag are present. Returns
 /// `None` while not aligned, then `Some(adapted)`: whether the noise was adapted to the still
 /// window (the sources may adapt theirs).
-pub(crate) fn try_align(core: &mut FilterCore, leveller: &Leveller, t_us: u64) -> Option<bool> {
+pub(crate) fn try_align(
+    core: &mut FilterCore,
+    leveller: &Leveller,
+    motion: &mut MotionAligner,
+    t_us: u64,
+) -> Option<bool> {
     let stats = leveller.last?;
     let cfg = core.cfg();
     let elapsed_s = t_us.saturating_sub(core.first_imu_us().unwrap_or(t_us)) as f64 * 1e-6;
@@ -149,9 +160,22 @@ pub(crate) fn try_align(core: &mut FilterCore, leveller: &Leveller, t_us: u64) -
         .map(|(_, g)| g);
     let mag = core.latest.mag.filter(|_| cfg.use_mag);
     let mag_ready = mag.is_some() || !cfg.use_mag;
-    if !(timed_out || is_static && gps.is_some() && mag_ready) {
+    // Hook (guard/motion_align.rs): still only when the GPS agrees — a steady cruise has a
+    // quiet IMU too. Moving by the GPS: align in motion. (A busy IMU with the GPS still —
+    // hover, a vibrating airframe on the ground — waits for a still window or the timeout.)
+    let still = motion.speed_mps().is_none_or(|s| s < ALIGN_STILL_SPEED_MPS);
+    if let (Some(g), true, false) = (gps, mag_ready, still) {
+        if align_in_motion(core, motion, t_us, &g, mag) {
+            return Some(false);
+        }
+        if !timed_out {
+            return None;
+        }
+    }
+    if !(timed_out || is_static && still && gps.is_some() && mag_ready) {
         return None;
     }
+    let cfg = core.cfg();
     let (roll, pitch) = stats.level();
     let adapted = cfg.adapt_imu_noise && stats.n > 1;
     let (earth_rate, wmm_year, yaw_init_sd_deg) =
@@ -237,6 +261,91 @@ pub(crate) fn try_align(core: &mut FilterCore, leveller: &Leveller, t_us: u64) -
         ),
     );
     Some(adapted)
+}
+
+/// Align in motion (guard/motion_align.rs): attitude from the fix pair, specific force and
+/// compass (or course), velocity from GPS, position from the fix carried to now; false when the
+/// data do not allow it yet.
+fn align_in_motion(
+    core: &mut FilterCore,
+    motion: &mut MotionAligner,
+    t_us: u64,
+    g: &crate::sample::Gps,
+    mag: Option<Vector3<f64>>,
+) -> bool {
+    let cfg = core.cfg();
+    let field = crate::ins::wmm::field(g.lat_rad, g.lon_rad, g.alt_msl_m, cfg.wmm_year);
+    let mag_pair = match (mag, field) {
+        (Some(m), Some(f)) => Some((m, f.ned_gauss)),
+        _ => None,
+    };
+    let vel_sd = g
+        .vel_acc_mps
+        .filter(|_| cfg.gps_use_reported_accuracy)
+        .unwrap_or(0.0)
+        .max(cfg.gps_vel_sd_min_mps);
+    let (tilt_min, yaw_min) = (
+        cfg.tilt_init_sd_deg.to_radians(),
+        cfg.yaw_init_sd_deg.to_radians(),
+    );
+    // The fix is the GPS delay old, plus its age at the latest IMU sample (s).
+    let stamp_us = core.latest.gps.map_or(t_us, |(t, _)| t);
+    let age_s = cfg.delays.gps_ms * 1e-3 + t_us.saturating_sub(stamp_us) as f64 * 1e-6;
+    let mut nav = crate::ins::mechanization::NavState {
+        lat_rad: g.lat_rad,
+        lon_rad: g.lon_rad,
+        h_m: g.alt_msl_m,
+        ..core.nominal().nav
+    };
+    let gravity = core.gravity_down(&nav);
+    let Some(fix) = motion.solve(mag_pair, vel_sd, gravity) else {
+        return false;
+    };
+    let decl = field.map(|f| f.declination_rad).unwrap_or(0.0);
+    nav.v_ned = fix.v_ned;
+    nav.q_nb = fix.q_nb;
+    let yaw_sd = fix.yaw_sd_rad.max(yaw_min);
+    core.start(nav, decl, Vector3::zeros(), (1e3, 1e2, yaw_sd));
+    position_prior_from_fix(core, g);
+    // Carry the fix to now at its velocity (NED, m), the velocity's uncertainty over that
+    // time added to the position's.
+    let mut dx = super::state::ErrVec::zeros();
+    dx.fixed_rows_mut::<3>(POS).copy_from(&(fix.v_ned * age_s));
+    core.apply_correction(&dx);
+    let tilt = fix.tilt_sd_rad.max(tilt_min);
+    for i in 0..3 {
+        core.add_variance(POS + i, (fix.vel_sd_mps * age_s).powi(2));
+        core.reset_block(VEL + i, 1, fix.vel_sd_mps.powi(2));
+    }
+    for i in 0..2 {
+        core.reset_block(ATT + i, 1, tilt * tilt);
+    }
+    let origin = core.origin().is_none().then_some(GeoOrigin {
+        lat_rad: g.lat_rad,
+        lon_rad: g.lon_rad,
+        alt_msl_m: g.alt_msl_m,
+    });
+    core.finish_alignment(origin);
+    motion.clear();
+    let (roll, pitch, yaw) = crate::ins::rotation::euler_from_quat(&fix.q_nb);
+    core.event(
+        t_us,
+        Severity::Info,
+        format!(
+            "aligned in motion ({} heading): roll {:.1} pitch {:.1} yaw {:.1} deg (1-sigma tilt {:.1}, yaw {:.1}), speed {:.1} m/s",
+            match fix.heading {
+                HeadingSource::Compass => "compass",
+                HeadingSource::Course => "GPS course",
+            },
+            roll.to_degrees(),
+            pitch.to_degrees(),
+            yaw.to_degrees(),
+            tilt.to_degrees(),
+            yaw_sd.to_degrees(),
+            fix.v_ned.xy().norm()
+        ),
+    );
+    true
 }
 
 #[cfg(test)]

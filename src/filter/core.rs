@@ -35,6 +35,11 @@ pub struct Counters {
     pub imu_gaps: u64,
     pub samples_ignored: u64,
     pub samples_too_old: u64,
+    /// IMU samples at the end of the sensor's range, not integrated (guard/imu_clip.rs).
+    pub imu_clipped: u64,
+    /// Covariance repairs (guard/cov_health.rs), and re-alignments of a lost state.
+    pub cov_repairs: u64,
+    pub realignments: u64,
 }
 
 /// The latest raw reading of each alignment input, as the sources saw them (alignment and the
@@ -58,6 +63,9 @@ pub(crate) enum ImuStep {
     Unaligned,
     /// The aligned solution advanced.
     Advanced,
+    /// The state went non-finite: the core is unaligned again (guard hook) and the estimator
+    /// must restart its alignment.
+    Lost,
 }
 
 /// Covariance prediction interval, s: the filter runs at 50 Hz, the mechanization every IMU
@@ -94,6 +102,10 @@ pub(crate) struct FilterCore {
     pub(crate) latest: Latest,
     counters: Counters,
     events: Vec<Event>,
+    /// Hook (guard/imu_clip.rs): the current run of clipped IMU samples.
+    imu_clip: super::guard::imu_clip::ClipRun,
+    /// Hook (guard/cov_health.rs): time of the last covariance-repair event (rate limit).
+    last_repair_event_us: Option<u64>,
 }
 
 impl FilterCore {
@@ -141,6 +153,8 @@ impl FilterCore {
             latest: Latest::default(),
             counters: Counters::default(),
             events: Vec::new(),
+            imu_clip: Default::default(),
+            last_repair_event_us: None,
         }
     }
 
@@ -224,6 +238,11 @@ impl FilterCore {
             + crate::ins::mechanization::gravity(&self.nominal.nav, &self.mech)
     }
 
+    /// Gravity (down, m/s²) at a navigation state, by the configured model.
+    pub(crate) fn gravity_down(&self, nav: &NavState) -> f64 {
+        crate::ins::mechanization::gravity(nav, &self.mech).z
+    }
+
     /// Down coordinate of the flat ground under a downward rangefinder, once known (NED, m).
     pub(crate) fn ground_d(&self) -> Option<f64> {
         self.ground_d
@@ -277,6 +296,20 @@ impl FilterCore {
             tracing::warn!(t_us, "IMU sample with non-finite values rejected");
             return ImuStep::Nothing;
         }
+        // Hook (guard/imu_clip.rs): a clipped sample is not integrated; the run is crossed as a gap.
+        if super::guard::imu_clip::is_clipped(imu) {
+            self.counters.imu_rejected += 1;
+            self.counters.imu_clipped += 1;
+            if self.imu_clip.clipped(t_us) {
+                self.event(
+                    t_us,
+                    Severity::Warning,
+                    "IMU clipping (a reading at the end of the sensor's range): samples not integrated, covariance inflated".into(),
+                );
+            }
+            return ImuStep::Nothing;
+        }
+        let clip_run = self.imu_clip.end();
         self.first_imu_us.get_or_insert(t_us);
         let Some((t_prev, prev)) = self.last_imu else {
             self.last_imu = Some((t_us, *imu));
@@ -288,6 +321,20 @@ impl FilterCore {
         }
         let dt = (t_us - t_prev) as f64 * 1e-6;
         self.last_imu = Some((t_us, *imu));
+        if let Some((since, n)) = clip_run {
+            self.event(
+                t_us,
+                Severity::Notice,
+                format!(
+                    "IMU clipping over after {n} samples ({:.2} s): crossed at constant velocity with the covariance of an unknown acceleration",
+                    t_us.saturating_sub(since) as f64 * 1e-6
+                ),
+            );
+            if self.aligned {
+                self.bridge_gap(t_us, dt.min(10.0));
+            }
+            return ImuStep::Nothing;
+        }
         if dt > self.cfg.imu_max_gap_s {
             self.counters.imu_gaps += 1;
             self.event(
@@ -322,9 +369,90 @@ impl FilterCore {
         if self.cov_dt >= COV_INTERVAL_S - 1e-9 {
             self.flush_cov();
         }
+        if !self.nav_finite() {
+            self.unalign(t_us, "non-finite state after an IMU step");
+            return ImuStep::Lost;
+        }
         self.history.push(t_us, self.nominal.nav);
         self.counters.imu_steps += 1;
         ImuStep::Advanced
+    }
+
+    // ---- health (guard/cov_health.rs hooks) ----
+
+    /// The nominal state is finite.
+    pub(crate) fn nav_finite(&self) -> bool {
+        let n = &self.nominal;
+        [
+            n.nav.lat_rad,
+            n.nav.lon_rad,
+            n.nav.h_m,
+            n.baro_bias_m,
+            n.declination_rad,
+        ]
+        .iter()
+        .chain(n.nav.v_ned.iter())
+        .chain(n.nav.q_nb.coords.iter())
+        .chain(n.gyro_bias.iter())
+        .chain(n.accel_bias.iter())
+        .chain(n.gps_bias_m.iter())
+        .all(|v| v.is_finite())
+    }
+
+    /// Check the covariance after a prediction or update, repair it and say so (at most one
+    /// event per 10 s; every repair is counted).
+    fn cov_guard(&mut self, t_us: u64) {
+        let f = super::guard::cov_health::check_and_repair(&mut self.p);
+        if !f.any() {
+            return;
+        }
+        self.counters.cov_repairs += 1;
+        if self
+            .last_repair_event_us
+            .is_some_and(|l| t_us.saturating_sub(l) < 10_000_000)
+        {
+            return;
+        }
+        self.last_repair_event_us = Some(t_us);
+        self.event(
+            t_us,
+            if f.reset.is_empty() {
+                Severity::Notice
+            } else {
+                Severity::Warning
+            },
+            format!(
+                "covariance repaired: blocks reset {:?}, variances capped {}, correlations clipped {}, symmetrised {}",
+                f.reset, f.capped, f.clipped, f.symmetrised
+            ),
+        );
+    }
+
+    /// Back to unaligned (a lost state, an autopilot reboot): the estimate stops until the
+    /// alignment succeeds again, still or in motion; the origin is kept. The estimator restarts
+    /// its alignment and tells the sources.
+    pub(crate) fn unalign(&mut self, t_us: u64, why: &str) {
+        self.counters.realignments += 1;
+        self.aligned = false;
+        self.first_imu_us = Some(t_us);
+        self.history.clear();
+        self.imu_clip = Default::default();
+        self.cov_dt = 0.0;
+        self.cov_fn_dt = Vector3::zeros();
+        self.cov_turn_rad = 0.0;
+        self.latest.gps = None;
+        if !self.nav_finite() {
+            self.nominal.gyro_bias = Vector3::zeros();
+            self.nominal.accel_bias = Vector3::zeros();
+            self.nominal.baro_bias_m = 0.0;
+            self.nominal.gps_bias_m = Vector3::zeros();
+            self.nominal.declination_rad = 0.0;
+        }
+        self.event(
+            t_us,
+            Severity::Warning,
+            format!("{why}: re-aligning (estimate paused until aligned again)"),
+        );
     }
 
     /// Cross an IMU gap of `dt` s: the vehicle keeps moving, so carry the position at constant
@@ -355,6 +483,7 @@ impl FilterCore {
         // The history no longer connects to the new state.
         self.history.clear();
         self.history.push(t_us, self.nominal.nav);
+        self.cov_guard(t_us);
     }
 
     /// Bring the covariance prediction up to the latest IMU time.
@@ -378,6 +507,9 @@ impl FilterCore {
         self.cov_dt = 0.0;
         self.cov_fn_dt = Vector3::zeros();
         self.cov_turn_rad = 0.0;
+        if let Some((t, _)) = self.last_imu {
+            self.cov_guard(t);
+        }
     }
 
     // ---- the one update ----
@@ -423,7 +555,11 @@ impl FilterCore {
         let mut dx = ErrVec::zeros();
         let res = gated_update(&mut dx, &mut self.p, innov, h, r, gate);
         if res.fused() {
-            self.apply_correction(&dx);
+            // Hook (guard/cov_health.rs): a non-finite correction is never injected.
+            if dx.iter().all(|v| v.is_finite()) {
+                self.apply_correction(&dx);
+            }
+            self.cov_guard(t_us);
         }
         record_status(status, t_us, observation, &res);
         res
@@ -440,6 +576,11 @@ impl FilterCore {
             }
             self.p[(i, i)] = var;
         }
+    }
+
+    /// Add `var` to the variance of error state `i`.
+    pub(crate) fn add_variance(&mut self, i: usize, var: f64) {
+        self.p[(i, i)] += var;
     }
 
     /// Set the covariance of error states `i` and `j` (both halves).

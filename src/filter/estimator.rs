@@ -11,6 +11,7 @@ use super::align::{try_align, Leveller};
 use super::config::FilterConfig;
 use super::core::{FilterCore, ImuStep};
 use super::events::Event;
+use super::guard::motion_align::MotionAligner;
 use super::state::{Cov, BA, BARO, BG, DECL};
 use super::timing::Delays;
 use crate::estimate::{AidStatus, Estimate};
@@ -23,6 +24,8 @@ pub use super::core::Counters;
 pub struct Estimator {
     core: FilterCore,
     leveller: Leveller,
+    /// Hook (guard/motion_align.rs): IMU and GPS velocity kept for alignment in motion.
+    motion: MotionAligner,
     sources: Vec<Box<dyn AidingSource>>,
 }
 
@@ -34,6 +37,7 @@ impl Estimator {
         Self {
             sources: aiding::all(&cfg),
             leveller: Leveller::new(1.0),
+            motion: MotionAligner::new(),
             core: FilterCore::new(cfg),
         }
     }
@@ -83,6 +87,14 @@ impl Estimator {
                 {
                     core.ignored();
                 }
+                // Hook (guard/motion_align.rs): before alignment every new fix's velocity is
+                // kept, at its time of validity.
+                if let (SampleData::Gps(g), false) = (data, core.is_aligned()) {
+                    if core.latest.gps.is_some_and(|(t, _)| t == s.t_us) {
+                        let delay = Delays::us(core.cfg().delays.gps_ms);
+                        self.motion.push_gps(s.t_us.saturating_sub(delay), g);
+                    }
+                }
             }
         }
         false
@@ -92,9 +104,16 @@ impl Estimator {
         match self.core.imu_step(t_us, imu) {
             ImuStep::Advanced => true,
             ImuStep::Nothing => false,
+            ImuStep::Lost => {
+                self.restart_alignment();
+                false
+            }
             ImuStep::Unaligned => {
                 self.leveller.push(t_us, imu);
-                if let Some(adapted) = try_align(&mut self.core, &self.leveller, t_us) {
+                self.motion.push_imu(t_us, &imu.gyro_rps, &imu.accel_mps2);
+                if let Some(adapted) =
+                    try_align(&mut self.core, &self.leveller, &mut self.motion, t_us)
+                {
                     for src in &mut self.sources {
                         src.on_aligned(adapted);
                     }
@@ -105,10 +124,30 @@ impl Estimator {
         }
     }
 
-    /// The current estimate (at the latest IMU time), or `None` before alignment.
+    /// The alignment starts over (the core is unaligned again); the sources forget what
+    /// belonged to the old solution.
+    fn restart_alignment(&mut self) {
+        self.leveller = Leveller::new(1.0);
+        self.motion.clear();
+        for src in &mut self.sources {
+            src.on_unaligned();
+        }
+    }
+
+    /// A new epoch of the autopilot's clock (a reboot): the position prior and the rest of the
+    /// state are re-derived by a new alignment (still or in motion) rather than kept.
+    pub fn on_new_epoch(&mut self, t_us: u64) {
+        if self.core.is_aligned() {
+            self.core.unalign(t_us, "autopilot reboot (new boot clock)");
+            self.restart_alignment();
+        }
+    }
+
+    /// The current estimate (at the latest IMU time), or `None` before alignment (or, guard
+    /// hook, with a non-finite state: never emitted).
     pub fn estimate(&self) -> Option<Estimate> {
         let core = &self.core;
-        if !core.is_aligned() {
+        if !core.is_aligned() || !core.nav_finite() {
             return None;
         }
         let (t_us, imu) = core.last_imu()?;

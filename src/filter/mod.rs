@@ -14,6 +14,9 @@
 //!   block-sparse covariance prediction; `history`: the short state history that delayed
 //!   measurements are compared against; `nominal`: the whole state and the injection of an
 //!   estimated error.
+//! - `guard/`: what keeps the estimate uncertain rather than wrong, and never stuck: alignment in
+//!   motion, GPS recovery, IMU clipping, the covariance health check (depend only on `state`,
+//!   `nominal`, `ins` and `sample`; hooked into `align`, `aiding/gps/control` and `core`).
 //! - `state`: the error-state index table (the only place indices are defined); `config`:
 //!   noise densities, floors, gates (`[filter]`); `timing`: every sensor delay (`[delays]`);
 //!   `events`: what the estimator tells people.
@@ -26,6 +29,7 @@ pub mod core;
 pub mod estimator;
 pub mod events;
 pub mod fuse;
+pub mod guard;
 pub mod history;
 pub mod nominal;
 pub mod predict;

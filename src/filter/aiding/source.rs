@@ -17,6 +17,9 @@ pub(crate) trait AidingSource: SourceClone + std::fmt::Debug + Send + Sync {
     /// The filter has just aligned; `adapt_noise` when it adapted the IMU noise to the still
     /// window (a source may adapt its own noise the same way).
     fn on_aligned(&mut self, _adapt_noise: bool) {}
+    /// The filter is unaligned again (a lost state, an autopilot reboot): forget what belonged
+    /// to the old solution.
+    fn on_unaligned(&mut self) {}
 }
 
 /// Cloning behind the trait object (every source is `Clone`).

@@ -27,6 +27,12 @@ impl SpoofCheck {
         }
     }
 
+    /// Forget the window and the refusal (after a reset or a re-alignment).
+    pub(crate) fn clear(&mut self) {
+        self.window.clear();
+        self.tripped = false;
+    }
+
     /// The position–velocity discrepancy (m) of fix `g` at NED position `z` when it exceeds
     /// the configured limit.
     pub(crate) fn check(

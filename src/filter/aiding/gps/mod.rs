@@ -71,7 +71,9 @@ impl GpsSource {
         if !core.is_aligned() {
             return;
         }
-        let Some(origin) = core.origin() else {
+        // An origin from vision alone (made up where the vehicle was, no GPS yet) is re-anchored
+        // at the first good fix, so that GPS is never blocked by it.
+        let Some(origin) = core.origin().filter(|_| core.health().has_origin) else {
             origin::set_origin_from(core, t_us, g);
             return;
         };
@@ -122,6 +124,14 @@ impl GpsSource {
                         );
                     }
                 }
+                // Hook (guard/gps_recovery.rs): reset onto GPS when the filter is the one wrong.
+                if self
+                    .control
+                    .recover(core, &mut self.pos, t_us, g, &z, &innov, &nav.v_ned)
+                {
+                    self.spoof.clear();
+                    return;
+                }
                 let v_now = core.state_at(t_valid).map_or(nav.v_ned, |n| n.v_ned);
                 fusion::fuse_velocity(core, &mut self.vel, &self.gates, t_us, g, &v_now);
             }
@@ -145,5 +155,11 @@ impl AidingSource for GpsSource {
 
     fn health(&self, h: &mut Health) {
         h.gps_glitch = self.control.glitch();
+    }
+
+    fn on_unaligned(&mut self) {
+        self.control = control::Rejection::default();
+        self.spoof.clear();
+        self.last_fix_us = 0;
     }
 }
