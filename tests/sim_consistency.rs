@@ -155,11 +155,13 @@ fn matched_config() -> Config {
     f.baro_bias_rw_mps = 0.5 * (2.0f64 / 300.0).sqrt();
     // Compass: white 3 mG per axis over the 238 mG horizontal field of the simulated site
     // (0.72°); declination as the simulator's (WMM agrees to 0.05°); the calibration residual
-    // (hard iron (6, −5, 4) mG, soft iron 1 %) changes the heading error by 2.3° RMS per
-    // quarter turn (1.6° RMS over all headings).
+    // (hard iron (6, −5, 4) mG, soft iron 1 %): the hard iron is the filter's body offset
+    // state, per-axis RMS 5 mG; the soft iron left over changes the heading error by about
+    // 0.8° per quarter turn (1 % of the field at 2ψ, 0.57°, plus the cross terms).
     f.mag_heading_sd_deg = (0.003f64 / 0.2378).to_degrees();
     f.declination_init_sd_deg = 0.1;
-    f.mag_residual_deg = 2.3;
+    f.mag_bias_init_sd_gauss = 0.005;
+    f.mag_residual_deg = 0.8;
     let d = &mut cfg.delays;
     d.gps_ms = 100.0;
     d.sd_ms = 0.0;

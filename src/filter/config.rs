@@ -115,6 +115,11 @@ pub struct FilterConfig {
     /// after calibration), deg: the declination state, which absorbs it, is let wander by
     /// this much per quarter turn of heading. 0 suits SITL's ideal compass; 1–2 a real one.
     pub mag_residual_deg: f64,
+    /// Initial 1-σ of each axis of the compass's hard-iron offset left after calibration,
+    /// body FRD, gauss (a state per axis, learnt as the heading changes).
+    pub mag_bias_init_sd_gauss: f64,
+    /// Random walk of the hard-iron offset, gauss/√s.
+    pub mag_bias_rw_gauss: f64,
     /// Decimal year for the World Magnetic Model.
     pub wmm_year: f64,
     /// Chi-square gate probability for magnetometer heading.
@@ -188,6 +193,8 @@ impl Default for FilterConfig {
             declination_rw_deg: 0.005,
             declination_init_sd_deg: 10.0,
             mag_residual_deg: 0.0,
+            mag_bias_init_sd_gauss: 0.005,
+            mag_bias_rw_gauss: 1e-4,
             wmm_year: 2026.5,
             mag_gate_prob: 0.9999,
             use_attitude: false,

@@ -20,7 +20,7 @@ use super::fuse::record_status;
 use super::history::History;
 use super::nominal::Nominal;
 use super::predict::{propagate_cov, ProcessNoise};
-use super::state::{Cov, ErrVec, Hmat, ATT, BA, BARO, BG, DECL, GPSB, POS, VEL};
+use super::state::{Cov, ErrVec, Hmat, ATT, BA, BARO, BG, DECL, GPSB, MAGB, POS, VEL};
 use crate::estimate::{AidStatus, GeoOrigin, Health};
 use crate::ins::mechanization::{increments, propagate, MechanizationOptions, NavState};
 use crate::kalman::update::{gated_update, UpdateResult};
@@ -126,6 +126,7 @@ impl FilterCore {
                 baro_bias_m: 0.0,
                 declination_rad: 0.0,
                 gps_bias_m: Vector3::zeros(),
+                mag_bias_gauss: Vector3::zeros(),
             },
             p: Cov::identity(),
             origin: None,
@@ -541,6 +542,7 @@ impl FilterCore {
                 c.gps_bias_vert_sd_m
             };
             p[(GPSB + i, GPSB + i)] = sd * sd;
+            p[(MAGB + i, MAGB + i)] = c.mag_bias_init_sd_gauss.powi(2);
         }
         self.p = p;
     }

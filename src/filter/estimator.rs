@@ -11,7 +11,7 @@ use super::align::{try_align, Leveller};
 use super::config::FilterConfig;
 use super::core::{FilterCore, ImuStep};
 use super::events::Event;
-use super::state::{Cov, BA, BARO, BG, DECL};
+use super::state::{Cov, BA, BARO, BG, DECL, MAGB};
 use super::timing::Delays;
 use crate::estimate::{AidStatus, Estimate};
 use crate::sample::{Imu, Sample, SampleData};
@@ -163,6 +163,14 @@ impl Estimator {
             (n.baro_bias_m, p[(BARO, BARO)].max(0.0).sqrt()),
             (n.declination_rad, p[(DECL, DECL)].max(0.0).sqrt()),
         ]
+    }
+
+    /// The compass's learnt hard-iron offset (body FRD, gauss) and its 1-σ per axis, for
+    /// reports.
+    pub fn mag_bias(&self) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) {
+        let (n, p) = (self.core.nominal(), self.core.covariance());
+        let sd = nalgebra::Vector3::from_fn(|i, _| p[(MAGB + i, MAGB + i)].max(0.0).sqrt());
+        (n.mag_bias_gauss, sd)
     }
 
     /// The full error covariance (for consistency tests).

@@ -1,7 +1,7 @@
 //! The nominal (whole) state that the error state corrects: navigation state plus the
 //! sensor-error states, and the injection of an estimated error δx into it.
 
-use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, GPSB, POS, VEL};
+use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, GPSB, MAGB, POS, VEL};
 use crate::ins::earth;
 use crate::ins::mechanization::NavState;
 use crate::ins::rotation::quat_from_rotvec;
@@ -20,6 +20,8 @@ pub struct Nominal {
     pub declination_rad: f64,
     /// Time-correlated GPS position error, NED, m.
     pub gps_bias_m: Vector3<f64>,
+    /// Compass hard-iron offset, body FRD, gauss (subtracted from the field).
+    pub mag_bias_gauss: Vector3<f64>,
 }
 
 /// Correct a navigation state by the position, velocity and attitude parts of δx, where
@@ -44,5 +46,6 @@ impl Nominal {
         self.baro_bias_m += dx[BARO];
         self.declination_rad += dx[DECL];
         self.gps_bias_m += dx.fixed_rows::<3>(GPSB);
+        self.mag_bias_gauss += dx.fixed_rows::<3>(MAGB);
     }
 }

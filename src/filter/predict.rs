@@ -7,13 +7,14 @@
 //!   δv̇ = −[f_n ×] δθ − C_nb δb_a      (m/s², f_n = C_nb f_b the specific force in NED)
 //!   δθ̇ = −C_nb δb_g                   (rad/s)
 //!   δḃ_g, δḃ_a, δḃ_baro, δḊ = white noise (random walks); δD also takes the compass's
-//!   heading-dependent residual as a random walk in the heading turned through (below)
+//!   heading-dependent residual as a random walk in the heading turned through (below);
+//!   δḃ_mag = white noise (gauss/√s; EKF3's EK3_MAGB_P_NSE, PX4's EKF2_MAG_B_NOISE)
 //! Discretised over T as Φ = I + F T and P ← Φ P Φᵀ + Q T with
 //! Q = diag(0, σ_a² I, σ_g² I, σ_bg² I, σ_ba² I, σ_baro², σ_D²) (noise densities squared).
 //! Φ P Φᵀ = P + T (F P + (F P)ᵀ) + T² F P Fᵀ is computed block-sparse: F has four 3×3 blocks.
 
 use super::config::FilterConfig;
-use super::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, N, POS, VEL};
+use super::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, MAGB, N, POS, VEL};
 use crate::ins::rotation::skew;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
@@ -32,6 +33,8 @@ pub struct ProcessNoise {
     /// GPS bias: steady-state variances (horizontal, vertical), m², and time constant, s.
     pub gps_bias_var: [f64; 2],
     pub gps_bias_tau_s: f64,
+    /// Compass hard-iron offset random walk, gauss²/s.
+    pub mag_bias: f64,
 }
 
 impl ProcessNoise {
@@ -50,6 +53,7 @@ impl ProcessNoise {
                 / std::f64::consts::FRAC_PI_2,
             gps_bias_var: [c.gps_bias_sd_m.powi(2), c.gps_bias_vert_sd_m.powi(2)],
             gps_bias_tau_s: c.gps_bias_tau_s.max(1e-3),
+            mag_bias: c.mag_bias_rw_gauss.powi(2),
         }
     }
 
@@ -121,6 +125,7 @@ pub fn propagate_cov(
         p[(ATT + i, ATT + i)] += q.gyro * dt;
         p[(BG + i, BG + i)] += q.gyro_bias * dt;
         p[(BA + i, BA + i)] += q.accel_bias * dt;
+        p[(MAGB + i, MAGB + i)] += q.mag_bias * dt;
     }
     p[(BARO, BARO)] += q.baro_bias * dt;
     p[(DECL, DECL)] += q.declination * dt + q.compass_residual_per_rad * turn_rad;
@@ -178,6 +183,7 @@ mod tests {
             compass_residual_per_rad: 0.0,
             gps_bias_var: [0.0, 0.0],
             gps_bias_tau_s: 1e12,
+            mag_bias: 0.0,
         };
         let mut p = p0;
         propagate_cov(&mut p, &c, &f, dt, 0.3, &zero);

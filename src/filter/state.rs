@@ -3,12 +3,14 @@
 //! δx = [δp (NED, m) | δv (NED, m/s) | δθ (attitude error about NED axes, rad, with
 //! C_nb,true = (I + [δθ×]) C_nb,est) | δb_g (body, rad/s) | δb_a (body, m/s²) |
 //! δb_baro (m, baro height minus true height) | δD (magnetic declination, rad) |
-//! δb_gps (NED, m: the slowly wandering part of the GPS position error, first-order Gauss–Markov)].
+//! δb_gps (NED, m: the slowly wandering part of the GPS position error, first-order Gauss–Markov) |
+//! δb_mag (body FRD, gauss: the compass's hard-iron offset left after calibration, EKF3's
+//! body magnetic field states 19–21 / PX4 EKF2's mag_B)].
 
 use nalgebra::{SMatrix, SVector};
 
 /// Number of error states.
-pub const N: usize = 20;
+pub const N: usize = 23;
 /// Position error, NED, m.
 pub const POS: usize = 0;
 /// Velocity error, NED, m/s.
@@ -25,6 +27,8 @@ pub const BARO: usize = 15;
 pub const DECL: usize = 16;
 /// GPS position bias (time-correlated error), NED, m.
 pub const GPSB: usize = 17;
+/// Compass hard-iron offset error, body FRD, gauss.
+pub const MAGB: usize = 20;
 
 pub type ErrVec = SVector<f64, N>;
 pub type Cov = SMatrix<f64, N, N>;
@@ -34,5 +38,6 @@ pub type Hmat<const M: usize> = SMatrix<f64, M, N>;
 /// Names of the error states, for logs and CSV state dumps.
 pub const NAMES: [&str; N] = [
     "dpn", "dpe", "dpd", "dvn", "dve", "dvd", "dthn", "dthe", "dthd", "dbgx", "dbgy", "dbgz",
-    "dbax", "dbay", "dbaz", "dbaro", "ddecl", "dgpsbn", "dgpsbe", "dgpsbd",
+    "dbax", "dbay", "dbaz", "dbaro", "ddecl", "dgpsbn", "dgpsbe", "dgpsbd", "dmagbx", "dmagby",
+    "dmagbz",
 ];

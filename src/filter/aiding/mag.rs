@@ -11,12 +11,18 @@
 //! sin D̂), not at the measured m_n: with the measured one the tilt coefficient m_E m_D / h²
 //! shares the noise of m_E with ν, E[H ν] ≠ 0, and every update pushes tilt (and the
 //! accelerometer bias it trades with) the same way.
+//!
+//! Hard iron: the field is corrected by the body-frame offset state b̂ (EKF3's body magnetic
+//! field states, AP_NavEKF3_MagFusion.cpp; PX4 EKF2's mag_B): m_b,true = m_b − b̂ − δb, so
+//! m_n = Ĉ_nb (m_b − b̂) = m_n,true − [m_n×] δθ ... + Ĉ_nb δb, so α(m_n) gains +J Ĉ_nb δb. With heading-only fusion b is observable only
+//! as the heading changes (a constant offset at one heading is indistinguishable from the
+//! declination): turns make it known, and its σ says how well.
 
 use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus, Health};
 use crate::filter::config::{FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;
-use crate::filter::state::{Hmat, ATT, DECL};
+use crate::filter::state::{Hmat, ATT, DECL, MAGB};
 use crate::filter::timing::Delays;
 use crate::ins::rotation::{skew, wrap_pi};
 use crate::kalman::chi2;
@@ -109,7 +115,7 @@ impl MagSource {
         let Some(nav) = core.state_for_update(t_valid) else {
             return;
         };
-        let m_n = nav.q_nb * m_b;
+        let m_n = nav.q_nb * (m_b - core.nominal().mag_bias_gauss);
         let horiz2 = m_n.x * m_n.x + m_n.y * m_n.y;
         if horiz2 < 1e-4 {
             return;
@@ -124,6 +130,8 @@ impl MagSource {
         let mut h = Hmat::<1>::zeros();
         h.fixed_view_mut::<1, 3>(0, ATT).copy_from(&h_att);
         h[(0, DECL)] = 1.0;
+        let c_nb = nav.q_nb.to_rotation_matrix().into_inner();
+        h.fixed_view_mut::<1, 3>(0, MAGB).copy_from(&(j * c_nb));
         // Heading noise plus the heading change over the delay's uncertainty (rad).
         let yaw_rate = (nav.q_nb * core.body_rate()).z;
         let timing = yaw_rate * core.cfg().delays.sd_ms * 1e-3;

@@ -1,0 +1,267 @@
+//! Two-sided honesty of the covariance with the DEFAULT configuration, wherever the data have
+//! realistic noise: every `mavins sim` scenario (realistic sensors, seeds 1–5) and the noisy
+//! shared logs. A covariance is honest when it is neither too small nor too large:
+//! - truth inside ±3σ (every component of the group) ≥ 95 % of the airborne time, and
+//! - the mean NEES eᵀP⁻¹e of position, velocity and attitude within [0.75, 6]: χ²₃ has mean 3,
+//!   so the band says the filter's σ is within about 2× of its error either way (3/0.75 = 4 =
+//!   2², 6/3 = 2 ≈ 1.4²; the upper side is tighter because 3σ coverage already bounds it).
+//!
+//! Noise-free SITL logs (box, fig8, static, gpsglitch, px4-*) are exempt: their GPS has no
+//! noise, so any real receiver's σ looks large there and the NEES falls far below 0.75.
+//!
+//! Scored as `mavins sim --tlog` and `mavins replay` score (src/report/score.rs): airborne
+//! samples only, errors against the simulator's SIM_STATE truth.
+
+use mavins::config::Config;
+use mavins::replay::{replay_file, ReplayOptions};
+use mavins::report::score::{score, Score};
+use mavins::simrun::fast::{replay_bytes, simulate_tlog};
+use mavins_sitl::{NoiseProfile, Scenario, SimConfig};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+const NEES_MIN: f64 = 0.75;
+const NEES_MAX: f64 = 6.0;
+const INSIDE_MIN: f64 = 0.95;
+const SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
+const GROUPS: [&str; 3] = ["position", "velocity", "attitude"];
+
+/// Where the default configuration is not yet honest, each with its cause: (flight name
+/// prefix, group, check). A listed gap may fail on any seed; an entry that holds on every
+/// seed fails the test as stale, so this list can only shrink. Anything not listed must hold.
+const VEL_LOW: &str = "the simulated receiver reports vel_acc 0.2 m/s for 0.1 m/s of noise, and \
+     the default accelerometer noise (EKF3-like, for vibration) is 14× the simulator's clean IMU";
+const ATT_LOW: &str = "without turns the compass's hard-iron offset is not observable: its prior \
+     (5 mG, about 1.2° of heading) stays in the yaw σ while the simulated (or SITL's ideal) \
+     compass's yaw error is smaller";
+const KNOWN_GAPS: [(&str, &str, Check, &str); 11] = [
+    (
+        "box",
+        "attitude",
+        Check::Inside,
+        "the simulator's compass has no delay, the default assumes ArduPilot's (EKF3 60 ms, \
+         [delays] mag_ms 80): the 720° spin at 36°/s puts ~2.9° into each compass heading",
+    ),
+    ("box", "velocity", Check::NeesLow, VEL_LOW),
+    ("fig8", "velocity", Check::NeesLow, VEL_LOW),
+    ("turns", "velocity", Check::NeesLow, VEL_LOW),
+    ("hover", "velocity", Check::NeesLow, VEL_LOW),
+    ("climb", "velocity", Check::NeesLow, VEL_LOW),
+    ("hover", "attitude", Check::NeesLow, ATT_LOW),
+    ("climb", "attitude", Check::NeesLow, ATT_LOW),
+    ("noisy-box", "attitude", Check::NeesLow, ATT_LOW),
+    (
+        "ap47-fig8-noisy",
+        "position",
+        Check::NeesLow,
+        "ArduPilot SITL's GPS reports a constant h_acc of 1.0 m; fused, its error is ~0.3 m",
+    ),
+    (
+        "ap47-fig8-noisy",
+        "velocity",
+        Check::NeesLow,
+        "no vel_acc reported: the 0.15 m/s floor, above SITL's velocity noise",
+    ),
+];
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Check {
+    NeesLow,
+    NeesHigh,
+    Inside,
+}
+
+/// One failed check of one flight.
+#[derive(Debug, Clone)]
+struct Failure {
+    name: String,
+    group: &'static str,
+    check: Check,
+    text: String,
+}
+
+fn known(f: &Failure) -> Option<usize> {
+    KNOWN_GAPS
+        .iter()
+        .position(|(prefix, g, c, _)| f.name.starts_with(prefix) && *g == f.group && *c == f.check)
+}
+
+/// Fails on any failure not in `KNOWN_GAPS`, and on any gap among `gaps_here` (the entries
+/// that apply to these flights) that no flight showed.
+fn verdict(failures: &[Failure], gaps_here: &[usize]) {
+    let unknown: Vec<&str> = failures
+        .iter()
+        .filter(|f| known(f).is_none())
+        .map(|f| f.text.as_str())
+        .collect();
+    let stale: Vec<String> = gaps_here
+        .iter()
+        .filter(|&&g| !failures.iter().any(|f| known(f) == Some(g)))
+        .map(|&g| format!("known gap {:?} now holds: remove it", KNOWN_GAPS[g]))
+        .collect();
+    for f in failures.iter().filter(|f| known(f).is_some()) {
+        println!("known gap: {}", f.text);
+    }
+    assert!(
+        unknown.is_empty() && stale.is_empty(),
+        "{}\n{}",
+        unknown.join("\n"),
+        stale.join("\n")
+    );
+}
+
+fn gaps_for(prefix: &str) -> Vec<usize> {
+    (0..KNOWN_GAPS.len())
+        .filter(|&g| KNOWN_GAPS[g].0 == prefix)
+        .collect()
+}
+
+/// Every scenario that flies. `static` never leaves the ground, and the score (like the
+/// autopilot comparison) covers the airborne time only, so it has nothing to score.
+const FLYING: [Scenario; 6] = [
+    Scenario::Hover,
+    Scenario::Box,
+    Scenario::FigureEight,
+    Scenario::CoordinatedTurns,
+    Scenario::ClimbDescent,
+    Scenario::FixedWingCircuit,
+];
+
+fn sim_score(scenario: Scenario, seed: u64, cfg: &Config) -> Score {
+    let sim = SimConfig::new(scenario, seed, NoiseProfile::Realistic);
+    let bytes = simulate_tlog(&sim).expect("simulator runs");
+    let res = replay_bytes(&bytes, cfg, 50.0).expect("replay of the simulated flight");
+    score(&res.track).expect("simulated flights carry truth")
+}
+
+/// The failures of one score against the band.
+fn check(name: &str, s: &Score) -> Vec<Failure> {
+    let c = &s.consistency;
+    println!(
+        "{name:<14} NEES pos {:5.2} vel {:5.2} att {:5.2} | inside 3σ pos {:5.1} % vel {:5.1} % att {:5.1} % | n {}",
+        c.mean_nees[0],
+        c.mean_nees[1],
+        c.mean_nees[2],
+        100.0 * c.within_3sigma[0],
+        100.0 * c.within_3sigma[1],
+        100.0 * c.within_3sigma[2],
+        c.n
+    );
+    assert!(c.n >= 500, "{name}: only {} airborne samples", c.n);
+    let mut bad = Vec::new();
+    let mut fail = |g: usize, check: Check, text: String| {
+        bad.push(Failure {
+            name: name.to_string(),
+            group: GROUPS[g],
+            check,
+            text: format!("{name}: {} {text}", GROUPS[g]),
+        })
+    };
+    for g in 0..3 {
+        let nees = c.mean_nees[g];
+        if nees.is_nan() || nees < NEES_MIN {
+            fail(
+                g,
+                Check::NeesLow,
+                format!("mean NEES {nees:.2} < {NEES_MIN}"),
+            );
+        } else if nees > NEES_MAX {
+            fail(
+                g,
+                Check::NeesHigh,
+                format!("mean NEES {nees:.2} > {NEES_MAX}"),
+            );
+        }
+        if c.within_3sigma[g].is_nan() || c.within_3sigma[g] < INSIDE_MIN {
+            let pct = 100.0 * c.within_3sigma[g];
+            fail(g, Check::Inside, format!("inside 3σ {pct:.1} % < 95 %"));
+        }
+    }
+    bad
+}
+
+fn check_scenario(scenario: Scenario) {
+    let cfg = Config::default();
+    let next = AtomicUsize::new(0);
+    let bad = Mutex::new(Vec::new());
+    std::thread::scope(|sc| {
+        for _ in 0..2 {
+            sc.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&seed) = SEEDS.get(i) else { break };
+                let s = sim_score(scenario, seed, &cfg);
+                let b = check(&format!("{scenario} seed {seed}"), &s);
+                bad.lock().expect("no panics while holding").extend(b);
+            });
+        }
+    });
+    let bad = bad.into_inner().expect("no panics while holding");
+    verdict(&bad, &gaps_for(scenario.name()));
+}
+
+#[test]
+fn sim_hover_honest() {
+    check_scenario(Scenario::Hover);
+}
+
+#[test]
+fn sim_box_honest() {
+    check_scenario(Scenario::Box);
+}
+
+#[test]
+fn sim_fig8_honest() {
+    check_scenario(Scenario::FigureEight);
+}
+
+#[test]
+fn sim_turns_honest() {
+    check_scenario(Scenario::CoordinatedTurns);
+}
+
+#[test]
+fn sim_climb_honest() {
+    check_scenario(Scenario::ClimbDescent);
+}
+
+#[test]
+fn sim_plane_honest() {
+    check_scenario(Scenario::FixedWingCircuit);
+}
+
+#[test]
+fn every_flying_scenario_is_tested() {
+    let n = Scenario::ALL
+        .iter()
+        .filter(|s| !matches!(s, Scenario::Static))
+        .count();
+    assert_eq!(n, FLYING.len(), "a new scenario needs its honesty test");
+}
+
+fn log_score(name: &str) -> Score {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name);
+    let res = replay_file(
+        &path,
+        &Config::default(),
+        &ReplayOptions {
+            csv_rate_hz: 50.0,
+            ..Default::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("{name}: {e}"));
+    score(&res.track).unwrap_or_else(|| panic!("{name}: no truth"))
+}
+
+#[test]
+fn noisy_shared_logs_honest() {
+    let mut bad = Vec::new();
+    let mut gaps = Vec::new();
+    for name in ["noisy-box", "ap47-fig8-noisy"] {
+        bad.extend(check(name, &log_score(&format!("{name}.tlog"))));
+        gaps.extend(gaps_for(name));
+    }
+    verdict(&bad, &gaps);
+}
