@@ -151,6 +151,8 @@ fn matched_config() -> Config {
     f.gps_bias_vert_sd_m = 1.0;
     f.gps_bias_tau_s = 60.0;
     f.gps_vel_sd_min_mps = 0.1;
+    // The true velocity noise: nothing to learn.
+    f.gps_vel_noise_min_scale = 1.0;
     f.baro_sd_m = 0.3;
     f.baro_bias_rw_mps = 0.5 * (2.0f64 / 300.0).sqrt();
     // Compass: white 3 mG per axis over the 238 mG horizontal field of the simulated site

@@ -63,6 +63,9 @@ pub struct FilterConfig {
     /// GPS velocity 1-σ floor, m/s (vel_acc is used when larger): the Doppler velocity noise of
     /// a standalone receiver (ArduPilot's noisy SITL adds 0.15 m/s).
     pub gps_vel_sd_min_mps: f64,
+    /// Smallest scale the GPS velocity noise variance may learn from its innovations
+    /// (aiding/gps/noise.rs; 1 = off).
+    pub gps_vel_noise_min_scale: f64,
     /// Horizontal 1-σ of the slowly wandering part of the GPS position error (multipath,
     /// atmosphere), m: a first-order Gauss–Markov state per axis, so errors that do not
     /// average out keep the position covariance honest. The white part is `gps_pos_sd_min_m`
@@ -174,6 +177,7 @@ impl Default for FilterConfig {
             gps_pos_sd_min_m: 0.3,
             gps_alt_sd_min_m: 5.0,
             gps_vel_sd_min_mps: 0.15,
+            gps_vel_noise_min_scale: 0.5,
             gps_bias_sd_m: 0.7,
             gps_bias_vert_sd_m: 1.0,
             gps_bias_tau_s: 60.0,

@@ -122,9 +122,11 @@ pub(crate) fn fuse_velocity(
     t_us: u64,
     g: &Gps,
     v_hat: &Vector3<f64>,
+    noise_scale: f64,
 ) {
-    // Receiver accuracy (floored), plus the velocity change over the delay's uncertainty:
-    // |a| ≈ |f − g| with f the specific force rotated to NED (m/s).
+    // Receiver accuracy (floored) times the learnt variance scale (noise.rs), plus the
+    // velocity change over the delay's uncertainty: |a| ≈ |f − g| with f the specific force
+    // rotated to NED (m/s).
     let cfg = core.cfg();
     let timing = core.accel_ned().norm() * cfg.delays.sd_ms * 1e-3;
     let sd = (g
@@ -133,6 +135,7 @@ pub(crate) fn fuse_velocity(
         .unwrap_or(0.0)
         .max(cfg.gps_vel_sd_min_mps)
         .powi(2)
+        * noise_scale
         + timing * timing)
         .sqrt();
     match g.velocity {

@@ -7,7 +7,8 @@
 //! - `latency`: the latency learner sees the fix and may change the delay in use;
 //! - `consistency`: the spoofing check (position change against integrated velocity);
 //! - `fusion`: the position model (with the wandering-bias state) and the velocity model;
-//! - `control`: rejection timing, the glitch flag, the optional reset onto GPS.
+//! - `control`: rejection timing, the glitch flag, the optional reset onto GPS;
+//! - `noise`: the velocity noise scale learnt from the velocity innovations.
 //!
 //! A fix that fails its χ² gate is rejected and the inertial solution holds; the filter never
 //! jumps onto GPS by itself (unless `gps_reset_after_s` asks for EKF3-like behaviour), so a
@@ -18,6 +19,7 @@ pub mod consistency;
 pub mod control;
 pub mod fusion;
 pub mod latency;
+pub mod noise;
 pub mod origin;
 
 use super::source::AidingSource;
@@ -38,6 +40,7 @@ pub(crate) struct GpsSource {
     delay: latency::GpsDelay,
     spoof: consistency::SpoofCheck,
     control: control::Rejection,
+    vel_noise: noise::VelNoiseScale,
 }
 
 impl GpsSource {
@@ -54,6 +57,7 @@ impl GpsSource {
             delay: latency::GpsDelay::new(cfg.delays.gps_ms),
             spoof: consistency::SpoofCheck::new(cfg.gps_consistency_window_s),
             control: control::Rejection::default(),
+            vel_noise: noise::VelNoiseScale::new(cfg.gps_vel_noise_min_scale),
         }
     }
 
@@ -123,7 +127,11 @@ impl GpsSource {
                     }
                 }
                 let v_now = core.state_at(t_valid).map_or(nav.v_ned, |n| n.v_ned);
-                fusion::fuse_velocity(core, &mut self.vel, &self.gates, t_us, g, &v_now);
+                let k = self.vel_noise.scale();
+                fusion::fuse_velocity(core, &mut self.vel, &self.gates, t_us, g, &v_now, k);
+                if self.vel.fused && self.vel.t_us == t_us {
+                    self.vel_noise.learn(self.vel.nis, self.vel.dof);
+                }
             }
         }
     }
