@@ -123,6 +123,10 @@ pub struct FilterConfig {
     pub mag_bias_init_sd_gauss: f64,
     /// Random walk of the hard-iron offset, gauss/√s.
     pub mag_bias_rw_gauss: f64,
+    /// Anomaly check: largest difference of the field strength from the WMM's, gauss (0: off).
+    pub mag_check_strength_gauss: f64,
+    /// Anomaly check: largest difference of the inclination from the WMM's, deg (0: off).
+    pub mag_check_incl_deg: f64,
     /// Decimal year for the World Magnetic Model.
     pub wmm_year: f64,
     /// Chi-square gate probability for magnetometer heading.
@@ -199,6 +203,8 @@ impl Default for FilterConfig {
             mag_residual_deg: 0.0,
             mag_bias_init_sd_gauss: 0.005,
             mag_bias_rw_gauss: 1e-4,
+            mag_check_strength_gauss: 0.2,
+            mag_check_incl_deg: 20.0,
             wmm_year: 2026.5,
             mag_gate_prob: 0.9999,
             use_attitude: false,

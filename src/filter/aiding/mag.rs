@@ -18,6 +18,7 @@
 //! as the heading changes (a constant offset at one heading is indistinguishable from the
 //! declination): turns make it known, and its σ says how well.
 
+use super::mag_anomaly::{Anomaly, AnomalyCheck};
 use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus, Health};
 use crate::filter::config::{FilterConfig, FilterKind};
@@ -80,6 +81,10 @@ pub(crate) struct MagSource {
     heading_var: f64,
     /// χ² threshold, 1 degree of freedom.
     gate: f64,
+    /// The anomaly check against the WMM at the origin (set once the origin is known).
+    anomaly: Option<AnomalyCheck>,
+    /// The field failed the anomaly check at the last sample (logged on change).
+    disturbed: bool,
 }
 
 impl MagSource {
@@ -90,7 +95,45 @@ impl MagSource {
             spread: MagSpread::new(),
             heading_var: cfg.mag_heading_sd_deg.to_radians().powi(2),
             gate: chi2::quantile(cfg.mag_gate_prob, 1.0),
+            anomaly: None,
+            disturbed: false,
         }
+    }
+
+    /// Whether `m_n` is the earth's field as far as the anomaly check can tell; a disturbed
+    /// sample counts as rejected (mag_anomaly.rs).
+    fn field_ok(&mut self, core: &FilterCore, m_n: &Vector3<f64>) -> bool {
+        if self.anomaly.is_none() {
+            let cfg = core.cfg();
+            self.anomaly = core
+                .origin()
+                .and_then(|o| {
+                    crate::ins::wmm::field(o.lat_rad, o.lon_rad, o.alt_msl_m, cfg.wmm_year)
+                })
+                .map(|w| {
+                    AnomalyCheck::new(&w, cfg.mag_check_strength_gauss, cfg.mag_check_incl_deg)
+                });
+        }
+        let found = self.anomaly.map_or(Anomaly::None, |a| a.check(m_n));
+        let disturbed = found != Anomaly::None;
+        if disturbed != self.disturbed {
+            match found {
+                Anomaly::Strength(d) => tracing::warn!(
+                    excess_gauss = d,
+                    "compass field strength differs from the WMM: heading not fused"
+                ),
+                Anomaly::Inclination(d) => tracing::warn!(
+                    excess_deg = d.to_degrees(),
+                    "compass field inclination differs from the WMM: heading not fused"
+                ),
+                Anomaly::None => tracing::info!("compass field agrees with the WMM again"),
+            }
+            self.disturbed = disturbed;
+        }
+        if disturbed {
+            self.status.rejected_count += 1;
+        }
+        !disturbed
     }
 
     fn on_mag(&mut self, core: &mut FilterCore, t_us: u64, m_b: &Vector3<f64>) {
@@ -116,6 +159,9 @@ impl MagSource {
             return;
         };
         let m_n = nav.q_nb * (m_b - core.nominal().mag_bias_gauss);
+        if !self.field_ok(core, &m_n) {
+            return;
+        }
         let horiz2 = m_n.x * m_n.x + m_n.y * m_n.y;
         if horiz2 < 1e-4 {
             return;

@@ -12,7 +12,8 @@
 //! `all` below.
 //! - `gps/`: GPS position and velocity (origin, latency learning, spoofing check, rejection
 //!   and reset control, fusion).
-//! - `mag`: compass heading with the declination state; its noise from the still window.
+//! - `mag`: compass heading with the declination and hard-iron states; its noise from the
+//!   still window. `mag_anomaly`: the field against the WMM in strength and inclination.
 //! - `baro`: barometric height with the baro-bias state.
 //! - `attitude`: the autopilot's own attitude (off by default).
 //! - `vision`, `odometry`, `wheels`, `range`, `flow`: auxiliary aiding.
@@ -25,6 +26,7 @@ pub mod body_velocity;
 pub mod flow;
 pub mod gps;
 pub mod mag;
+pub mod mag_anomaly;
 pub mod odometry;
 pub mod range;
 pub mod source;
