@@ -121,17 +121,6 @@ fn gaps_for(prefix: &str) -> Vec<usize> {
         .collect()
 }
 
-/// Every scenario that flies. `static` never leaves the ground, and the score (like the
-/// autopilot comparison) covers the airborne time only, so it has nothing to score.
-const FLYING: [Scenario; 6] = [
-    Scenario::Hover,
-    Scenario::Box,
-    Scenario::FigureEight,
-    Scenario::CoordinatedTurns,
-    Scenario::ClimbDescent,
-    Scenario::FixedWingCircuit,
-];
-
 fn sim_score(scenario: Scenario, seed: u64, cfg: &Config) -> Score {
     let sim = SimConfig::new(scenario, seed, NoiseProfile::Realistic);
     let bytes = simulate_tlog(&sim).expect("simulator runs");
@@ -204,43 +193,15 @@ fn check_scenario(scenario: Scenario) {
     verdict(&bad, &gaps_for(scenario.name()));
 }
 
+/// Every scenario that flies. `static` never leaves the ground, and the score (like the
+/// autopilot comparison) covers the airborne time only, so it has nothing to score.
 #[test]
-fn sim_hover_honest() {
-    check_scenario(Scenario::Hover);
-}
-
-#[test]
-fn sim_box_honest() {
-    check_scenario(Scenario::Box);
-}
-
-#[test]
-fn sim_fig8_honest() {
-    check_scenario(Scenario::FigureEight);
-}
-
-#[test]
-fn sim_turns_honest() {
-    check_scenario(Scenario::CoordinatedTurns);
-}
-
-#[test]
-fn sim_climb_honest() {
-    check_scenario(Scenario::ClimbDescent);
-}
-
-#[test]
-fn sim_plane_honest() {
-    check_scenario(Scenario::FixedWingCircuit);
-}
-
-#[test]
-fn every_flying_scenario_is_tested() {
-    let n = Scenario::ALL
-        .iter()
-        .filter(|s| !matches!(s, Scenario::Static))
-        .count();
-    assert_eq!(n, FLYING.len(), "a new scenario needs its honesty test");
+fn sim_scenarios_honest() {
+    for scenario in Scenario::ALL {
+        if scenario != Scenario::Static {
+            check_scenario(scenario);
+        }
+    }
 }
 
 fn log_score(name: &str) -> Score {
