@@ -63,6 +63,9 @@ pub struct FilterConfig {
     /// GPS velocity 1-σ floor, m/s (vel_acc is used when larger): the Doppler velocity noise of
     /// a standalone receiver (ArduPilot's noisy SITL adds 0.15 m/s).
     pub gps_vel_sd_min_mps: f64,
+    /// Smallest scale the GPS velocity noise variance may learn from its innovations
+    /// (aiding/gps/noise.rs; 1 = off).
+    pub gps_vel_noise_min_scale: f64,
     /// Horizontal 1-σ of the slowly wandering part of the GPS position error (multipath,
     /// atmosphere), m: a first-order Gauss–Markov state per axis, so errors that do not
     /// average out keep the position covariance honest. The white part is `gps_pos_sd_min_m`
@@ -115,6 +118,15 @@ pub struct FilterConfig {
     /// after calibration), deg: the declination state, which absorbs it, is let wander by
     /// this much per quarter turn of heading. 0 suits SITL's ideal compass; 1–2 a real one.
     pub mag_residual_deg: f64,
+    /// Initial 1-σ of each axis of the compass's hard-iron offset left after calibration,
+    /// body FRD, gauss (a state per axis, learnt as the heading changes).
+    pub mag_bias_init_sd_gauss: f64,
+    /// Random walk of the hard-iron offset, gauss/√s.
+    pub mag_bias_rw_gauss: f64,
+    /// Anomaly check: largest difference of the field strength from the WMM's, gauss (0: off).
+    pub mag_check_strength_gauss: f64,
+    /// Anomaly check: largest difference of the inclination from the WMM's, deg (0: off).
+    pub mag_check_incl_deg: f64,
     /// Decimal year for the World Magnetic Model.
     pub wmm_year: f64,
     /// Chi-square gate probability for magnetometer heading.
@@ -169,6 +181,7 @@ impl Default for FilterConfig {
             gps_pos_sd_min_m: 0.3,
             gps_alt_sd_min_m: 5.0,
             gps_vel_sd_min_mps: 0.15,
+            gps_vel_noise_min_scale: 0.5,
             gps_bias_sd_m: 0.7,
             gps_bias_vert_sd_m: 1.0,
             gps_bias_tau_s: 60.0,
@@ -188,6 +201,10 @@ impl Default for FilterConfig {
             declination_rw_deg: 0.005,
             declination_init_sd_deg: 10.0,
             mag_residual_deg: 0.0,
+            mag_bias_init_sd_gauss: 0.005,
+            mag_bias_rw_gauss: 1e-4,
+            mag_check_strength_gauss: 0.2,
+            mag_check_incl_deg: 20.0,
             wmm_year: 2026.5,
             mag_gate_prob: 0.9999,
             use_attitude: false,
