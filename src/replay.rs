@@ -339,8 +339,31 @@ impl<'a> Sinks<'a> {
         }
     }
 
+    /// Flush the files and make the replay's result: what was `read` and decoded, the
+    /// estimator's final counters and status, and what the sinks kept.
+    pub(crate) fn into_result(
+        self,
+        read: ReadStats,
+        decode: DecodeStats,
+        pipeline: &Pipeline,
+    ) -> Result<ReplayResult, ReplayError> {
+        let (track, events, events_total, estimates_written, messages_out) = self.finish()?;
+        let est = pipeline.estimator();
+        Ok(ReplayResult {
+            read,
+            decode,
+            counters: est.counters(),
+            aid: est.estimate().map(|e| e.aid),
+            events,
+            events_total,
+            track,
+            estimates_written,
+            messages_out,
+        })
+    }
+
     /// Flush the files; the track (or the streamed score) and the counts.
-    pub(crate) fn finish(mut self) -> Result<(Track, Vec<Event>, u64, u64, u64), ReplayError> {
+    fn finish(mut self) -> Result<(Track, Vec<Event>, u64, u64, u64), ReplayError> {
         if let Some((c, p)) = self.csv.as_mut() {
             c.flush().map_err(write_err(p))?;
         }
@@ -382,36 +405,49 @@ fn run<R: Read>(
     };
     let mut pipeline = Pipeline::new(cfg, rate);
     let mut sinks = Sinks::new(cfg, opts, scoring, hooks.observer)?;
-    let mut next_progress = 0.25;
-    let mut bytes_seen = 0;
+    let mut progress = Progress::new(size, hooks.bytes_read);
     while let Some(rec) = reader.next_record() {
         sinks.input_frame(rec.rx_us, rec.raw);
         let rx_us = rec.rx_us;
         pipeline.push(rx_us, &rec.header, rec.msg, &mut |em| sinks.emitted(em));
         sinks.after_input(rx_us, pipeline.decoder().autopilot().map(|a| a.system_id))?;
-        let bytes = reader.stats().bytes;
-        if bytes != bytes_seen {
-            if let Some(b) = hooks.bytes_read {
-                b.fetch_add(bytes - bytes_seen, Ordering::Relaxed);
-            }
-            bytes_seen = bytes;
-            if size > 0 && bytes as f64 >= next_progress * size as f64 {
-                tracing::info!("replay {:.0} %", next_progress * 100.0);
-                next_progress += 0.25;
-            }
+        progress.update(reader.stats().bytes);
+    }
+    let decode = pipeline.decoder().stats().clone();
+    sinks.into_result(reader.stats().clone(), decode, &pipeline)
+}
+
+/// Progress of a file replay: bytes read go to the batch counter, and a log line at every
+/// quarter of the file.
+pub(crate) struct Progress<'a> {
+    size: u64,
+    next: f64,
+    seen: u64,
+    bytes_read: Option<&'a AtomicU64>,
+}
+
+impl<'a> Progress<'a> {
+    pub(crate) fn new(size: u64, bytes_read: Option<&'a AtomicU64>) -> Self {
+        Self {
+            size,
+            next: 0.25,
+            seen: 0,
+            bytes_read,
         }
     }
-    let (track, events, events_total, estimates_written, messages_out) = sinks.finish()?;
-    let est = pipeline.estimator();
-    Ok(ReplayResult {
-        read: reader.stats().clone(),
-        decode: pipeline.decoder().stats().clone(),
-        counters: est.counters(),
-        aid: est.estimate().map(|e| e.aid),
-        events,
-        events_total,
-        track,
-        estimates_written,
-        messages_out,
-    })
+
+    /// `bytes` of the file read so far.
+    pub(crate) fn update(&mut self, bytes: u64) {
+        if bytes == self.seen {
+            return;
+        }
+        if let Some(b) = self.bytes_read {
+            b.fetch_add(bytes - self.seen, Ordering::Relaxed);
+        }
+        self.seen = bytes;
+        if self.size > 0 && bytes as f64 >= self.next * self.size as f64 {
+            tracing::info!("replay {:.0} %", self.next * 100.0);
+            self.next += 0.25;
+        }
+    }
 }

@@ -7,7 +7,6 @@
 //! boot time (a tlog needs Unix-epoch stamps; the log's own date is not known to the mapper).
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::Ordering;
 
 use crate::config::Config;
 use crate::link::dataflash::DfImu;
@@ -15,7 +14,7 @@ use crate::link::flight_file::{FileStats, FlightFileError, FlightFormat, SampleF
 use crate::link::tlog::ReadStats;
 use crate::output::OutputStream;
 use crate::pipeline::Pipeline;
-use crate::replay::{Hooks, ReplayError, ReplayOptions, ReplayResult, Scoring, Sinks};
+use crate::replay::{Hooks, Progress, ReplayError, ReplayOptions, ReplayResult, Scoring, Sinks};
 
 /// 2000-01-01T00:00:00Z in µs since the Unix epoch: the output tlog's time zero.
 pub const OUT_TLOG_EPOCH_US: u64 = 946_684_800_000_000;
@@ -97,25 +96,14 @@ pub fn replay_log_file_with(
     let scoring = Scoring::Collect(Box::default());
     let mut sinks = Sinks::new(cfg, opts, scoring, hooks.observer)?;
     let mut samples = Vec::new();
-    let mut next_progress = 0.25;
-    let mut bytes_seen = 0;
+    let mut progress = Progress::new(size, hooks.bytes_read);
     while src.next_samples(&mut samples) {
         for s in &samples {
             pipeline.push_sample(s, &mut |em| sinks.emitted(em));
             sinks.after_input(OUT_TLOG_EPOCH_US + s.t_us, Some(LOG_SYSTEM_ID))?;
         }
         samples.clear();
-        let bytes = src.stats().bytes;
-        if bytes != bytes_seen {
-            if let Some(b) = hooks.bytes_read {
-                b.fetch_add(bytes - bytes_seen, Ordering::Relaxed);
-            }
-            bytes_seen = bytes;
-            if size > 0 && bytes as f64 >= next_progress * size as f64 {
-                tracing::info!("replay {:.0} %", next_progress * 100.0);
-                next_progress += 0.25;
-            }
-        }
+        progress.update(src.stats().bytes);
     }
     if let Some(e) = src.io_error() {
         return Err(LogReplayError::Read {
@@ -123,9 +111,7 @@ pub fn replay_log_file_with(
             source: std::io::Error::new(e.kind(), e.to_string()),
         });
     }
-    let (track, events, events_total, estimates_written, messages_out) = sinks.finish()?;
     let file = src.stats();
-    let est = pipeline.estimator();
     // The summary's "frames" and log span, in the tlog result's terms.
     let read = ReadStats {
         frames: file.records,
@@ -138,20 +124,11 @@ pub fn replay_log_file_with(
         last_rx_us: file.last_us,
         ..ReadStats::default()
     };
+    let result = sinks.into_result(read, src.decode_stats().clone(), &pipeline)?;
     Ok(LogReplay {
         format,
         dataflash_imu: src.dataflash_imu(),
-        result: ReplayResult {
-            read,
-            decode: src.decode_stats().clone(),
-            counters: est.counters(),
-            aid: est.estimate().map(|e| e.aid),
-            events,
-            events_total,
-            track,
-            estimates_written,
-            messages_out,
-        },
+        result,
         file,
     })
 }

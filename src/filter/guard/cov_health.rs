@@ -5,13 +5,14 @@
 //! the matrix symmetrised — and reported so the estimator can raise an event. A healthy matrix
 //! is left bit for bit as it was.
 
-use crate::filter::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, N, NAMES, POS, VEL};
+use crate::filter::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, MAGB, N, NAMES, POS, VEL};
 
 /// The error-state blocks: (first index, length, prior variance on reset, largest variance).
 /// Prior variances: position 1 km and velocity 10 m/s (anything a GPS fix can then correct),
 /// attitude 30° (large, still inside the filter's small-angle reach), biases at several times
-/// the alignment priors of config_default.toml. Caps: 10 000 km, 1 km/s, π rad, 10× the priors.
-pub const BLOCKS: [(usize, usize, f64, f64); 8] = [
+/// the alignment priors of config_default.toml, the compass offset 100 mG (gauss²). Caps: 10 000 km,
+/// 1 km/s, π rad, 10× the priors; the compass offset 1.8 G (ArduPilot's COMPASS_OFS_MAX, 1800 mG).
+pub const BLOCKS: [(usize, usize, f64, f64); 9] = [
     (POS, 3, 1e6, 1e14),
     (VEL, 3, 1e2, 1e6),
     (ATT, 3, 0.274, 9.87),
@@ -20,6 +21,7 @@ pub const BLOCKS: [(usize, usize, f64, f64); 8] = [
     (BARO, 1, 1e4, 1e6),
     (DECL, 1, 0.274, 9.87),
     (GPSB, 3, 1e2, 1e4),
+    (MAGB, 3, 1e-2, 3.24),
 ];
 
 /// Relative asymmetry above which the matrix is symmetrised.
@@ -118,6 +120,17 @@ pub fn check_and_repair(p: &mut Cov) -> Findings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_state_has_exactly_one_block() {
+        for i in 0..N {
+            let n = BLOCKS
+                .iter()
+                .filter(|&&(s, l, _, _)| (s..s + l).contains(&i))
+                .count();
+            assert_eq!(n, 1, "state {i} ({}) is in {n} blocks", NAMES[i]);
+        }
+    }
 
     #[test]
     fn a_healthy_matrix_is_untouched_and_faults_are_repaired() {
