@@ -6,6 +6,7 @@
 //! `link::decode::DecodeConfig`, `output::OutputConfig`), except `[daemon]`'s, which lives here in
 //! `config/daemon.rs`: the daemon consumes the whole [`Config`], so `config` must not import it.
 
+pub mod check;
 pub mod daemon;
 
 use crate::filter::{Delays, FilterConfig};
@@ -45,7 +46,7 @@ pub enum ConfigError {
     #[error("invalid config {path}: {source}")]
     Check {
         path: PathBuf,
-        source: crate::config_check::CheckError,
+        source: check::CheckError,
     },
 }
 
@@ -59,7 +60,7 @@ impl Config {
             path: path.to_path_buf(),
             source,
         })?;
-        crate::config_check::parse(&text).map_err(|source| ConfigError::Check {
+        check::parse(&text).map_err(|source| ConfigError::Check {
             path: path.to_path_buf(),
             source,
         })

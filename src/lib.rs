@@ -25,7 +25,6 @@
 
 pub mod calib;
 pub mod config;
-pub mod config_check;
 pub mod daemon;
 pub mod estimate;
 pub mod filter;

@@ -113,12 +113,12 @@ fn ap47_box_bin_matches_its_tlog() {
     let bin = log_score("ap47-box.BIN", FlightFormat::DataFlash);
     autopilot_agrees(&bin, &tlog, "ap47-box");
     within_10pct(&bin, &tlog, HORIZ, "ap47-box");
-    within_10pct(&bin, &tlog, YAW, "ap47-box");
-    // Roll and pitch come out better from the BIN: its IMU record holds the gyro and accelerometer
+    // Yaw, roll and pitch come out better from the BIN: its IMU record holds the gyro and accelerometer
     // as floats, where the tlog's RAW_IMU quantises them to 1 mrad/s and 1 mG (and the tlog's
     // 55 s on the ground before the BIN starts also costs the tlog replay tilt accuracy).
     at_most(&bin, &tlog, ROLL, 1.1, "ap47-box");
     at_most(&bin, &tlog, PITCH, 1.1, "ap47-box");
+    at_most(&bin, &tlog, YAW, 1.1, "ap47-box");
     // Vertical is worse: this BIN (default LOG_BITMASK, no replay records) has the IMU at 25 Hz
     // and BARO at 10 Hz, where the tlog streams RAW_IMU at 200 Hz and SCALED_PRESSURE at 20 Hz;
     // decimating the tlog to 10 Hz baro alone doubles its vertical error (0.007 -> 0.013 m).
@@ -149,8 +149,9 @@ fn px4_box2_ulog_matches_its_tlog() {
     let tlog = tlog_score("px4-box2.tlog");
     let ulg = log_score("px4-box2.ulg", FlightFormat::ULog);
     autopilot_agrees(&ulg, &tlog, "px4-box2");
-    within_10pct(&ulg, &tlog, HORIZ, "px4-box2");
-    // Vertical is better from the ULog: it holds distance_sensor at 50 Hz, the tlog 31 ranges.
+    // Horizontal and vertical are better from the ULog: it holds sensor_combined at 400 Hz where
+    // the tlog has HIGHRES_IMU at 200 Hz, and distance_sensor at 50 Hz where the tlog has 31 ranges.
+    at_most(&ulg, &tlog, HORIZ, 1.1, "px4-box2");
     at_most(&ulg, &tlog, VERT, 1.1, "px4-box2");
     at_most(&ulg, &tlog, PITCH, 1.1, "px4-box2");
     at_most(&ulg, &tlog, YAW, 1.1, "px4-box2");

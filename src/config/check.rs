@@ -7,7 +7,7 @@
 //! `_noise`, `_hz`, `_s`, `_ms`, …), with the few exceptions where 0 means "off" listed in
 //! [`EXCEPTIONS`]; a new setting is thereby checked as soon as it follows the convention.
 
-use crate::config::Config;
+use super::Config;
 use toml::Value;
 
 /// What a numeric setting may be.
@@ -193,7 +193,7 @@ mod tests {
     #[test]
     fn defaults_pass() {
         assert_eq!(check(&Config::default()), Ok(()));
-        assert!(parse(crate::config::DEFAULT_TOML).is_ok());
+        assert!(parse(super::DEFAULT_TOML).is_ok());
     }
 
     #[test]
