@@ -10,17 +10,11 @@ mod pymavlink;
 
 use std::collections::{BTreeMap, HashSet};
 
-use damage::damage;
+use damage::{check_bytes_accounted, damage, read_file};
 use mavins::link::dataflash::{DataFlashReader, DfMapConfig, DfMapper, DfRecord, DfStats};
 use mavins::link::{DecodeConfig, Decoder, TlogReader};
 use mavins::sample::{GpsVelocity, SampleData};
 use proptest::prelude::*;
-
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
-
-fn read_file(name: &str) -> Vec<u8> {
-    std::fs::read(format!("{DATA}/{name}")).unwrap_or_else(|e| panic!("{name}: {e}"))
-}
 
 fn read_all(bytes: &[u8]) -> (Vec<DfRecord>, DfStats) {
     let mut r = DataFlashReader::new(bytes);
@@ -29,14 +23,8 @@ fn read_all(bytes: &[u8]) -> (Vec<DfRecord>, DfStats) {
 }
 
 fn check_accounting(s: &DfStats, input_len: usize) {
-    assert_eq!(s.bytes, input_len as u64, "every byte read");
-    assert_eq!(
-        s.record_bytes + s.skipped_bytes,
-        s.bytes,
-        "every byte accounted for: skipped {} resyncs {}",
-        s.skipped_bytes,
-        s.resyncs
-    );
+    let detail = format!("skipped {} resyncs {}", s.skipped_bytes, s.resyncs);
+    check_bytes_accounted(s.bytes, s.record_bytes, s.skipped_bytes, input_len, &detail);
 }
 
 /// A prefix of ap47-box.BIN cut at a record boundary: its records with their byte ranges, and

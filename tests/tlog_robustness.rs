@@ -1,22 +1,19 @@
 //! The tlog reader on hostile input: random bytes, mutated and truncated real logs, signed and
 //! MAVLink 1 frames; write → read round trips; message counts against pymavlink.
 
+#[path = "support/damage.rs"]
+mod damage;
 #[path = "support/pymavlink.rs"]
 mod pymavlink;
 
 use std::collections::BTreeMap;
 
+use damage::{check_bytes_accounted, damage, read_file, DATA};
 use mavins::link::frame::{checksum, crc_extra, encode_v2, MAGIC_V1};
 use mavins::link::{ReadStats, TlogFrame, TlogReader, TlogWriter};
 use mavlink::dialects::ardupilotmega::{MavMessage, SYSTEM_TIME_DATA};
 use mavlink::{MavHeader, MavlinkVersion, Message};
 use proptest::prelude::*;
-
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
-
-fn read_file(name: &str) -> Vec<u8> {
-    std::fs::read(format!("{DATA}/{name}")).unwrap_or_else(|e| panic!("{name}: {e}"))
-}
 
 fn read_all(bytes: &[u8]) -> (Vec<TlogFrame>, ReadStats) {
     let mut r = TlogReader::new(bytes);
@@ -41,57 +38,8 @@ fn box_prefix() -> (Vec<u8>, Vec<(usize, usize)>) {
 }
 
 fn check_accounting(s: &ReadStats, input_len: usize) {
-    assert_eq!(s.bytes, input_len as u64, "every byte read");
-    assert_eq!(
-        s.record_bytes + s.skipped_bytes,
-        s.bytes,
-        "every byte accounted for: {s:?}"
-    );
-}
-
-/// One kind of damage to a byte buffer at a position chosen by the test.
-#[derive(Debug, Clone)]
-enum Damage {
-    Flip { mask: u8 },
-    Delete { len: usize },
-    Insert { junk: Vec<u8> },
-    Truncate,
-}
-
-impl Damage {
-    /// The damaged copy of `b` and the damaged range [lo, hi) in `b`'s coordinates.
-    fn apply(&self, b: &[u8], at: usize) -> (Vec<u8>, usize, usize) {
-        let mut out = b.to_vec();
-        match self {
-            Damage::Flip { mask } => {
-                out[at] ^= mask;
-                (out, at, at + 1)
-            }
-            Damage::Delete { len } => {
-                let end = (at + len).min(b.len());
-                out.drain(at..end);
-                (out, at, end)
-            }
-            Damage::Insert { junk } => {
-                out.splice(at..at, junk.iter().copied());
-                (out, at, at)
-            }
-            Damage::Truncate => {
-                out.truncate(at);
-                // Everything after `at` is gone, including what earlier damages moved there.
-                (out, at, usize::MAX)
-            }
-        }
-    }
-}
-
-fn damage() -> impl Strategy<Value = Damage> {
-    prop_oneof![
-        4 => (1_u8..=255).prop_map(|mask| Damage::Flip { mask }),
-        3 => (1_usize..400).prop_map(|len| Damage::Delete { len }),
-        3 => proptest::collection::vec(any::<u8>(), 1..300).prop_map(|junk| Damage::Insert { junk }),
-        1 => Just(Damage::Truncate),
-    ]
+    let detail = format!("{s:?}");
+    check_bytes_accounted(s.bytes, s.record_bytes, s.skipped_bytes, input_len, &detail);
 }
 
 proptest! {

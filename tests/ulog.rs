@@ -10,16 +10,10 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 use std::process::Command;
 use std::sync::Once;
 
-use damage::damage;
+use damage::{check_bytes_accounted, damage, read_file, DATA};
 use mavins::link::ulog::{ULogData, ULogReader, ULogStats, UlogMapConfig, UlogMapper};
 use mavins::sample::SampleData;
 use proptest::prelude::*;
-
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
-
-fn read_file(name: &str) -> Vec<u8> {
-    std::fs::read(format!("{DATA}/{name}")).unwrap_or_else(|e| panic!("{name}: {e}"))
-}
 
 fn read_all(bytes: &[u8]) -> (Vec<ULogData>, ULogStats) {
     let mut r = ULogReader::new(bytes);
@@ -28,13 +22,13 @@ fn read_all(bytes: &[u8]) -> (Vec<ULogData>, ULogStats) {
 }
 
 fn check_accounting(s: &ULogStats, input_len: usize) {
-    assert_eq!(s.bytes, input_len as u64, "every byte read");
-    assert_eq!(
-        s.message_bytes + s.skipped_bytes,
+    let detail = format!("skipped {} resyncs {}", s.skipped_bytes, s.resyncs);
+    check_bytes_accounted(
         s.bytes,
-        "every byte accounted for: skipped {} resyncs {}",
+        s.message_bytes,
         s.skipped_bytes,
-        s.resyncs
+        input_len,
+        &detail,
     );
 }
 

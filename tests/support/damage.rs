@@ -1,9 +1,25 @@
 //! Damage to a byte buffer for the log readers' robustness tests: bit flips, deletions,
-//! insertions and truncation at a position the test chooses, with the damaged range reported.
+//! insertions and truncation at a position the test chooses, with the damaged range reported;
+//! the real logs in tests/data they damage, and the byte-accounting check every reader passes.
 //!
 //! Included with `#[path = "support/damage.rs"] mod damage;`.
 
 use proptest::prelude::*;
+
+/// The test logs (copies of the shared flights, see tests/data/README.md).
+pub const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data");
+
+/// The bytes of one test log.
+pub fn read_file(name: &str) -> Vec<u8> {
+    std::fs::read(format!("{DATA}/{name}")).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// Every input byte was read, and each is either in a kept record or counted as skipped;
+/// `detail` says what the reader did (resyncs, counters) when it is not.
+pub fn check_bytes_accounted(bytes: u64, kept: u64, skipped: u64, input_len: usize, detail: &str) {
+    assert_eq!(bytes, input_len as u64, "every byte read");
+    assert_eq!(kept + skipped, bytes, "every byte accounted for: {detail}");
+}
 
 #[derive(Debug, Clone)]
 pub enum Damage {
