@@ -145,22 +145,7 @@ pub struct MapCounters {
 
 impl MapCounters {
     pub fn count(&mut self, data: &SampleData) {
-        let s = &mut self.stats;
-        let c = match data {
-            SampleData::Imu(_) => &mut s.imu,
-            SampleData::Mag(_) => &mut s.mag,
-            SampleData::Gps(_) => &mut s.gps,
-            SampleData::Baro(_) => &mut s.baro,
-            SampleData::Attitude(_) => &mut s.attitude,
-            SampleData::AutopilotPosition(_) => &mut s.autopilot_position,
-            SampleData::Vision(_) => &mut s.vision,
-            SampleData::Flow(_) => &mut s.flow,
-            SampleData::Range(_) => &mut s.range,
-            SampleData::Odometry(_) => &mut s.odometry,
-            SampleData::WheelSpeed(_) => &mut s.wheel_speed,
-            SampleData::Truth(_) => &mut s.truth,
-        };
-        *c += 1;
+        self.stats.count(data);
     }
 
     /// A record of a handled type that could not be used (missing or non-finite fields).

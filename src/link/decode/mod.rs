@@ -190,6 +190,27 @@ pub struct DecodeStats {
     pub unusable: u64,
 }
 
+impl DecodeStats {
+    /// One more sample of `data`'s kind (the decoder's and the log mappers' common tally).
+    pub fn count(&mut self, data: &SampleData) {
+        let c = match data {
+            SampleData::Imu(_) => &mut self.imu,
+            SampleData::Mag(_) => &mut self.mag,
+            SampleData::Gps(_) => &mut self.gps,
+            SampleData::Baro(_) => &mut self.baro,
+            SampleData::Attitude(_) => &mut self.attitude,
+            SampleData::AutopilotPosition(_) => &mut self.autopilot_position,
+            SampleData::Vision(_) => &mut self.vision,
+            SampleData::Flow(_) => &mut self.flow,
+            SampleData::Range(_) => &mut self.range,
+            SampleData::Odometry(_) => &mut self.odometry,
+            SampleData::WheelSpeed(_) => &mut self.wheel_speed,
+            SampleData::Truth(_) => &mut self.truth,
+        };
+        *c += 1;
+    }
+}
+
 /// Where a message may come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Origin {
@@ -291,7 +312,7 @@ impl Decoder {
         let mut i = start;
         while i < out.len() {
             if finite::sample_is_finite(&out[i].data) {
-                self.count(&out[i].data);
+                self.stats.count(&out[i].data);
                 i += 1;
                 continue;
             }
@@ -363,25 +384,6 @@ impl Decoder {
             }
             Some(_) => {}
         }
-    }
-
-    fn count(&mut self, data: &SampleData) {
-        let s = &mut self.stats;
-        let c = match data {
-            SampleData::Imu(_) => &mut s.imu,
-            SampleData::Mag(_) => &mut s.mag,
-            SampleData::Gps(_) => &mut s.gps,
-            SampleData::Baro(_) => &mut s.baro,
-            SampleData::Attitude(_) => &mut s.attitude,
-            SampleData::AutopilotPosition(_) => &mut s.autopilot_position,
-            SampleData::Vision(_) => &mut s.vision,
-            SampleData::Flow(_) => &mut s.flow,
-            SampleData::Range(_) => &mut s.range,
-            SampleData::Odometry(_) => &mut s.odometry,
-            SampleData::WheelSpeed(_) => &mut s.wheel_speed,
-            SampleData::Truth(_) => &mut s.truth,
-        };
-        *c += 1;
     }
 }
 
