@@ -20,7 +20,7 @@ use super::tlog::TlogReader;
 use super::ulog::{ULogReader, ULogStats, UlogMapConfig, UlogMapper};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use crate::sample::{Sample, SampleData};
+use crate::sample::{AutopilotPosition, Sample, SampleData};
 
 /// Bytes looked at to recognise a file.
 const SNIFF_LEN: usize = 1 << 16;
@@ -148,10 +148,48 @@ impl MapCounters {
         self.stats.count(data);
     }
 
+    /// Each of the samples a record produced.
+    pub fn count_all(&mut self, samples: &[Sample]) {
+        for s in samples {
+            self.count(&s.data);
+        }
+    }
+
     /// A record of a handled type that could not be used (missing or non-finite fields).
     pub fn unusable(&mut self) {
         self.stats.unusable += 1;
     }
+
+    /// Whether an IMU sample at `t_us` comes after the last one taken (`last_us`, advanced if
+    /// so); a repeat or a step back is counted out of order, as the decoder does.
+    pub fn imu_in_order(&mut self, last_us: &mut Option<u64>, t_us: u64) -> bool {
+        if last_us.is_some_and(|l| t_us <= l) {
+            self.stats.out_of_order += 1;
+            return false;
+        }
+        *last_us = Some(t_us);
+        true
+    }
+}
+
+/// The autopilot's own position fix at `t_us` (latitude and longitude in degrees, altitude in
+/// m MSL, as both log formats write them) with the NED velocity of its EKF's latest estimate
+/// `ekf_vel` = (time µs, m/s), if that is at most `pair_us` from the fix; `None` otherwise.
+pub fn paired_position(
+    t_us: u64,
+    lat_deg: f64,
+    lon_deg: f64,
+    alt_msl_m: f64,
+    ekf_vel: Option<(u64, Vector3<f64>)>,
+    pair_us: u64,
+) -> Option<AutopilotPosition> {
+    let (_, vel) = ekf_vel.filter(|(tv, _)| tv.abs_diff(t_us) <= pair_us)?;
+    Some(AutopilotPosition {
+        lat_rad: lat_deg.to_radians(),
+        lon_rad: lon_deg.to_radians(),
+        alt_msl_m,
+        vel_ned_mps: vel,
+    })
 }
 
 /// A log record whose columns are found by name (a DataFlash record, a ULog data message).

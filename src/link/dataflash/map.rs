@@ -22,10 +22,9 @@ use nalgebra::Vector3;
 
 use super::reader::DfRecord;
 use crate::ins::rotation::quat_from_euler;
-use crate::link::flight_file::{finite, quat, vec3, Fields, MapCounters};
+use crate::link::flight_file::{finite, paired_position, quat, vec3, Fields, MapCounters};
 use crate::sample::{
-    Attitude, AutopilotPosition, Baro, Gps, GpsVelocity, Imu, Mag, Sample, SampleData, Source,
-    Truth,
+    Attitude, Baro, Gps, GpsVelocity, Imu, Mag, Sample, SampleData, Source, Truth,
 };
 
 /// Mapping settings taken from the decoder configuration.
@@ -138,9 +137,7 @@ impl DfMapper {
             "SIM" => self.sim(rec, out),
             _ => {}
         }
-        for s in &out[start..] {
-            self.counters.count(&s.data);
-        }
+        self.counters.count_all(&out[start..]);
     }
 
     /// Emit a GPS fix still waiting for its GPA (at the end of the log).
@@ -151,11 +148,9 @@ impl DfMapper {
     }
 
     fn push_imu(&mut self, t_us: u64, imu: Imu, out: &mut Vec<Sample>) {
-        if self.last_imu_us.is_some_and(|l| t_us <= l) {
-            self.counters.stats.out_of_order += 1;
+        if !self.counters.imu_in_order(&mut self.last_imu_us, t_us) {
             return;
         }
-        self.last_imu_us = Some(t_us);
         self.last_gyro = imu.gyro_rps;
         out.push(Sample::new(t_us, t_us, source(0), SampleData::Imu(imu)));
     }
@@ -344,14 +339,8 @@ impl DfMapper {
         ) else {
             return self.counters.unusable();
         };
-        let Some((_, vel)) = self.ekf_vel.filter(|(tv, _)| tv.abs_diff(t) <= PAIR_US) else {
+        let Some(p) = paired_position(t, lat, lng, alt, self.ekf_vel, PAIR_US) else {
             return self.counters.unusable();
-        };
-        let p = AutopilotPosition {
-            lat_rad: lat.to_radians(),
-            lon_rad: lng.to_radians(),
-            alt_msl_m: alt,
-            vel_ned_mps: vel,
         };
         out.push(Sample::new(
             t,

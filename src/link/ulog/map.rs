@@ -21,10 +21,9 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use super::reader::ULogData;
 use crate::ins::earth::metres_per_radian;
-use crate::link::flight_file::{finite, quat, vec3, Fields, MapCounters};
+use crate::link::flight_file::{finite, paired_position, quat, vec3, Fields, MapCounters};
 use crate::sample::{
-    Attitude, AutopilotPosition, Baro, Gps, GpsVelocity, Imu, Mag, Range, Sample, SampleData,
-    Source, Truth,
+    Attitude, Baro, Gps, GpsVelocity, Imu, Mag, Range, Sample, SampleData, Source, Truth,
 };
 
 /// Mapping settings taken from the decoder configuration.
@@ -151,9 +150,7 @@ impl UlogMapper {
             }
             _ => {}
         }
-        for s in &out[start..] {
-            self.counters.count(&s.data);
-        }
+        self.counters.count_all(&out[start..]);
     }
 
     fn imu(&mut self, d: &ULogData, out: &mut Vec<Sample>) {
@@ -179,11 +176,9 @@ impl UlogMapper {
         // The rates are Δθ/Δt over the gyro integral ending at `timestamp`: a point sample at
         // the interval's middle (the accelerometer interval ends within a sample of it).
         let t_us = t.saturating_sub((gdt * 0.5) as u64);
-        if self.last_imu_us.is_some_and(|l| t_us <= l) {
-            self.counters.stats.out_of_order += 1;
+        if !self.counters.imu_in_order(&mut self.last_imu_us, t_us) {
             return;
         }
-        self.last_imu_us = Some(t_us);
         self.last_gyro = g;
         let imu = Imu {
             gyro_rps: g,
@@ -286,14 +281,8 @@ impl UlogMapper {
         ) else {
             return self.counters.unusable();
         };
-        let Some((_, vel)) = self.ekf_vel.filter(|(tv, _)| tv.abs_diff(t) <= PAIR_US) else {
+        let Some(p) = paired_position(t, lat, lon, alt, self.ekf_vel, PAIR_US) else {
             return self.counters.unusable();
-        };
-        let p = AutopilotPosition {
-            lat_rad: lat.to_radians(),
-            lon_rad: lon.to_radians(),
-            alt_msl_m: alt,
-            vel_ned_mps: vel,
         };
         out.push(sample(t, SampleData::AutopilotPosition(p)));
     }
