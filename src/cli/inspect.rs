@@ -3,7 +3,7 @@
 //! and how many samples the decoder makes of it. DataFlash and ULog files (recognised by
 //! content) go to `inspect_log`; anything else is an error naming what the file looks like.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -11,6 +11,7 @@ use anyhow::Context;
 use mavins::link::decode::kind_name;
 use mavins::link::flight_file::{detect, FlightFormat};
 use mavins::link::{DecodeConfig, Decoder, ReadStats, TlogReader};
+use mavins::sample::Sample;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::Message;
 
@@ -37,6 +38,30 @@ struct Sender {
     heartbeat: Option<(String, String)>,
 }
 
+/// Seconds from the first to the last time stamp (µs); 0 without both.
+pub(super) fn span_s(first_us: Option<u64>, last_us: Option<u64>) -> f64 {
+    match (first_us, last_us) {
+        (Some(a), Some(b)) => b.saturating_sub(a) as f64 * 1e-6,
+        _ => 0.0,
+    }
+}
+
+/// `n` events over `duration_s` seconds, per second; 0 over an empty span.
+pub(super) fn per_second(n: u64, duration_s: f64) -> f64 {
+    if duration_s > 0.0 {
+        n as f64 / duration_s
+    } else {
+        0.0
+    }
+}
+
+/// Samples per kind of sample (`kind_name`), counting `samples`.
+pub(super) fn count_kinds(samples: &[Sample], counts: &mut BTreeMap<&'static str, u64>) {
+    for s in samples {
+        *counts.entry(kind_name(&s.data)).or_insert(0) += 1;
+    }
+}
+
 struct Summary {
     file: String,
     read: ReadStats,
@@ -48,19 +73,11 @@ struct Summary {
 
 impl Summary {
     fn duration_s(&self) -> f64 {
-        match (self.read.first_rx_us, self.read.last_rx_us) {
-            (Some(a), Some(b)) => b.saturating_sub(a) as f64 * 1e-6,
-            _ => 0.0,
-        }
+        span_s(self.read.first_rx_us, self.read.last_rx_us)
     }
 
     fn rate_hz(&self, count: u64) -> f64 {
-        let d = self.duration_s();
-        if d > 0.0 {
-            count as f64 / d
-        } else {
-            0.0
-        }
+        per_second(count, self.duration_s())
     }
 
     /// Message names sorted by count (largest first), then name.
@@ -77,7 +94,7 @@ fn summarise(a: &Args) -> anyhow::Result<Summary> {
     let mut messages: BTreeMap<&'static str, MsgCount> = BTreeMap::new();
     let mut senders: BTreeMap<(u32, u8), Sender> = BTreeMap::new();
     let mut decoder = Decoder::new(DecodeConfig::default());
-    let mut samples: HashMap<&'static str, u64> = HashMap::new();
+    let mut samples: BTreeMap<&'static str, u64> = BTreeMap::new();
     let mut out = Vec::new();
     for f in reader.by_ref() {
         let m = messages.entry(f.msg.message_name()).or_default();
@@ -92,9 +109,7 @@ fn summarise(a: &Args) -> anyhow::Result<Summary> {
         }
         out.clear();
         decoder.decode_into(f.rx_us, &f.header, &f.msg, &mut out);
-        for s in &out {
-            *samples.entry(kind_name(&s.data)).or_insert(0) += 1;
-        }
+        count_kinds(&out, &mut samples);
     }
     if let Some(e) = reader.io_error() {
         anyhow::bail!("reading {} failed: {e}", a.file.display());
@@ -105,7 +120,7 @@ fn summarise(a: &Args) -> anyhow::Result<Summary> {
         messages,
         senders,
         decoder,
-        samples: samples.into_iter().collect(),
+        samples,
     })
 }
 

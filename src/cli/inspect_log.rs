@@ -10,11 +10,12 @@ use std::path::Path;
 
 use anyhow::Context;
 use mavins::link::dataflash::{DataFlashReader, DfMapConfig, DfMapper};
-use mavins::link::decode::kind_name;
 use mavins::link::flight_file::{FileStats, FlightFormat};
 use mavins::link::ulog::{ULogReader, UlogMapConfig, UlogMapper};
 use mavins::link::DecodeConfig;
 use mavins::sample::Sample;
+
+use super::inspect::{count_kinds, per_second, span_s};
 
 /// DataFlash types whose column units are listed (the ones the mapper reads).
 const DF_MAPPED: [&str; 12] = [
@@ -31,26 +32,17 @@ struct LogSummary {
 
 impl LogSummary {
     fn duration_s(&self) -> f64 {
-        match (self.file.first_us, self.file.last_us) {
-            (Some(a), Some(b)) => b.saturating_sub(a) as f64 * 1e-6,
-            _ => 0.0,
-        }
+        span_s(self.file.first_us, self.file.last_us)
     }
 
     fn rate_hz(&self, n: u64) -> f64 {
-        let d = self.duration_s();
-        if d > 0.0 {
-            n as f64 / d
-        } else {
-            0.0
-        }
+        per_second(n, self.duration_s())
     }
 }
 
 fn count_samples(out: &mut Vec<Sample>, samples: &mut BTreeMap<&'static str, u64>) {
-    for s in out.drain(..) {
-        *samples.entry(kind_name(&s.data)).or_insert(0) += 1;
-    }
+    count_kinds(out, samples);
+    out.clear();
 }
 
 fn dataflash(path: &Path) -> anyhow::Result<LogSummary> {
