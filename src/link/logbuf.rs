@@ -1,12 +1,49 @@
 //! A read-ahead byte window over any `Read`, shared by the self-describing flight-log readers
 //! (DataFlash, ULog): it keeps at least the bytes a parser asks for in memory, counts what was
 //! read, remembers the absolute file offset of the window, and keeps the I/O error that ended
-//! reading (anything but end-of-file) instead of panicking or looping.
+//! reading (anything but end-of-file) instead of panicking or looping. Its chunk read,
+//! [`read_more`], also feeds the tlog reader's own window.
 
 use std::io::{self, Read};
 
 /// Read granularity, bytes.
 const CHUNK: usize = 1 << 16;
+
+/// Read up to `len` more bytes from `src` onto the end of `buf`, adding what came to `bytes`.
+/// Returns whether reading may go on: false at the end of the source or on an I/O error (logged
+/// with the `what` prefix and kept in `io_error`); an interrupted read may simply be retried.
+pub(crate) fn read_more<R: Read>(
+    src: &mut R,
+    buf: &mut Vec<u8>,
+    len: usize,
+    bytes: &mut u64,
+    io_error: &mut Option<io::Error>,
+    what: &str,
+) -> bool {
+    let old = buf.len();
+    buf.resize(old + len, 0);
+    match src.read(&mut buf[old..]) {
+        Ok(0) => {
+            buf.truncate(old);
+            false
+        }
+        Ok(n) => {
+            buf.truncate(old + n);
+            *bytes += n as u64;
+            true
+        }
+        Err(e) if e.kind() == io::ErrorKind::Interrupted => {
+            buf.truncate(old);
+            true
+        }
+        Err(e) => {
+            buf.truncate(old);
+            tracing::error!("{what}read error after {} bytes: {e}", *bytes);
+            *io_error = Some(e);
+            false
+        }
+    }
+}
 
 #[derive(Debug)]
 pub struct LogBuf<R> {
@@ -42,25 +79,15 @@ impl<R: Read> LogBuf<R> {
             self.pos = 0;
         }
         while !self.eof && self.buf.len() - self.pos < want {
-            let old = self.buf.len();
-            self.buf.resize(old + CHUNK.max(want), 0);
-            match self.src.read(&mut self.buf[old..]) {
-                Ok(0) => {
-                    self.buf.truncate(old);
-                    self.eof = true;
-                }
-                Ok(n) => {
-                    self.buf.truncate(old + n);
-                    self.bytes += n as u64;
-                }
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => self.buf.truncate(old),
-                Err(e) => {
-                    self.buf.truncate(old);
-                    tracing::error!("read error after {} bytes: {e}", self.bytes);
-                    self.io_error = Some(e);
-                    self.eof = true;
-                }
-            }
+            let more = read_more(
+                &mut self.src,
+                &mut self.buf,
+                CHUNK.max(want),
+                &mut self.bytes,
+                &mut self.io_error,
+                "",
+            );
+            self.eof = !more;
         }
         self.avail()
     }

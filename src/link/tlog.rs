@@ -32,6 +32,7 @@ use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
 
 use super::frame::{self, FrameError, MAGIC_V1, MAGIC_V2, MAX_FRAME_LEN};
+use super::logbuf::read_more;
 
 /// Length of the receive-time stamp in front of each frame.
 const STAMP_LEN: usize = 8;
@@ -202,25 +203,15 @@ impl<R: Read> TlogReader<R> {
             self.pos = 0;
         }
         while !self.eof && self.buf.len() - self.pos < LOOKAHEAD {
-            let old = self.buf.len();
-            self.buf.resize(old + CHUNK, 0);
-            match self.src.read(&mut self.buf[old..]) {
-                Ok(0) => {
-                    self.buf.truncate(old);
-                    self.eof = true;
-                }
-                Ok(n) => {
-                    self.buf.truncate(old + n);
-                    self.stats.bytes += n as u64;
-                }
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => self.buf.truncate(old),
-                Err(e) => {
-                    self.buf.truncate(old);
-                    tracing::error!("tlog read error after {} bytes: {e}", self.stats.bytes);
-                    self.io_error = Some(e);
-                    self.eof = true;
-                }
-            }
+            let more = read_more(
+                &mut self.src,
+                &mut self.buf,
+                CHUNK,
+                &mut self.stats.bytes,
+                &mut self.io_error,
+                "tlog ",
+            );
+            self.eof = !more;
         }
     }
 
