@@ -16,7 +16,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use mavins::daemon::forge::{frame, reboot_storm_frames, vehicle_heartbeat};
+use mavins::daemon::forge::{count_waiting, frame, send_storm_frame, vehicle_heartbeat};
 use mavins::link::frame::frames_in;
 use mavlink::dialects::ardupilotmega::{MavMessage, RAW_IMU_DATA};
 use mavlink::Message;
@@ -473,17 +473,10 @@ fn reboot_storm(ap: SocketAddr, secs: f64) -> (u64, u64) {
     let t0 = Instant::now();
     let mut buf = vec![0_u8; 65_536];
     while t0.elapsed().as_secs_f64() < secs {
-        for f in reboot_storm_frames(n) {
-            let _ = s.send_to(&f, ap);
-        }
+        send_storm_frame(&s, ap, n);
         n += 1;
         if n % 20 == 0 {
-            while let Ok(k) = s.recv(&mut buf) {
-                commands += frames_in(&buf[..k])
-                    .flatten()
-                    .filter(|f| f.msg.message_id() == 76)
-                    .count() as u64;
-            }
+            commands += count_waiting(&s, &mut buf, 76);
             std::thread::sleep(Duration::from_millis(10));
         }
     }

@@ -13,10 +13,8 @@
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
-use mavins::daemon::forge::reboot_storm_frames;
+use mavins::daemon::forge::{count_waiting, send_storm_frame};
 use mavins::daemon::{Daemon, RunOptions};
-use mavins::link::frame::frames_in;
-use mavlink::Message;
 
 fn arg(name: &str, default: f64) -> f64 {
     let args: Vec<String> = std::env::args().collect();
@@ -85,23 +83,11 @@ fn main() -> anyhow::Result<()> {
     let mut next_print = 0.0;
     println!("   t_s   rss_kB   frames_sent  statustext  command_long");
     while t0.elapsed().as_secs_f64() < secs {
-        for f in reboot_storm_frames(n) {
-            let _ = s.send_to(&f, ap);
-        }
+        send_storm_frame(&s, ap, n);
         n += 1;
         if n % 20 == 0 {
-            while let Ok(k) = s.recv(&mut buf) {
-                commands += frames_in(&buf[..k])
-                    .flatten()
-                    .filter(|f| f.msg.message_id() == 76)
-                    .count() as u64;
-            }
-            while let Ok(k) = gcs.recv(&mut buf) {
-                texts += frames_in(&buf[..k])
-                    .flatten()
-                    .filter(|f| f.msg.message_id() == 253)
-                    .count() as u64;
-            }
+            commands += count_waiting(&s, &mut buf, 76);
+            texts += count_waiting(&gcs, &mut buf, 253);
             std::thread::sleep(Duration::from_millis(10));
         }
         let el = t0.elapsed().as_secs_f64();

@@ -1,13 +1,16 @@
 //! Forged traffic for the hardening tests and the `reboot_storm` benchmark: a vehicle
 //! HEARTBEAT as ArduPilot sends it, and the reboot-storm RAW_IMU frame (`time_usec` alternating
-//! 100 s / 0, so every frame is a backward clock step the decoder takes for a reboot).
+//! 100 s / 0, so every frame is a backward clock step the decoder takes for a reboot), and the
+//! storm's sending and reply counting over UDP that both run.
+
+use std::net::{SocketAddr, UdpSocket};
 
 use mavlink::dialects::ardupilotmega::{
     MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA, RAW_IMU_DATA,
 };
-use mavlink::MavHeader;
+use mavlink::{MavHeader, Message};
 
-use crate::link::frame::encode_v2;
+use crate::link::frame::{encode_v2, frames_in};
 
 /// An ArduPilot quadrotor's HEARTBEAT.
 pub fn vehicle_heartbeat() -> MavMessage {
@@ -55,4 +58,24 @@ pub fn reboot_storm_frames(n: u64) -> Vec<Vec<u8>> {
     });
     out.push(frame(1, 1, &imu));
     out
+}
+
+/// Send frame `n` of the reboot storm from `s` to `ap` (a datagram lost is part of the storm).
+pub fn send_storm_frame(s: &UdpSocket, ap: SocketAddr, n: u64) {
+    for f in reboot_storm_frames(n) {
+        let _ = s.send_to(&f, ap);
+    }
+}
+
+/// Frames with message id `id` in the datagrams waiting on the non-blocking socket `s`, read
+/// through `buf` (until nothing more is waiting).
+pub fn count_waiting(s: &UdpSocket, buf: &mut [u8], id: u32) -> u64 {
+    let mut count = 0;
+    while let Ok(k) = s.recv(buf) {
+        count += frames_in(&buf[..k])
+            .flatten()
+            .filter(|f| f.msg.message_id() == id)
+            .count() as u64;
+    }
+    count
 }
