@@ -193,7 +193,7 @@ mod tests {
     #[test]
     fn defaults_pass() {
         assert_eq!(check(&Config::default()), Ok(()));
-        assert!(parse(super::DEFAULT_TOML).is_ok());
+        assert!(parse(crate::config::DEFAULT_TOML).is_ok());
     }
 
     #[test]
