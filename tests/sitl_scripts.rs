@@ -34,9 +34,7 @@ fn mavins_sitl() -> PathBuf {
     let path = mavins().with_file_name("mavins-sitl");
     if !path.exists() {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let release = mavins()
-            .parent()
-            .is_some_and(|d| d.ends_with("release"));
+        let release = mavins().parent().is_some_and(|d| d.ends_with("release"));
         let mut cmd = Command::new(cargo);
         cmd.args(["build", "-p", "mavins-sitl", "--bin", "mavins-sitl"]);
         if release {
@@ -54,7 +52,8 @@ fn free_udp_port() -> u16 {
 }
 
 fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mavins-sitl-scripts-{tag}-{}", std::process::id()));
+    let dir =
+        std::env::temp_dir().join(format!("mavins-sitl-scripts-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     dir
@@ -146,7 +145,10 @@ exec {}
 /// A stand-in that fails to start.
 fn fake_broken(dir: &Path) -> PathBuf {
     let path = dir.join("broken");
-    write_exe(&path, "#!/usr/bin/env bash\necho 'cannot start' >&2\nexit 3\n");
+    write_exe(
+        &path,
+        "#!/usr/bin/env bash\necho 'cannot start' >&2\nexit 3\n",
+    );
     path
 }
 
@@ -157,7 +159,11 @@ fn processes() -> HashMap<u32, (u32, u32, char)> {
         return out;
     };
     for entry in dir.flatten() {
-        let Some(pid) = entry.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+        let Some(pid) = entry
+            .file_name()
+            .to_str()
+            .and_then(|s| s.parse::<u32>().ok())
+        else {
             continue;
         };
         if let Some(info) = stat(pid) {
@@ -219,7 +225,9 @@ impl Drop for Run {
         let _ = self.child.kill();
         let _ = self.child.wait();
         for p in pids {
-            let _ = Command::new("kill").args(["-KILL", &p.to_string()]).status();
+            let _ = Command::new("kill")
+                .args(["-KILL", &p.to_string()])
+                .status();
         }
     }
 }
@@ -250,7 +258,11 @@ fn start(tag: &str, script: &str, args: &[&str], env: &[(&str, String)]) -> Run 
 impl Run {
     fn output(&self) -> String {
         let read = |n: &str| std::fs::read_to_string(self.dir.join(n)).unwrap_or_default();
-        format!("--- stdout\n{}\n--- stderr\n{}", read("stdout"), read("stderr"))
+        format!(
+            "--- stdout\n{}\n--- stderr\n{}",
+            read("stdout"),
+            read("stderr")
+        )
     }
 
     /// ODOMETRY frames on the ground-station port until `want` arrived (or the script ended, or
