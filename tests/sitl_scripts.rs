@@ -4,11 +4,12 @@
 //! (`ARDUCOPTER_BIN`, `SIM_VEHICLE`, `PX4_BIN`, `MAVINS_SITL`). A wrapper behaves like the real
 //! program where the scripts used to fail: the arducopter stand-in waits forever for a TCP
 //! connection unless SERIAL0 is given without `:wait`; the sim_vehicle.py stand-in starts its
-//! "arducopter" in a session of its own (as pexpect does) and exits at once, like MAVProxy, when
-//! `--non-interactive` is missing; the px4 stand-in needs airframe 10040 and the PX4_PARAM_*
-//! overrides. Each test checks that the script's `mavins run` streamed estimates (ODOMETRY frames
-//! on the ground-station port, and the "N estimates" of its summary), then sends SIGTERM to the
-//! script and checks that every process below it, and every process group they led, is gone.
+//! "arducopter" in a session of its own (so only a walk of the process tree finds it) and exits
+//! at once, like MAVProxy, when `--non-interactive` is missing; the px4 stand-in needs airframe
+//! 10040 and the PX4_PARAM_* overrides. Each test checks that the script's `mavins run` streamed
+//! estimates (ODOMETRY frames on the ground-station port, and the "N estimates" of its summary),
+//! then sends SIGTERM (SIGINT for one) to the script and checks that every process below it, and
+//! every process group they led, is gone.
 //! Only 127.0.0.1, ports picked free at runtime, every wait bounded.
 
 use std::collections::{HashMap, HashSet};
@@ -229,6 +230,7 @@ impl Drop for Run {
                 .args(["-KILL", &p.to_string()])
                 .status();
         }
+        let _ = std::fs::remove_dir_all(&self.dir);
     }
 }
 
@@ -332,9 +334,9 @@ fn estimates(stdout: &str) -> Option<u64> {
 }
 
 /// The script runs mavins beside its autopilot stand-in: estimates reach the ground station,
-/// SIGTERM stops the script within 10 s with status 0, mavins prints its summary, and no
-/// process of the session (by pid, and by process group) is left.
-fn check_session(mut run: Run) {
+/// `signal` (TERM or INT) stops the script within 10 s with status 0, mavins prints its summary,
+/// and no process of the session (by pid, and by process group) is left.
+fn check_session(mut run: Run, signal: &str) {
     let n = run.odometry(WANT_ODOMETRY);
     assert!(
         n >= WANT_ODOMETRY,
@@ -359,11 +361,11 @@ fn check_session(mut run: Run) {
         .filter(|&g| Some(g) != own_pgrp)
         .collect();
     let killed = Command::new("kill")
-        .args(["-TERM", &run.child.id().to_string()])
+        .args([&format!("-{signal}"), &run.child.id().to_string()])
         .status();
-    assert!(killed.is_ok_and(|s| s.success()), "cannot send SIGTERM");
+    assert!(killed.is_ok_and(|s| s.success()), "cannot send SIG{signal}");
     let code = run.wait_exit(Duration::from_secs(10));
-    assert_eq!(code, Some(0), "exit after SIGTERM\n{}", run.output());
+    assert_eq!(code, Some(0), "exit after SIG{signal}\n{}", run.output());
     let left: Vec<(u32, String)> = pids
         .iter()
         .filter(|&&p| alive(p))
@@ -395,9 +397,13 @@ fn ardupilot_bare_binary() {
         "ap-bin",
         "ardupilot-sitl.sh",
         &[],
-        &[("ARDUCOPTER_BIN", bin.display().to_string())],
+        &[
+            ("ARDUCOPTER_BIN", bin.display().to_string()),
+            ("ARDUPILOT_WORKDIR", dir.join("work").display().to_string()),
+        ],
     );
-    check_session(run);
+    check_session(run, "TERM");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -410,7 +416,8 @@ fn ardupilot_sim_vehicle() {
         &["--noisy"],
         &[("SIM_VEHICLE", sv.display().to_string())],
     );
-    check_session(run);
+    check_session(run, "TERM");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -428,9 +435,11 @@ fn px4_sih() {
             ("PX4_PARAM_CHECK_DELAY", "0".to_string()),
         ],
     );
-    check_session(run);
+    check_session(run, "TERM");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// SIGINT, what Ctrl-C sends, stops the session the same way.
 #[test]
 fn builtin_sim() {
     let run = start(
@@ -439,7 +448,22 @@ fn builtin_sim() {
         &["--scenario", "box", "--duration", "120"],
         &[("MAVINS_SITL", mavins_sitl().display().to_string())],
     );
-    check_session(run);
+    check_session(run, "INT");
+}
+
+/// The built-in session ends with the simulated flight: status 0 and mavins' summary.
+#[test]
+fn builtin_sim_ends_with_the_flight() {
+    let mut run = start(
+        "builtin-end",
+        "builtin-sim.sh",
+        &["--scenario", "box", "--duration", "3", "--speedup", "2"],
+        &[("MAVINS_SITL", mavins_sitl().display().to_string())],
+    );
+    let code = run.wait_exit(Duration::from_secs(20));
+    assert_eq!(code, Some(0), "exit status\n{}", run.output());
+    let est = estimates(&run.output());
+    assert!(est.is_some_and(|e| e > 0), "no estimates\n{}", run.output());
 }
 
 /// An autopilot that does not start: the script says so, exits non-zero, and stops mavins.
@@ -451,10 +475,17 @@ fn failed_autopilot_is_an_error() {
         "broken",
         "ardupilot-sitl.sh",
         &[],
-        &[("ARDUCOPTER_BIN", broken.display().to_string())],
+        &[
+            ("ARDUCOPTER_BIN", broken.display().to_string()),
+            ("ARDUPILOT_WORKDIR", dir.join("work").display().to_string()),
+        ],
     );
     std::thread::sleep(Duration::from_millis(1000));
     let pids = tree(run.child.id());
+    assert!(
+        pids.iter().any(|&p| comm(p) == "mavins"),
+        "mavins should run below the script"
+    );
     let code = run.wait_exit(Duration::from_secs(15));
     assert_eq!(code, Some(1), "exit status\n{}", run.output());
     let left: Vec<u32> = pids.into_iter().filter(|&p| alive(p)).collect();
@@ -464,4 +495,5 @@ fn failed_autopilot_is_an_error() {
         "no message\n{}",
         run.output()
     );
+    let _ = std::fs::remove_dir_all(&dir);
 }

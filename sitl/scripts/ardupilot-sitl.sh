@@ -20,7 +20,8 @@
 # Environment: MAVINS (daemon binary, default `mavins`), MAVINS_PORT (14551), MAVINS_GCS
 # (udpout:127.0.0.1:14550), MAVINS_ARGS (extra `mavins run` options), VEHICLE (ArduCopter),
 # HOME_LOC (CMAC: -35.363261,149.165237,584,353), INSTANCE (-I, 0), SPEEDUP (1),
-# SIM_VEHICLE (sim_vehicle.py command, default sim_vehicle.py on PATH).
+# SIM_VEHICLE (sim_vehicle.py command, default sim_vehicle.py on PATH), ARDUPILOT_WORKDIR (the bare
+# binary's working directory, default a new temporary one).
 set -euo pipefail
 
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -47,7 +48,9 @@ if [[ -n "${ARDUCOPTER_BIN:-}" ]]; then
     else
         echo "ARDUPILOT_HOME not set: starting without Tools/autotest/default_params/copter.parm" >&2
     fi
-    workdir="$(mktemp -d)"
+    # The working directory keeps eeprom.bin and the dataflash logs after the session.
+    workdir="${ARDUPILOT_WORKDIR:-$(mktemp -d)}"
+    mkdir -p "$workdir"
     # --serial0 tcp:0 (no ':wait'): arducopter starts without a ground station on tcp 5760.
     spawn arducopter 1 bash -c 'cd "$1" && shift && exec "$@"' _ "$workdir" \
         "$ARDUCOPTER_BIN" --model quad --speedup "$speedup" -I"$instance" --home "$home" \

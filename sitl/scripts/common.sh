@@ -15,6 +15,7 @@ read -ra mavins_args <<<"${MAVINS_ARGS:-}"
 pids=()      # every background child, in start order
 essential=() # the children whose exit ends the session (mavins, the autopilot)
 names=()     # names[pid] for the messages
+temp_dirs=() # removed by stop_all
 
 # descendants PID: every process below PID (by parent PID), depth first.
 descendants() {
@@ -48,6 +49,7 @@ stop_all() {
         kill -KILL "$p" 2>/dev/null || true
     done
     wait 2>/dev/null || true
+    for p in "${temp_dirs[@]}"; do rm -rf "$p"; done
 }
 
 on_exit() {

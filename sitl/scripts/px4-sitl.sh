@@ -34,7 +34,9 @@ rootfs="$build/rootfs"
 
 [[ -x "$px4_bin" ]] || { echo "no $px4_bin: build PX4 first (make px4_sitl) or set PX4_BIN" >&2; exit 1; }
 if [[ ! -d "$rootfs" ]]; then
+    # A px4 outside a build tree (PX4_BIN): run it in an empty directory, removed at the end.
     rootfs="$(mktemp -d)"
+    temp_dirs+=("$rootfs")
 fi
 
 # Parameter overrides read by PX4's POSIX startup script (rcS) at boot.
