@@ -551,7 +551,13 @@ fn forged_reboot_storm_is_bounded() {
         .and_then(|s| s.rsplit(' ').next())
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
-    assert!(reboots > 1000, "the storm forged reboots: {reboots_line}");
+    // The storm was delivered, and the timeline did not take each alternation for a reboot (a
+    // new epoch needs a run of consistent stamps): what it did count stays far below what was sent.
+    assert!(sent > 10_000, "only {sent} forged RAW_IMU sent");
+    assert!(
+        reboots < sent / 100,
+        "{reboots} reboots believed of {sent} forged frames: {reboots_line}"
+    );
 }
 
 /// Every frame of a tlog, each as its own datagram, unpaced, looping for `secs`.

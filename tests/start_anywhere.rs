@@ -88,7 +88,10 @@ const PLANE: Targets = Targets {
 const PX4: Targets = Targets {
     horiz_m: 2.0,
     att_deg: 5.0,
-    yaw_ground_deg: 5.0,
+    // A cut that leaves only PX4's landing and ground time: heading on the ground under SIH's
+    // noisy compass, bounded by EKF2's own heading error on these flights (8.4° on px4-box,
+    // 14.3° on px4-static, tests/data/README.md) rather than the 2°.
+    yaw_ground_deg: 8.0,
     coverage: 0.0,
 };
 

@@ -123,12 +123,12 @@ mod tests {
 
     #[test]
     fn every_state_has_exactly_one_block() {
-        for i in 0..N {
+        for (i, name) in NAMES.iter().enumerate() {
             let n = BLOCKS
                 .iter()
                 .filter(|&&(s, l, _, _)| (s..s + l).contains(&i))
                 .count();
-            assert_eq!(n, 1, "state {i} ({}) is in {n} blocks", NAMES[i]);
+            assert_eq!(n, 1, "state {i} ({name}) is in {n} blocks");
         }
     }
 

@@ -23,6 +23,10 @@ use std::collections::VecDeque;
 const PAIR_MIN_S: f64 = 0.8;
 /// IMU and fixes kept, µs.
 const KEEP_US: u64 = 3_000_000;
+/// At most this many IMU samples and fixes kept whatever their stamps say (3 s of a 1 kHz IMU;
+/// 20 Hz fixes): stamps crowded into a short span (a forged or broken clock) cannot grow memory.
+const MAX_IMU: usize = 3_000;
+const MAX_FIXES: usize = 60;
 /// Ground speed above which the course stands in for the heading without a compass, m/s
 /// (a fixed wing's stall speed is well above; below it wind and crab dominate).
 pub const COURSE_MIN_SPEED_MPS: f64 = 5.0;
@@ -77,10 +81,11 @@ impl MotionAligner {
             self.imu.clear();
         }
         self.imu.push_back((t_us, *gyro, *accel));
-        while self
-            .imu
-            .front()
-            .is_some_and(|&(t, _, _)| t + KEEP_US < t_us)
+        while self.imu.len() > MAX_IMU
+            || self
+                .imu
+                .front()
+                .is_some_and(|&(t, _, _)| t + KEEP_US < t_us)
         {
             self.imu.pop_front();
         }
@@ -95,10 +100,11 @@ impl MotionAligner {
             self.fixes.clear();
         }
         self.fixes.push_back((t_valid_us, *v_ned, has_vertical));
-        while self
-            .fixes
-            .front()
-            .is_some_and(|&(t, _, _)| t + KEEP_US < t_valid_us)
+        while self.fixes.len() > MAX_FIXES
+            || self
+                .fixes
+                .front()
+                .is_some_and(|&(t, _, _)| t + KEEP_US < t_valid_us)
         {
             self.fixes.pop_front();
         }
@@ -239,6 +245,19 @@ pub fn triad(
 mod tests {
     use super::*;
     use crate::ins::rotation::quat_from_euler;
+
+    #[test]
+    fn stamps_crowded_into_a_short_span_do_not_grow_memory() {
+        // A forged clock that advances 1 µs per sample: 3 s of "time" never passes.
+        let mut a = MotionAligner::new();
+        let z = Vector3::zeros();
+        for k in 0..50_000u64 {
+            a.push_imu(1_000 + k, &z, &z);
+            a.push_fix(1_000 + k, &z, true);
+        }
+        assert_eq!(a.imu.len(), MAX_IMU);
+        assert_eq!(a.fixes.len(), MAX_FIXES);
+    }
 
     #[test]
     fn triad_recovers_a_rotation_from_two_vectors() {
