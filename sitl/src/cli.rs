@@ -9,10 +9,11 @@ use nalgebra::Vector2;
 use crate::air::DragModel;
 use crate::error::SitlError;
 use crate::faults::{Faults, GpsGlitch, Reboot, SpoofRamp, TimeWindow};
+use crate::fleet::fleet_configs;
 use crate::scenario::Scenario;
 use crate::sensors::{CompassErrors, NoiseProfile};
 use crate::simulator::{SimConfig, Simulator};
-use crate::udp::UdpOptions;
+use crate::udp::{run_fleet_udp, UdpOptions};
 use crate::wind::WindConfig;
 
 #[derive(Debug, Clone, clap::Args)]
@@ -35,6 +36,10 @@ pub struct SimArgs {
     /// Stream to this address in real time (the daemon's udpin port), e.g. 127.0.0.1:14551
     #[arg(long, conflicts_with = "tlog")]
     pub udpout: Option<SocketAddr>,
+    /// Number of vehicles streamed over the one UDP socket (a swarm SITL): system ids 1..N,
+    /// seeds SEED..SEED+N-1, homes 200 m apart on a grid; each answers the commands sent to it
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..))]
+    pub vehicles: u8,
     /// Local address of the UDP socket (commands are read here)
     #[arg(long, default_value = "0.0.0.0:0")]
     pub bind: SocketAddr,
@@ -211,12 +216,26 @@ impl SimArgs {
         cfg
     }
 
+    /// The configuration of every vehicle (`--vehicles`, see [`crate::fleet`]).
+    pub fn fleet(&self) -> Result<Vec<SimConfig>, SitlError> {
+        fleet_configs(&self.config(), usize::from(self.vehicles))
+    }
+
     /// Run in the mode chosen (`--udpout` or `--tlog`) and say what was done.
     pub fn run(&self) -> Result<String, SitlError> {
-        let mut sim = Simulator::new(self.config())?;
-        match (self.udpout, &self.tlog) {
-            (Some(target), None) => {
-                let s = sim.run_udp(&UdpOptions {
+        if self.vehicles > 1 && self.tlog.is_some() {
+            return Err(SitlError::Config(
+                "--vehicles is for --udpout (a tlog holds one vehicle)".into(),
+            ));
+        }
+        let mut sims = self
+            .fleet()?
+            .into_iter()
+            .map(Simulator::new)
+            .collect::<Result<Vec<_>, _>>()?;
+        match (self.udpout, &self.tlog, sims.first_mut()) {
+            (Some(target), None, _) => {
+                let s = run_fleet_udp(&mut sims, &UdpOptions {
                     target,
                     bind: self.bind,
                     speedup: self.speedup,
@@ -227,7 +246,7 @@ impl SimArgs {
                     s.frames_sent, s.frames_refused, s.frames_received, s.sim_time_s
                 ))
             }
-            (None, Some(path)) => {
+            (None, Some(path), Some(sim)) => {
                 let s = sim.write_tlog(path)?;
                 Ok(format!(
                     "wrote {} frames ({} bytes) to {}",

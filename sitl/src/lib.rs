@@ -7,7 +7,8 @@
 //! `error_model` (per-axis deterministic + stochastic errors) → `sensors` (IMU, GPS, baro, mag,
 //! pitot, attitude report; `atmosphere`, `magfield`) with `faults` injected into GPS.
 //! `messages` turns readings into MAVLink, `streams` schedules them and answers
-//! SET_MESSAGE_INTERVAL, `simulator` ties it together, `tlog` and `udp` are the two ways out.
+//! SET_MESSAGE_INTERVAL, `simulator` ties it together, `tlog` and `udp` are the two ways out;
+//! `fleet` derives several vehicles (system ids, seeds, homes) for one UDP stream.
 //!
 //! ```no_run
 //! use mavins_sitl::{NoiseProfile, Scenario, SimConfig, Simulator};
@@ -26,6 +27,7 @@ pub mod cli;
 pub mod error;
 pub mod error_model;
 pub mod faults;
+pub mod fleet;
 pub mod geo;
 pub mod magfield;
 pub mod messages;
@@ -44,6 +46,7 @@ pub use air::{AirModel, DragModel};
 pub use error::SitlError;
 pub use error_model::{Deterministic, ErrorModel, Stochastic, Triad};
 pub use faults::{Faults, GpsGlitch, SpoofRamp, TimeWindow};
+pub use fleet::fleet_configs;
 pub use magfield::MagneticField;
 pub use scenario::{Scenario, Vehicle, GROUND_ALIGN_S};
 pub use sensors::{CompassErrors, NoiseProfile, SensorModels};

@@ -1,6 +1,7 @@
 //! Real-time mode: stream the vehicle over UDP to a target address (like ArduPilot's
 //! `--out udp:HOST:PORT`) and take commands arriving on the same socket. Sim time advances with
-//! the wall clock times `speedup`.
+//! the wall clock times `speedup`. Several vehicles ([`crate::fleet`]) share one socket
+//! ([`run_fleet_udp`]).
 
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
@@ -48,35 +49,46 @@ const MAX_DATAGRAMS_PER_PASS: usize = 256;
 impl Simulator {
     /// Stream until the configured duration has elapsed in sim time or `stop` is set.
     pub fn run_udp(&mut self, opts: &UdpOptions) -> Result<UdpSummary, SitlError> {
-        if !(opts.speedup.is_finite() && opts.speedup > 0.0) {
-            return Err(SitlError::Config(format!(
-                "speedup must be > 0, got {}",
-                opts.speedup
-            )));
+        run_fleet_udp(std::slice::from_mut(self), opts)
+    }
+}
+
+/// Stream several vehicles (distinct system ids, see [`crate::fleet`]) over one socket until
+/// each has flown its duration or `stop` is set; every command received is offered to every
+/// vehicle, and each answers only what is addressed to its own system id (or broadcast).
+pub fn run_fleet_udp(sims: &mut [Simulator], opts: &UdpOptions) -> Result<UdpSummary, SitlError> {
+    if !(opts.speedup.is_finite() && opts.speedup > 0.0) {
+        return Err(SitlError::Config(format!(
+            "speedup must be > 0, got {}",
+            opts.speedup
+        )));
+    }
+    let socket = UdpSocket::bind(opts.bind)?;
+    socket.set_nonblocking(true)?;
+    info!(local = %socket.local_addr()?, target = %opts.target, speedup = opts.speedup, vehicles = sims.len(), "streaming over UDP");
+    let wall_now_us = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_micros() as u64)
+        .unwrap_or(0);
+    let t0: Vec<f64> = sims.iter().map(Simulator::time_s).collect();
+    for (sim, t) in sims.iter_mut().zip(&t0) {
+        sim.set_unix_epoch_us(wall_now_us.saturating_sub((t * 1e6) as u64));
+    }
+    let start = Instant::now();
+    let mut summary = UdpSummary::default();
+    let mut buf = [0u8; 2048];
+    loop {
+        if opts
+            .stop
+            .as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed))
+        {
+            info!("stop requested");
+            break;
         }
-        let socket = UdpSocket::bind(opts.bind)?;
-        socket.set_nonblocking(true)?;
-        info!(local = %socket.local_addr()?, target = %opts.target, speedup = opts.speedup, "streaming over UDP");
-        let t0 = self.time_s();
-        let wall_now_us = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map(|d| d.as_micros() as u64)
-            .unwrap_or(0);
-        self.set_unix_epoch_us(wall_now_us.saturating_sub((t0 * 1e6) as u64));
-        let start = Instant::now();
-        let mut summary = UdpSummary::default();
-        let mut buf = [0u8; 2048];
-        loop {
-            if opts
-                .stop
-                .as_ref()
-                .is_some_and(|s| s.load(Ordering::Relaxed))
-            {
-                info!("stop requested");
-                break;
-            }
-            let target_t = t0 + start.elapsed().as_secs_f64() * opts.speedup;
-            for (_, header, msg) in self.step_until(target_t) {
+        let elapsed = start.elapsed().as_secs_f64() * opts.speedup;
+        for (sim, t) in sims.iter_mut().zip(&t0) {
+            for (_, header, msg) in sim.step_until(t + elapsed) {
                 let frame = encode_frame(header, &msg)?;
                 match socket.send_to(&frame, opts.target) {
                     Ok(_) => summary.frames_sent += 1,
@@ -87,43 +99,49 @@ impl Simulator {
                     Err(e) => return Err(e.into()),
                 }
             }
-            summary.frames_received += self.drain_commands(&socket, &mut buf)?;
-            if self.finished() {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(1));
         }
-        summary.sim_time_s = self.time_s();
-        info!(?summary, "UDP run finished");
-        Ok(summary)
+        summary.frames_received += drain_commands(sims, &socket, &mut buf)?;
+        if sims.iter().all(Simulator::finished) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(1));
     }
+    summary.sim_time_s = sims.iter().map(Simulator::time_s).fold(0.0, f64::max);
+    info!(?summary, "UDP run finished");
+    Ok(summary)
+}
 
-    /// Read every datagram waiting on the socket and hand its frames to `handle_message`.
-    fn drain_commands(&mut self, socket: &UdpSocket, buf: &mut [u8]) -> Result<u64, SitlError> {
-        let mut received = 0;
-        for _ in 0..MAX_DATAGRAMS_PER_PASS {
-            let n = match socket.recv_from(buf) {
-                Ok((n, from)) => {
-                    debug!(%from, bytes = n, "datagram");
-                    n
-                }
-                Err(e) if e.kind() == ErrorKind::WouldBlock => return Ok(received),
-                // A previous send bounced (Linux reports it on the next call): not fatal.
-                Err(e) if e.kind() == ErrorKind::ConnectionRefused => continue,
-                Err(e) => return Err(e.into()),
-            };
-            let mut reader = MavlinkReader::new(&buf[..n]);
-            for _ in 0..MAX_FRAMES_PER_DATAGRAM {
-                match reader.read_any_message::<MavMessage>() {
-                    Ok((header, msg)) => {
-                        received += 1;
-                        self.handle_message(&header, &msg);
+/// Read every datagram waiting on the socket and offer its frames to every vehicle.
+fn drain_commands(
+    sims: &mut [Simulator],
+    socket: &UdpSocket,
+    buf: &mut [u8],
+) -> Result<u64, SitlError> {
+    let mut received = 0;
+    for _ in 0..MAX_DATAGRAMS_PER_PASS {
+        let n = match socket.recv_from(buf) {
+            Ok((n, from)) => {
+                debug!(%from, bytes = n, "datagram");
+                n
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => return Ok(received),
+            // A previous send bounced (Linux reports it on the next call): not fatal.
+            Err(e) if e.kind() == ErrorKind::ConnectionRefused => continue,
+            Err(e) => return Err(e.into()),
+        };
+        let mut reader = MavlinkReader::new(&buf[..n]);
+        for _ in 0..MAX_FRAMES_PER_DATAGRAM {
+            match reader.read_any_message::<MavMessage>() {
+                Ok((header, msg)) => {
+                    received += 1;
+                    for sim in sims.iter_mut() {
+                        sim.handle_message(&header, &msg);
                     }
-                    Err(MessageReadError::Io(_)) => break,
-                    Err(MessageReadError::Parse(e)) => warn!("ignoring undecodable frame: {e}"),
                 }
+                Err(MessageReadError::Io(_)) => break,
+                Err(MessageReadError::Parse(e)) => warn!("ignoring undecodable frame: {e}"),
             }
         }
-        Ok(received)
     }
+    Ok(received)
 }
