@@ -566,6 +566,7 @@ fn library_run_binds_port_zero_and_publishes_estimates() {
             ],
             record: None,
             signing_key: None,
+            more_autopilots: Vec::new(),
         };
         let daemon = mavins::daemon::Daemon::bind(mavins::config::Config::default(), opts)
             .await
@@ -742,6 +743,7 @@ fn serial_link_through_a_pty() {
             gcs: vec![],
             record: None,
             signing_key: None,
+            more_autopilots: Vec::new(),
         };
         let daemon = mavins::daemon::Daemon::bind(mavins::config::Config::default(), opts)
             .await

@@ -59,6 +59,7 @@ fn main() -> anyhow::Result<()> {
                 gcs: vec![format!("udpout:{gcs_addr}").parse()?],
                 record: None,
                 signing_key: None,
+                more_autopilots: Vec::new(),
             },
         )
         .await?;

@@ -9,9 +9,10 @@ use std::path::PathBuf;
 pub struct Args {
     /// The autopilot link: udpin:HOST:PORT, udpout:HOST:PORT, tcpin:HOST:PORT, tcpout:HOST:PORT or
     /// serial:PORT:BAUD. Default: beside sim_vehicle.py (MAVProxy --out udp:127.0.0.1:14551);
-    /// PX4 SITL: udpin:0.0.0.0:14540.
+    /// PX4 SITL: udpin:0.0.0.0:14540. Repeatable: every vehicle (system id) on every autopilot
+    /// link is estimated, each with its own output stream (up to `[daemon] max_vehicles`).
     #[arg(long, default_value = "udpin:0.0.0.0:14551")]
-    pub autopilot: Endpoint,
+    pub autopilot: Vec<Endpoint>,
     /// A ground station to stream the estimates to (repeatable).
     #[arg(long, default_value = "udpout:127.0.0.1:14550")]
     pub gcs: Vec<Endpoint>,
@@ -56,8 +57,13 @@ async fn stop_signal() {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let cfg = super::replay::load_config(a.config.as_deref(), a.filter)?;
+    let mut autopilots = a.autopilot.into_iter();
+    let autopilot = autopilots
+        .next()
+        .context("at least one --autopilot link is needed")?;
     let opts = RunOptions {
-        autopilot: a.autopilot,
+        autopilot,
+        more_autopilots: autopilots.collect(),
         gcs: a.gcs,
         record: a.record,
         signing_key: a.signing_key,

@@ -54,6 +54,15 @@ pub struct DaemonConfig {
     pub max_decode_hz: f64,
     /// Streams are asked for again after an autopilot reboot at most this often, s.
     pub reboot_restream_s: f64,
+    /// Vehicles (autopilot system ids, on any `--autopilot` link) estimated at once, each with its
+    /// own estimator and output stream. 64: a large SITL swarm (ArduPilot's swarm examples fly
+    /// tens), while forged system ids can hold at most this many estimators (~1 MB each, see
+    /// docs/daemon.md); a newcomer takes a lost vehicle's place only, never a live one's.
+    pub max_vehicles: u32,
+    /// A vehicle lost (no HEARTBEAT) this long is dropped and its memory freed, s. 60: twenty
+    /// `autopilot_timeout_s`; an autopilot reboot (a few s, tests/restart_in_flight.rs) or a radio
+    /// fade keeps its estimator.
+    pub vehicle_drop_s: f64,
     /// MAVLink 2 signing key file per link, in order: the autopilot link, then each `--gcs`
     /// ("" = unsigned). A link with a key signs what it sends and accepts only validly signed
     /// frames. 32 raw bytes or 64 hex digits; `--signing-key` sets the autopilot link's.
@@ -84,6 +93,8 @@ impl Default for DaemonConfig {
             tcp_max_clients: 8,
             max_decode_hz: 20_000.0,
             reboot_restream_s: 10.0,
+            max_vehicles: 64,
+            vehicle_drop_s: 60.0,
             signing_key_files: Vec::new(),
         }
     }

@@ -256,6 +256,33 @@ impl LinkTx {
         }
     }
 
+    /// Send to one source of this link: a udpin sender, a tcpin client (fixed links: their peer).
+    /// One link may carry several vehicles, each answered at its own source.
+    pub fn send_to(&self, frame: &[u8], source: Source) -> SendOutcome {
+        match (self, source) {
+            (LinkTx::Udp { socket, .. }, Source::Addr(to)) => match socket.try_send_to(frame, to) {
+                Ok(_) => SendOutcome::Sent,
+                Err(e) => {
+                    tracing::debug!("send to {to} failed: {e}");
+                    SendOutcome::Dropped
+                }
+            },
+            (LinkTx::Clients(clients), Source::Client(id)) => {
+                let Ok(c) = clients.lock() else {
+                    return SendOutcome::NoPeer;
+                };
+                match c.by_id.get(&id) {
+                    None => SendOutcome::NoPeer,
+                    Some(client) => match client.tx.try_send(frame.to_vec()) {
+                        Ok(()) => SendOutcome::Sent,
+                        Err(_) => SendOutcome::Dropped,
+                    },
+                }
+            }
+            _ => self.send(frame),
+        }
+    }
+
     pub fn send(&self, frame: &[u8]) -> SendOutcome {
         match self {
             LinkTx::Clients(clients) => {

@@ -3,12 +3,15 @@
 //!
 //! - [`connection`]: connection strings (`udpin:`, `udpout:`, `tcpin:`, `tcpout:`, `serial:`) and
 //!   their transports; [`framing`]: frames out of datagrams and byte streams.
-//! - [`session`]: the receive → [`crate::pipeline::Pipeline`] → [`crate::output::OutputStream`] →
-//!   send loop (the same pipeline and output schedule as replay), HEARTBEAT at 1 Hz on the wall
-//!   clock, autopilot liveness, the periodic status line.
+//! - [`session`]: the links, the receive → dispatch → send loop, the periodic status line.
+//!   Every vehicle (autopilot system id, on any `--autopilot` link) admitted by [`select`] is a
+//!   [`vehicle`]: its own [`crate::pipeline::Pipeline`] → [`crate::output::OutputStream`] (the
+//!   same pipeline and output schedule as replay), HEARTBEAT at 1 Hz, stream requests and
+//!   liveness, everything sent from its system id; [`fleet`] is their registry (bounded by
+//!   `max_vehicles`, lost ones dropped after `vehicle_drop_s`).
 //! - [`streams`]: SET_MESSAGE_INTERVAL requests, their COMMAND_ACKs, the rates actually received.
-//! - [`select`]: which autopilot is listened to (locked after HEARTBEATs *and* IMU traffic, only
-//!   from its source, re-selected when lost); [`limits`]: the wall-clock bounds (STATUSTEXT
+//! - [`select`]: which autopilots are listened to (each locked after HEARTBEATs *and* IMU
+//!   traffic, only from its source; a lost one's place taken when the fleet is full); [`limits`]: the wall-clock bounds (STATUSTEXT
 //!   budget, per-source decode limit, event ring); [`log_limit`]: per-statement log line budget;
 //!   [`forge`]: forged traffic (reboot storm) for the hardening tests and benchmark.
 //! - [`record`]: `--record` tlog of every frame in and out; [`summary`]: the end-of-session report;
@@ -24,6 +27,7 @@
 //! [`SessionSummary`]. [`run`] does both.
 
 pub mod connection;
+mod fleet;
 pub mod forge;
 pub mod framing;
 pub mod latency;
@@ -34,21 +38,26 @@ pub mod select;
 mod session;
 pub mod streams;
 pub mod summary;
+mod vehicle;
 
 use std::future::Future;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use tokio::sync::{mpsc, watch};
+use tokio::sync::{broadcast, mpsc, watch};
 
 pub use crate::config::DaemonConfig;
 pub use connection::{ConnectionError, Endpoint};
-pub use summary::SessionSummary;
+pub use summary::{SessionSummary, VehicleSummary};
 
 use crate::config::Config;
 use crate::estimate::Estimate;
 use crate::filter::Severity;
+
+/// Estimates queued per [`Daemon::fleet_estimates`] receiver (a few seconds of 10 vehicles at
+/// 50 Hz, sped up 4×); a slower receiver skips the oldest and is told how many.
+const FLEET_ESTIMATES_QUEUE: usize = 4096;
 
 /// Received chunks queued between the link readers and the session before readers wait
 /// (a flood is slowed at the socket, where the kernel drops what does not fit).
@@ -58,6 +67,8 @@ const INBOUND_QUEUE: usize = 4096;
 #[derive(Debug, Clone)]
 pub struct RunOptions {
     pub autopilot: Endpoint,
+    /// More autopilot links (`--autopilot` repeated): every vehicle on any of them is estimated.
+    pub more_autopilots: Vec<Endpoint>,
     /// Ground stations; each gets the whole output stream.
     pub gcs: Vec<Endpoint>,
     /// Write every frame in and out to this tlog.
@@ -100,6 +111,8 @@ impl DaemonEvent {
 pub struct LocalAddrs {
     /// The autopilot link's local address (UDP, TCP listener), `None` for serial/tcpout.
     pub autopilot: Option<SocketAddr>,
+    /// The further autopilot links'.
+    pub more_autopilots: Vec<Option<SocketAddr>>,
     pub gcs: Vec<Option<SocketAddr>>,
 }
 
@@ -113,11 +126,12 @@ pub struct Daemon {
 impl Daemon {
     /// Open every link and the recording. Must be called inside a tokio runtime.
     pub async fn bind(cfg: Config, opts: RunOptions) -> Result<Self, DaemonError> {
-        let n_links = 1 + opts.gcs.len();
+        let n_autopilot = 1 + opts.more_autopilots.len();
+        let n_links = n_autopilot + opts.gcs.len();
         let files = &cfg.daemon.signing_key_files;
         if files.len() > n_links {
             return Err(DaemonError::Options(format!(
-                "[daemon] signing_key_files names {} keys for {n_links} links (the autopilot, then each --gcs)",
+                "[daemon] signing_key_files names {} keys for {n_links} links (each --autopilot, then each --gcs)",
                 files.len()
             )));
         }
@@ -148,13 +162,14 @@ impl Daemon {
         let (tx, rx) = mpsc::channel(INBOUND_QUEUE);
         let mut links = Vec::with_capacity(n_links);
         for (i, ep) in std::iter::once(&opts.autopilot)
+            .chain(&opts.more_autopilots)
             .chain(&opts.gcs)
             .enumerate()
         {
             let link = connection::open(ep, i, tx.clone(), tcp).await?;
             tracing::info!(
                 "{} {ep}{}",
-                if i == 0 {
+                if i < n_autopilot {
                     "autopilot"
                 } else {
                     "ground station"
@@ -178,11 +193,15 @@ impl Daemon {
         };
         let addrs = LocalAddrs {
             autopilot: links[0].local_addr,
-            gcs: links[1..].iter().map(|l| l.local_addr).collect(),
+            more_autopilots: links[1..n_autopilot]
+                .iter()
+                .map(|l| l.local_addr)
+                .collect(),
+            gcs: links[n_autopilot..].iter().map(|l| l.local_addr).collect(),
         };
         let (est_tx, est_rx) = watch::channel(None);
         Ok(Self {
-            session: session::Session::new(cfg, links, signing, rx, record, est_tx),
+            session: session::Session::new(cfg, links, n_autopilot, signing, rx, record, est_tx),
             addrs,
             estimates: est_rx,
         })
@@ -192,9 +211,23 @@ impl Daemon {
         &self.addrs
     }
 
-    /// The latest estimate on the output schedule (`None` until the estimator has aligned).
+    /// The latest estimate on the output schedule (`None` until the estimator has aligned) of
+    /// the primary vehicle (the first admitted still estimated).
     pub fn estimates(&self) -> watch::Receiver<Option<Estimate>> {
         self.estimates.clone()
+    }
+
+    /// Every vehicle's estimates as (system id, estimate), in order (for scoring several
+    /// vehicles; nothing is queued unless this was called).
+    pub fn fleet_estimates(&mut self) -> broadcast::Receiver<(u8, Estimate)> {
+        match &self.session.fleet_estimates {
+            Some(tx) => tx.subscribe(),
+            None => {
+                let (tx, rx) = broadcast::channel(FLEET_ESTIMATES_QUEUE);
+                self.session.fleet_estimates = Some(tx);
+                rx
+            }
+        }
     }
 
     /// Run until `shutdown` resolves; flushes the recording and returns the summary.

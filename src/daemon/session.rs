@@ -1,31 +1,33 @@
-//! The live loop: bytes in → frames → [`Pipeline`] → [`OutputStream`] → every ground station;
-//! plus the daemon's own wall-clock duties (HEARTBEAT, stream requests, autopilot liveness,
-//! status line, recording). Replay drives the same `Pipeline` and `OutputStream` the same way
-//! (`crate::replay`), so a recording of a session replays to the same estimate messages.
+//! The live loop: bytes in → frames → the admitted vehicle's [`super::vehicle::Vehicle`]
+//! (its `Pipeline` → `OutputStream`) → every ground station, sent from that vehicle's system id;
+//! plus the daemon's own wall-clock duties (each vehicle's HEARTBEAT, stream requests and
+//! liveness, dropping lost vehicles, status line, recording). Replay drives the same `Pipeline`
+//! and `OutputStream` the same way (`crate::replay`), so a recording of a one-vehicle session
+//! replays to the same estimate messages.
 
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::ardupilotmega::{MavMessage, MavSeverity};
 use mavlink::{MavHeader, Message};
-use tokio::sync::{mpsc, watch};
+use tokio::sync::{broadcast, mpsc, watch};
 
 use super::connection::{Inbound, Link, SendOutcome, Source};
+use super::fleet::Fleet;
 use super::framing::{Framer, FramingStats};
 use super::latency::LatencyHistogram;
 use super::limits::{DecodeLimiter, EventRing, TextBudget};
 use super::record::Recorder;
-use super::select::{Held, Selector, Verdict};
-use super::streams::StreamRequester;
+use super::select::{Held, Locked, Selector, Verdict};
 use super::summary::{MessageCounts, SessionSummary};
+use super::vehicle::{Dest, Outbox};
 use super::DaemonEvent;
 use crate::config::Config;
-use crate::estimate::{Estimate, Health};
+use crate::estimate::Estimate;
 use crate::filter::Severity;
 use crate::link::signing::{Signer, Verifier};
 use crate::link::{encode, frame};
-use crate::output::{is_own_message, mav_severity, OutputStream};
-use crate::pipeline::{Emitted, Pipeline};
+use crate::output::{is_own_message, mav_severity};
 
 /// Signing of one link: outgoing frames signed, incoming ones verified.
 pub(super) struct LinkSigning {
@@ -37,17 +39,6 @@ pub(super) struct LinkSigning {
 const TICK: Duration = Duration::from_millis(50);
 /// Our STATUSTEXT ids for multi-chunk daemon texts start here, apart from the OutputStream's.
 const DAEMON_TEXT_ID0: u16 = 0x8000;
-
-/// Where a message goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Dest {
-    /// The estimate stream and daemon texts: ground stations (and the autopilot if configured).
-    Outputs,
-    /// Commands for the autopilot.
-    Autopilot,
-    /// HEARTBEAT: every link.
-    All,
-}
 
 /// Frame counts per message id (names resolved at the end).
 #[derive(Default)]
@@ -74,18 +65,11 @@ impl Counts {
     }
 }
 
-/// Autopilot liveness on the wall clock.
-struct Liveness {
-    last_heartbeat: Option<Instant>,
-    lost_since: Option<Instant>,
-    losses: u64,
-    reboots_seen: u64,
-}
-
 pub(super) struct Session {
     cfg: Config,
-    /// Link 0 is the autopilot, then the ground stations in order.
+    /// The autopilot links first (`n_autopilot` of them), then the ground stations in order.
     links: Vec<Link>,
+    n_autopilot: usize,
     framers: Vec<Framer>,
     /// tcpin clients' framers (a stream each), by (link, client).
     client_framers: HashMap<(usize, u64), Framer>,
@@ -99,24 +83,20 @@ pub(super) struct Session {
     identity_clashes: u64,
     /// Our own frames echoed back (our identity and one of our message ids), dropped.
     own_echoes: u64,
-    /// A stream restart after a reboot waits until this instant (rate limit).
-    next_restream: Instant,
-    restream_pending: bool,
-    /// Estimator restarts after a non-finite estimate, and the estimates withheld before them.
-    non_finite_restarts: u64,
-    withheld_before: u64,
     /// GCS udpin links: the peer last named (to log a change once).
     gcs_peers: Vec<Option<Source>>,
     inbound: mpsc::Receiver<Inbound>,
-    pipeline: Pipeline,
-    outputs: OutputStream,
-    streams: StreamRequester,
+    /// The vehicles estimated, by system id.
+    fleet: Fleet,
+    /// The primary vehicle whose origin is the reply peer of its link (`send` without a source).
+    peer_of: Option<(u8, Option<super::select::Origin>)>,
+    outbox: Outbox,
     record: Option<Recorder>,
+    /// The primary vehicle's latest estimate.
     estimates: watch::Sender<Option<Estimate>>,
-    live: Liveness,
-    sequence: u8,
+    /// Every vehicle's estimates, when someone asked for them ([`super::Daemon::fleet_estimates`]).
+    pub(super) fleet_estimates: Option<broadcast::Sender<(u8, Estimate)>>,
     frame_buf: Vec<u8>,
-    msgs: Vec<MavMessage>,
     all_events: EventRing,
     text_id: u16,
     rx_counts: Counts,
@@ -126,7 +106,6 @@ pub(super) struct Session {
     estimates_out: u64,
     latency: LatencyHistogram,
     started: Instant,
-    next_heartbeat: Instant,
     next_status: Instant,
     status_window: (Instant, u64, u64, u64),
 }
@@ -137,7 +116,7 @@ fn unix_us() -> u64 {
         .map_or(0, |d| d.as_micros() as u64)
 }
 
-fn period(hz: f64) -> Duration {
+pub(super) fn period(hz: f64) -> Duration {
     if hz > 0.0 && hz.is_finite() {
         Duration::from_secs_f64(1.0 / hz)
     } else {
@@ -149,6 +128,7 @@ impl Session {
     pub(super) fn new(
         cfg: Config,
         links: Vec<Link>,
+        n_autopilot: usize,
         signing: Vec<Option<LinkSigning>>,
         inbound: mpsc::Receiver<Inbound>,
         record: Option<Recorder>,
@@ -161,16 +141,15 @@ impl Session {
             d.lock_imu_frames,
             Duration::from_secs_f64(d.autopilot_timeout_s.clamp(0.1, 3600.0)),
             cfg.decode.system_id.map(|s| (s, cfg.decode.component_id)),
+            d.max_vehicles as usize,
         );
         let limiter = DecodeLimiter::new(d.max_decode_hz, now);
         let gcs_peers = vec![None; links.len()];
-        let pipeline = Pipeline::new(&cfg, OutputStream::pipeline_rate_hz(&cfg.output));
-        let outputs = OutputStream::new(&cfg.output).without_heartbeat();
-        let streams = StreamRequester::new(&cfg.daemon, now);
         let framers = links.iter().map(|_| Framer::default()).collect();
         let status = period(1.0 / cfg.daemon.status_interval_s.max(0.0));
         Self {
             links,
+            n_autopilot,
             framers,
             client_framers: HashMap::new(),
             closed_framing: FramingStats::default(),
@@ -180,26 +159,15 @@ impl Session {
             texts: TextBudget::new(now),
             identity_clashes: 0,
             own_echoes: 0,
-            next_restream: now,
-            restream_pending: false,
             gcs_peers,
-            non_finite_restarts: 0,
-            withheld_before: 0,
             inbound,
-            pipeline,
-            outputs,
-            streams,
+            fleet: Fleet::default(),
+            peer_of: None,
+            outbox: Outbox::default(),
             record,
             estimates,
-            live: Liveness {
-                last_heartbeat: None,
-                lost_since: None,
-                losses: 0,
-                reboots_seen: 0,
-            },
-            sequence: 0,
+            fleet_estimates: None,
             frame_buf: Vec::with_capacity(frame::MAX_FRAME_LEN),
-            msgs: Vec::with_capacity(16),
             all_events: EventRing::default(),
             text_id: DAEMON_TEXT_ID0,
             rx_counts: Counts::default(),
@@ -209,7 +177,6 @@ impl Session {
             estimates_out: 0,
             latency: LatencyHistogram::default(),
             started: now,
-            next_heartbeat: now,
             next_status: now + status,
             status_window: (now, 0, 0, 0),
             cfg,
@@ -305,10 +272,10 @@ impl Session {
         }
         let now = Instant::now();
         // Our own identity: our echo is dropped; anyone else using it is reported.
-        let our_system = self.selector.locked().map(|l| u32::from(l.system));
-        if header.component_id == self.cfg.output.component_id
-            && our_system.is_none_or(|s| s == header.system_id)
-        {
+        let one_of_ours = !self.selector.any_locked()
+            || u8::try_from(header.system_id)
+                .is_ok_and(|s| self.selector.locked_system(s).is_some());
+        if header.component_id == self.cfg.output.component_id && one_of_ours {
             if is_own_message(id) {
                 self.own_echoes += 1;
                 return;
@@ -328,7 +295,7 @@ impl Session {
         {
             return;
         }
-        if link > 0
+        if link >= self.n_autopilot
             && self.links[link].endpoint.is_datagram()
             && self.gcs_peers[link] != Some(source)
         {
@@ -339,46 +306,52 @@ impl Session {
             self.gcs_peers[link] = Some(source);
             self.links[link].tx.set_peer(source);
         }
-        let before = self.selector.locked();
         match self
             .selector
             .observe((link, source), rx_us, header, msg, now)
         {
             Verdict::Hold => {}
-            Verdict::Forward => {
-                let after = self.selector.locked();
-                if after.map(|l| l.origin) != before.map(|l| l.origin) {
-                    self.peer_changed();
+            Verdict::Forward(system) => {
+                if self.fleet.get(system).is_none() {
+                    // A pinned system (`[decode] system_id`), heard for the first time.
+                    self.fleet.admit(&self.cfg, system, now);
                 }
-                self.feed(link, rx_us, header, msg);
+                self.feed(system, link, rx_us, header, msg);
             }
-            Verdict::Lock { frames, previous } => self.on_lock(frames, previous),
+            Verdict::Lock {
+                locked,
+                frames,
+                previous,
+            } => self.on_lock(locked, frames, previous),
         }
     }
 
-    /// The locked autopilot's source is named as the reply peer of its link.
+    /// The primary vehicle's source is named as the reply peer of its link (for anything sent
+    /// on that link without a source); every vehicle's own frames go to its own source.
     fn peer_changed(&mut self) {
-        if let Some((link, source)) = self.selector.locked().and_then(|l| l.origin) {
-            if link == 0 {
-                self.links[0].tx.set_peer(source);
-                tracing::info!("autopilot link: replies go to {source:?}");
+        let primary = self.fleet.primary();
+        let origin = primary
+            .and_then(|s| self.selector.locked_system(s))
+            .and_then(|l| l.origin);
+        if primary.map(|p| (p, origin)) == self.peer_of {
+            return;
+        }
+        self.peer_of = primary.map(|p| (p, origin));
+        if let Some((link, source)) = origin {
+            if link < self.n_autopilot {
+                self.links[link].tx.set_peer(source);
+                tracing::info!("autopilot link {link}: replies go to {source:?}");
             }
         }
     }
 
-    /// A new autopilot is locked: a fresh pipeline, fed its held frames.
-    fn on_lock(&mut self, frames: Vec<Held>, previous: Option<super::select::Locked>) {
-        let Some(l) = self.selector.locked() else {
-            return;
-        };
+    /// A new autopilot is locked: a fresh vehicle, fed its held frames.
+    fn on_lock(&mut self, l: Locked, frames: Vec<Held>, previous: Option<Locked>) {
         let now = Instant::now();
-        self.pipeline = Pipeline::new(&self.cfg, OutputStream::pipeline_rate_hz(&self.cfg.output));
-        self.outputs = OutputStream::new(&self.cfg.output).without_heartbeat();
-        self.streams = StreamRequester::new(&self.cfg.daemon, now);
-        self.live.last_heartbeat = None;
-        self.live.lost_since = None;
-        self.live.reboots_seen = 0;
-        self.peer_changed();
+        if let Some(p) = previous {
+            self.fleet.remove(p.system);
+        }
+        self.fleet.admit(&self.cfg, l.system, now);
         let who = format!("{}/{}", l.system, l.component.unwrap_or(0));
         let text = match previous {
             None => format!("autopilot {who} locked"),
@@ -388,196 +361,90 @@ impl Session {
                 p.component.unwrap_or(0)
             ),
         };
-        self.daemon_events(vec![DaemonEvent::new(
-            if previous.is_some() {
-                Severity::Warning
-            } else {
-                Severity::Notice
-            },
-            text,
-        )]);
-        for h in frames {
-            self.feed(h.link, h.rx_us, &h.header, &h.msg);
-        }
-    }
-
-    /// One frame of the locked system through the pipeline, and the daemon's reactions.
-    fn feed(&mut self, link: usize, rx_us: u64, header: &MavHeader, msg: &MavMessage) {
-        let id = msg.message_id();
-        let known_before = self
-            .pipeline
-            .decoder()
-            .autopilot()
-            .and_then(|a| a.kind)
-            .is_some();
-        // Every received frame goes through the pipeline, in order, as replay of the recording does.
-        self.msgs.clear();
-        let mut events = Vec::new();
-        let (outputs, msgs, estimates, count) = (
-            &mut self.outputs,
-            &mut self.msgs,
-            &self.estimates,
-            &mut self.estimates_out,
-        );
-        self.pipeline.push(rx_us, header, msg, &mut |em| match em {
-            Emitted::Sample(_) => {}
-            Emitted::Event(ev) => events.push(DaemonEvent::new(ev.severity, ev.text.clone())),
-            Emitted::Estimate(est) => {
-                let before = outputs.non_finite;
-                outputs.on_estimate(est, msgs);
-                if outputs.non_finite == before {
-                    *count += 1;
-                    estimates.send_replace(Some(est.clone()));
-                }
-            }
-        });
-        let out = std::mem::take(&mut self.msgs);
-        for m in &out {
-            self.send(m, Dest::Outputs);
-        }
-        self.msgs = out;
-        for ev in events {
-            self.announce(ev, "estimator: ");
-        }
-        if self.outputs.non_finite > 0 {
-            self.restart_estimator();
-            return;
-        }
-
-        let Some(ap) = self.pipeline.decoder().autopilot() else {
-            return;
-        };
-        let from_ap_system = header.system_id == u32::from(ap.system_id);
-        if link == 0 && from_ap_system && header.component_id == ap.component_id {
-            self.streams
-                .on_message(id, self.pipeline.decoder().latest_us());
-            match msg {
-                MavMessage::HEARTBEAT(_) if ap.kind.is_some() => {
-                    self.on_autopilot_heartbeat(known_before)
-                }
-                MavMessage::COMMAND_ACK(ack) => {
-                    let mut ev = Vec::new();
-                    self.streams.on_ack(ack, &mut ev);
-                    self.daemon_events(ev);
-                }
-                _ => {}
-            }
-        }
-        let reboots = self.pipeline.decoder().stats().reboots;
-        if reboots > self.live.reboots_seen {
-            let n = reboots - self.live.reboots_seen;
-            self.live.reboots_seen = reboots;
-            self.daemon_events(vec![DaemonEvent::new(
-                Severity::Warning,
-                if n == 1 {
-                    format!("autopilot reboot detected ({reboots} in all)")
-                } else {
-                    format!("{n} autopilot reboots detected ({reboots} in all)")
-                },
-            )]);
-            // Streams asked for again, at most every reboot_restream_s.
-            self.restream_pending = true;
-            self.maybe_restream(Instant::now());
-        }
-    }
-
-    /// The estimator produced a non-finite estimate (withheld by the output stream): it cannot
-    /// recover by itself, so it is started afresh on the same autopilot (counted, reported).
-    fn restart_estimator(&mut self) {
-        self.non_finite_restarts += 1;
-        self.withheld_before += self.outputs.non_finite;
-        let known = self.pipeline.decoder().autopilot();
-        self.pipeline = Pipeline::new(&self.cfg, OutputStream::pipeline_rate_hz(&self.cfg.output));
-        self.outputs = OutputStream::new(&self.cfg.output).without_heartbeat();
-        self.live.reboots_seen = 0;
-        if known.is_some() {
-            // The fresh decoder learns the autopilot again from its next HEARTBEAT.
-            self.live.last_heartbeat = None;
-        }
         self.announce(
+            l.system,
             DaemonEvent::new(
-                Severity::Error,
-                format!(
-                    "non-finite estimate withheld: estimator restarted ({} restarts)",
-                    self.non_finite_restarts
-                ),
+                if previous.is_some() {
+                    Severity::Warning
+                } else {
+                    Severity::Notice
+                },
+                text,
             ),
             "",
         );
-    }
-
-    fn maybe_restream(&mut self, now: Instant) {
-        if self.restream_pending && now >= self.next_restream {
-            self.restream_pending = false;
-            self.next_restream =
-                now + Duration::from_secs_f64(self.cfg.daemon.reboot_restream_s.clamp(0.1, 3600.0));
-            self.streams
-                .start(self.pipeline.decoder().primary_imu(), now, "after a reboot");
+        for h in frames {
+            self.feed(l.system, h.link, h.rx_us, &h.header, &h.msg);
         }
     }
 
-    fn on_autopilot_heartbeat(&mut self, known_before: bool) {
-        let now = Instant::now();
-        self.live.last_heartbeat = Some(now);
-        let imu = self.pipeline.decoder().primary_imu();
-        if !known_before && self.non_finite_restarts > 0 {
-            // Found again after an estimator restart: asked again, rate-limited like a reboot.
-            self.restream_pending = true;
-            self.maybe_restream(now);
-        } else if !known_before {
-            self.streams.start(imu, now, "autopilot found");
-        } else if let Some(since) = self.live.lost_since.take() {
-            let gone =
-                now.duration_since(since).as_secs_f64() + self.cfg.daemon.autopilot_timeout_s;
-            self.daemon_events(vec![DaemonEvent::new(
-                Severity::Notice,
-                format!("autopilot back after {gone:.1} s"),
-            )]);
-            self.streams.start(imu, now, "autopilot back");
+    /// One frame of an admitted vehicle through its pipeline, and the reactions.
+    fn feed(&mut self, system: u8, link: usize, rx_us: u64, header: &MavHeader, msg: &MavMessage) {
+        let from_autopilot = link < self.n_autopilot;
+        let mut out = std::mem::take(&mut self.outbox);
+        if let Some(v) = self.fleet.get_mut(system) {
+            v.feed(&self.cfg, from_autopilot, rx_us, header, msg, &mut out);
+        }
+        self.deliver(system, &mut out);
+        self.outbox = out;
+        self.peer_changed();
+    }
+
+    /// Publish, send and announce what a vehicle asked for, as that vehicle.
+    fn deliver(&mut self, system: u8, out: &mut Outbox) {
+        let primary = self.fleet.primary() == Some(system);
+        for est in out.estimates.drain(..) {
+            self.estimates_out += 1;
+            if let Some(tx) = &self.fleet_estimates {
+                // No receiver left is not an error of ours.
+                let _ = tx.send((system, est.clone()));
+            }
+            if primary {
+                self.estimates.send_replace(Some(est));
+            }
+        }
+        let msgs = std::mem::take(&mut out.msgs);
+        for (m, dest) in &msgs {
+            self.send(system, m, *dest);
+        }
+        out.msgs = msgs;
+        out.msgs.clear();
+        let events = std::mem::take(&mut out.events);
+        for (ev, prefix) in events {
+            self.announce(system, ev, prefix);
         }
     }
 
     fn on_tick(&mut self, now: Instant) {
-        self.maybe_restream(now);
-        let ap = self.pipeline.decoder().autopilot();
-        if let Some(ap) = ap {
-            if now >= self.next_heartbeat {
-                self.next_heartbeat = now + period(self.cfg.daemon.heartbeat_hz);
-                let health = self
-                    .pipeline
-                    .estimator()
-                    .estimate()
-                    .map_or_else(Health::default, |e| e.health);
-                self.send(
-                    &MavMessage::HEARTBEAT(encode::heartbeat(&health)),
-                    Dest::All,
-                );
+        for system in self.fleet.systems() {
+            let mut out = std::mem::take(&mut self.outbox);
+            if let Some(v) = self.fleet.get_mut(system) {
+                v.on_tick(&self.cfg, now, &mut out);
             }
-            if self.live.lost_since.is_none() {
-                let (mut out, mut ev) = (Vec::new(), Vec::new());
-                self.streams
-                    .poll(now, (ap.system_id, ap.component_id), &mut out, &mut ev);
-                for m in &out {
-                    self.send(m, Dest::Autopilot);
-                }
-                self.daemon_events(ev);
-            }
-            let timeout = Duration::from_secs_f64(self.cfg.daemon.autopilot_timeout_s.max(0.1));
-            let silent = self
-                .live
-                .last_heartbeat
-                .is_some_and(|t| now.duration_since(t) > timeout);
-            if silent && self.live.lost_since.is_none() {
-                self.live.lost_since = Some(now);
-                self.live.losses += 1;
-                self.daemon_events(vec![DaemonEvent::new(
+            self.deliver(system, &mut out);
+            self.outbox = out;
+        }
+        let d = &self.cfg.daemon;
+        let drop_after = Duration::from_secs_f64(
+            d.vehicle_drop_s
+                .max(d.autopilot_timeout_s)
+                .clamp(0.1, 86_400.0 * 365.0),
+        );
+        for l in self.selector.drop_lost(now, drop_after) {
+            self.announce(
+                l.system,
+                DaemonEvent::new(
                     Severity::Warning,
                     format!(
-                        "autopilot lost: no HEARTBEAT for {:.1} s, waiting",
-                        self.cfg.daemon.autopilot_timeout_s
+                        "vehicle {} dropped: lost for {:.0} s",
+                        l.system,
+                        drop_after.as_secs_f64()
                     ),
-                )]);
-            }
+                ),
+                "",
+            );
+            self.fleet.remove(l.system);
+            self.peer_changed();
         }
         if let Some(r) = self.record.as_mut() {
             r.maybe_flush(now);
@@ -591,40 +458,33 @@ impl Session {
     fn status_line(&mut self, now: Instant) {
         let (t0, rx0, tx0, est0) = self.status_window;
         let dt = now.duration_since(t0).as_secs_f64().max(1e-3);
-        let state = match self.pipeline.estimator().estimate() {
-            None => "aligning".to_string(),
-            Some(e) => {
-                let sd = e.sd();
-                let h = &e.health;
-                format!(
-                    "aligned{}{}{}, σ pos {:.1} m, σ vel {:.2} m/s",
-                    if h.has_origin {
-                        ", origin"
-                    } else {
-                        ", no origin"
-                    },
-                    if h.dead_reckoning {
-                        ", DEAD RECKONING"
-                    } else {
-                        ""
-                    },
-                    if h.gps_glitch { ", GPS GLITCH" } else { "" },
-                    (sd[0] * sd[0] + sd[1] * sd[1]).sqrt(),
-                    (sd[3] * sd[3] + sd[4] * sd[4]).sqrt()
-                )
-            }
-        };
-        let ap = match (self.pipeline.decoder().autopilot(), self.live.lost_since) {
-            (None, _) => "no autopilot yet",
-            (Some(_), Some(_)) => "autopilot LOST",
-            (Some(_), None) => "autopilot ok",
-        };
-        tracing::info!(
-            "in {:.0} frames/s, out {:.0} frames/s, {:.0} estimates/s; {ap}; {state}",
+        let rates = format!(
+            "in {:.0} frames/s, out {:.0} frames/s, {:.0} estimates/s",
             (self.rx_counts.frames - rx0) as f64 / dt,
             (self.tx_counts.frames - tx0) as f64 / dt,
             (self.estimates_out - est0) as f64 / dt
         );
+        match self.fleet.len() {
+            0 => tracing::info!("{rates}; no autopilot yet; aligning"),
+            1 => {
+                for v in self.fleet.iter() {
+                    tracing::info!("{rates}; {}; {}", v.link_state(), v.state());
+                }
+            }
+            n => {
+                let lost = self.fleet.iter().filter(|v| v.is_lost()).count();
+                tracing::info!("{rates}; {n} vehicles ({lost} lost)");
+                for v in self.fleet.iter() {
+                    tracing::info!(
+                        "  vehicle {}: {}; {}; {} frames in",
+                        v.system,
+                        v.link_state(),
+                        v.state(),
+                        v.frames_in
+                    );
+                }
+            }
+        }
         self.status_window = (
             now,
             self.rx_counts.frames,
@@ -633,19 +493,17 @@ impl Session {
         );
     }
 
-    /// Log daemon events and announce them with STATUSTEXT.
-    fn daemon_events(&mut self, events: Vec<DaemonEvent>) {
-        for ev in events {
-            self.announce(ev, "");
-        }
-    }
-
-    /// Log an event, keep it (bounded) and send it as STATUSTEXT within the text budget.
-    fn announce(&mut self, ev: DaemonEvent, prefix: &str) {
+    /// Log an event, keep it (bounded) and send it as STATUSTEXT from `system` within the text
+    /// budget (one budget for the whole session: the ground stations' reader is one person).
+    fn announce(&mut self, system: u8, ev: DaemonEvent, prefix: &str) {
         match ev.severity {
-            Severity::Critical | Severity::Error => tracing::error!("{prefix}{}", ev.text),
-            Severity::Warning => tracing::warn!("{prefix}{}", ev.text),
-            Severity::Notice | Severity::Info => tracing::info!("{prefix}{}", ev.text),
+            Severity::Critical | Severity::Error => {
+                tracing::error!(vehicle = system, "{prefix}{}", ev.text)
+            }
+            Severity::Warning => tracing::warn!(vehicle = system, "{prefix}{}", ev.text),
+            Severity::Notice | Severity::Info => {
+                tracing::info!(vehicle = system, "{prefix}{}", ev.text)
+            }
         }
         if let Some(text) = self
             .texts
@@ -654,24 +512,23 @@ impl Session {
             self.text_id = self.text_id.wrapping_add(1).max(DAEMON_TEXT_ID0);
             let sev: MavSeverity = mav_severity(ev.severity);
             for chunk in encode::statustext(sev, &text, self.text_id) {
-                self.send(&MavMessage::STATUSTEXT(chunk), Dest::Outputs);
+                self.send(system, &MavMessage::STATUSTEXT(chunk), Dest::Outputs);
             }
         }
         self.all_events.push(ev);
     }
 
-    /// Frame `msg` from (autopilot system, our component), record it, send it where it goes.
-    fn send(&mut self, msg: &MavMessage, dest: Dest) {
-        let system_id = self.selector.locked().map_or(0, |a| a.system);
-        if system_id == 0 {
+    /// Frame `msg` from (`system`, our component), record it, send it where it goes: the ground
+    /// stations, and on the autopilot links to that vehicle's own source only.
+    fn send(&mut self, system: u8, msg: &MavMessage, dest: Dest) {
+        let Some(v) = self.fleet.get_mut(system) else {
             return;
-        }
-        let header = MavHeader {
-            system_id: system_id.into(),
-            component_id: self.cfg.output.component_id,
-            sequence: self.sequence,
         };
-        self.sequence = self.sequence.wrapping_add(1);
+        let header = MavHeader {
+            system_id: system.into(),
+            component_id: self.cfg.output.component_id,
+            sequence: v.next_sequence(),
+        };
         frame::encode_v2(&header, msg, &mut self.frame_buf);
         self.tx_counts.add(msg.message_id());
         if let Some(r) = self.record.as_mut() {
@@ -681,23 +538,35 @@ impl Session {
             Dest::Outputs => self.cfg.daemon.send_to_autopilot,
             Dest::Autopilot | Dest::All => true,
         };
+        let origin = self
+            .selector
+            .locked_system(system)
+            .and_then(|l| l.origin);
         let extra = MavMessage::extra_crc(msg.message_id());
         for i in 0..self.links.len() {
-            let wanted = if i == 0 {
-                to_autopilot
-            } else {
-                dest != Dest::Autopilot
-            };
-            if !wanted {
-                continue;
-            }
-            let outcome = match self.signing[i].as_mut() {
-                Some(sg) => {
-                    let mut signed = self.frame_buf.clone();
-                    sg.signer.sign(&mut signed, extra);
-                    self.links[i].tx.send(&signed)
+            let to = if i < self.n_autopilot {
+                match origin {
+                    Some((link, source)) if to_autopilot && link == i => Some(source),
+                    _ => continue,
                 }
-                None => self.links[i].tx.send(&self.frame_buf),
+            } else if dest == Dest::Autopilot {
+                continue;
+            } else {
+                None
+            };
+            let signed;
+            let bytes = match self.signing[i].as_mut() {
+                Some(sg) => {
+                    let mut b = self.frame_buf.clone();
+                    sg.signer.sign(&mut b, extra);
+                    signed = b;
+                    &signed
+                }
+                None => &self.frame_buf,
+            };
+            let outcome = match to {
+                Some(source) => self.links[i].tx.send_to(bytes, source),
+                None => self.links[i].tx.send(bytes),
             };
             if outcome == SendOutcome::Dropped {
                 self.send_dropped += 1;
@@ -713,10 +582,10 @@ impl Session {
         for f in self.framers.iter().chain(self.client_framers.values()) {
             add_framing(&mut framing, f.stats());
         }
-        let est = self.pipeline.estimator();
-        SessionSummary {
+        let (primary, vehicles) = self.fleet.summaries();
+        let mut summary = SessionSummary {
             duration_s: self.started.elapsed().as_secs_f64(),
-            autopilot: self.pipeline.decoder().autopilot(),
+            vehicles_dropped: self.fleet.dropped,
             frames_in: self.rx_counts.frames,
             bytes_in: self.bytes_in,
             frames_out: self.tx_counts.frames,
@@ -724,10 +593,6 @@ impl Session {
             messages_out: self.tx_counts.named(),
             framing,
             send_dropped: self.send_dropped,
-            decode: self.pipeline.decoder().stats().clone(),
-            counters: est.counters(),
-            aid: est.estimate().map(|e| e.aid),
-            estimates: self.estimates_out,
             latency: self.latency.figures(),
             events_dropped: self.all_events.dropped,
             events: self.all_events.into_vec(),
@@ -739,8 +604,6 @@ impl Session {
                 .iter()
                 .map(|(&id, &n)| (id, n))
                 .collect(),
-            non_finite_withheld: self.withheld_before + self.outputs.non_finite,
-            non_finite_restarts: self.non_finite_restarts,
             own_echoes: self.own_echoes,
             identity_clashes: self.identity_clashes,
             select: self.selector.stats().clone(),
@@ -749,8 +612,6 @@ impl Session {
                 .iter()
                 .map(|s| s.as_ref().map(|s| s.verifier.stats().clone()))
                 .collect(),
-            autopilot_losses: self.live.losses,
-            streams: self.streams.reports(),
             record: self.record.as_ref().map(|r| {
                 (
                     r.path().to_path_buf(),
@@ -758,7 +619,10 @@ impl Session {
                     r.error().map(str::to_string),
                 )
             }),
-        }
+            ..SessionSummary::default()
+        };
+        summary.set_vehicles(primary.as_ref(), vehicles);
+        summary
     }
 }
 

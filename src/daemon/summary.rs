@@ -17,12 +17,41 @@ use crate::link::signing::SigningStats;
 /// Per-message-name frame counts.
 pub type MessageCounts = BTreeMap<&'static str, u64>;
 
-/// What one live session did.
+/// What one vehicle (one autopilot system id) of the session did.
+#[derive(Debug, Clone, Default)]
+pub struct VehicleSummary {
+    pub system_id: u8,
+    pub autopilot: Option<AutopilotInfo>,
+    /// Frames of this system fed to its pipeline.
+    pub frames_in: u64,
+    pub decode: DecodeStats,
+    pub counters: Counters,
+    pub aid: Option<[AidStatus; 10]>,
+    /// Estimates published on the output schedule.
+    pub estimates: u64,
+    /// Horizontal position σ of the latest estimate, m.
+    pub sd_horizontal_m: Option<f64>,
+    pub non_finite_withheld: u64,
+    pub non_finite_restarts: u64,
+    pub autopilot_losses: u64,
+    /// Lost (no HEARTBEAT) when the session ended.
+    pub lost: bool,
+    pub streams: Vec<StreamReport>,
+}
+
+/// What one live session did. The single-vehicle fields (`autopilot`, `decode`, `counters`,
+/// `aid`, `estimates`, `non_finite_*`, `autopilot_losses`, `streams`) describe the *primary*
+/// vehicle, the first admitted that is still estimated; `vehicles` has every vehicle.
 #[derive(Debug, Clone, Default)]
 pub struct SessionSummary {
     /// Wall-clock length of the session, s.
     pub duration_s: f64,
     pub autopilot: Option<AutopilotInfo>,
+    /// Every vehicle estimated at the end, by system id.
+    pub vehicles: Vec<VehicleSummary>,
+    /// Vehicles dropped during the session (lost for `vehicle_drop_s`, or replaced when the
+    /// fleet was full).
+    pub vehicles_dropped: u64,
     /// Valid frames received on every link, and their bytes.
     pub frames_in: u64,
     pub bytes_in: u64,
@@ -80,6 +109,60 @@ fn counts(f: &mut fmt::Formatter<'_>, title: &str, c: &MessageCounts, s: f64) ->
     writeln!(f, "{title}:")?;
     for (name, n) in c {
         writeln!(f, "  {name:<26} {n:>9} {:>9.1} /s", rate(*n, s))?;
+    }
+    Ok(())
+}
+
+impl SessionSummary {
+    /// The summary's single-vehicle fields from `primary`, and the vehicle list.
+    pub fn set_vehicles(&mut self, primary: Option<&VehicleSummary>, all: Vec<VehicleSummary>) {
+        if let Some(p) = primary {
+            self.autopilot = p.autopilot.clone();
+            self.decode = p.decode.clone();
+            self.counters = p.counters.clone();
+            self.aid = p.aid;
+            self.estimates = p.estimates;
+            self.non_finite_withheld = p.non_finite_withheld;
+            self.non_finite_restarts = p.non_finite_restarts;
+            self.autopilot_losses = p.autopilot_losses;
+            self.streams = p.streams.clone();
+        }
+        self.vehicles = all;
+    }
+}
+
+fn vehicles(f: &mut fmt::Formatter<'_>, s: &SessionSummary) -> fmt::Result {
+    writeln!(
+        f,
+        "vehicles: {} estimated, {} dropped{}",
+        s.vehicles.len(),
+        s.vehicles_dropped,
+        if s.vehicles.len() > 1 {
+            " (the lines above are the first admitted; each one:)"
+        } else {
+            ""
+        }
+    )?;
+    if s.vehicles.len() < 2 {
+        return Ok(());
+    }
+    for v in &s.vehicles {
+        writeln!(
+            f,
+            "  system {:>3} {:<14} frames in {:>8}, {:>7} estimates, {:>7} IMU steps, σ horiz {}, lost {} times{}",
+            v.system_id,
+            v.autopilot
+                .as_ref()
+                .and_then(|a| a.kind)
+                .map_or("(no autopilot)".to_string(), |k| format!("{k:?}")),
+            v.frames_in,
+            v.estimates,
+            v.counters.imu_steps,
+            v.sd_horizontal_m
+                .map_or("-".to_string(), |m| format!("{m:.2} m")),
+            v.autopilot_losses,
+            if v.lost { ", LOST" } else { "" }
+        )?;
     }
     Ok(())
 }
@@ -182,11 +265,12 @@ impl fmt::Display for SessionSummary {
             self.non_finite_restarts,
             self.events_dropped
         )?;
+        vehicles(f, self)?;
         let sel = &self.select;
         writeln!(
             f,
-            "identity: {} autopilot locks, {} frames claiming the autopilot from another source dropped, {} held frames dropped, {} own frames echoed back, {} frames of others using our identity",
-            sel.locks, sel.spoofed, sel.held_dropped, self.own_echoes, self.identity_clashes
+            "identity: {} autopilot locks, {} frames claiming the autopilot from another source dropped, {} held frames dropped, {} own frames echoed back, {} frames of others using our identity, {} qualified autopilots refused (max_vehicles reached)",
+            sel.locks, sel.spoofed, sel.held_dropped, self.own_echoes, self.identity_clashes, sel.full_refused
         )?;
         for (i, s) in self.signing.iter().enumerate() {
             if let Some(s) = s {

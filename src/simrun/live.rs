@@ -76,6 +76,7 @@ pub async fn run_live(
             gcs: opts.gcs.clone(),
             record: opts.record.clone(),
             signing_key: None,
+            more_autopilots: Vec::new(),
         },
     )
     .await?;
