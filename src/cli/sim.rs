@@ -17,7 +17,7 @@ use mavins::report::score::{score, Rmse, Score, RMSE_COLUMNS};
 use mavins::report::series::SeriesCollector;
 use mavins::simrun::compare::{compare, markdown, CompareOptions};
 use mavins::simrun::exact::{ExactTruth, NavErrors};
-use mavins::simrun::live::{run_live, LiveOptions};
+use mavins::simrun::live::{run_live, vehicle_score, LiveOptions};
 use mavins_sitl::cli::SimArgs;
 use mavins_sitl::{Scenario, Simulator};
 use std::net::SocketAddr;
@@ -70,6 +70,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         anyhow::bail!(
             "--udpout and --bind are for the standalone mavins-sitl; mavins sim sends the vehicle \
              to its own port (--listen) and the estimates to --gcs"
+        );
+    }
+    if a.sim.vehicles > 1 && (a.compare || a.sim.tlog.is_some() || a.report.is_some()) {
+        anyhow::bail!(
+            "--vehicles N runs N vehicles live into one daemon; --compare, --tlog and --report are for one vehicle"
         );
     }
     let cfg = super::replay::load_config(a.config.as_deref(), a.filter)?;
@@ -181,6 +186,7 @@ fn run_udp(a: &Args, cfg: mavins::config::Config) -> anyhow::Result<()> {
     };
     let opts = LiveOptions {
         sim: a.sim.config(),
+        vehicles: usize::from(a.sim.vehicles),
         speedup: a.sim.speedup,
         vehicle_bind: a.sim.bind,
         listen: a.listen,
@@ -195,7 +201,12 @@ fn run_udp(a: &Args, cfg: mavins::config::Config) -> anyhow::Result<()> {
     let stop = Arc::new(AtomicBool::new(false));
     let sim = a.sim.config();
     println!(
-        "mavins sim: {} seed {}, {:.0} s of flight at {}x; estimates to {}",
+        "mavins sim: {}{} seed {}, {:.0} s of flight at {}x; estimates to {}",
+        if a.sim.vehicles > 1 {
+            format!("{} vehicles, ", a.sim.vehicles)
+        } else {
+            String::new()
+        },
         sim.scenario,
         sim.seed,
         sim.duration(),
@@ -245,6 +256,9 @@ fn run_udp(a: &Args, cfg: mavins::config::Config) -> anyhow::Result<()> {
         Some(s) => print!("{}", summary_table(s)),
         None => println!("no estimate was published: no accuracy table"),
     }
+    if a.sim.vehicles > 1 {
+        print_fleet(a, &report)?;
+    }
     match (&a.report, &record) {
         (Some(dir), Some(rec)) => {
             let opts = ReplayOptions {
@@ -287,6 +301,42 @@ fn run_udp(a: &Args, cfg: mavins::config::Config) -> anyhow::Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+/// One accuracy line per vehicle of a swarm, each against its own exact truth.
+fn print_fleet(a: &Args, report: &mavins::simrun::live::LiveReport) -> anyhow::Result<()> {
+    let configs = mavins_sitl::fleet_configs(&a.sim.config(), usize::from(a.sim.vehicles))?;
+    println!(
+        "per vehicle (airborne RMSE against its own truth; coverage = 1 s intervals after alignment with an estimate){}:",
+        if report.estimates_skipped > 0 {
+            format!("; {} estimates not scored (scoring fell behind)", report.estimates_skipped)
+        } else {
+            String::new()
+        }
+    );
+    for (cfg, (system, track)) in configs.iter().zip(&report.tracks) {
+        match vehicle_score(*system, track, cfg) {
+            Some(v) => println!(
+                "vehicle {:>3} seed {:>3}: horizontal {:.3} m, vertical {:.3} m, attitude {:.3} deg, coverage {:.1} %, {} estimates",
+                v.system_id,
+                cfg.seed,
+                v.horizontal_m,
+                v.vertical_m,
+                v.attitude_deg,
+                100.0 * v.coverage,
+                v.estimates
+            ),
+            None => println!("vehicle {system:>3} seed {:>3}: no estimate", cfg.seed),
+        }
+    }
+    let s = &report.session;
+    println!(
+        "daemon: {} vehicles estimated, {} dropped, {} qualified autopilots refused",
+        s.vehicles.len(),
+        s.vehicles_dropped,
+        s.select.full_refused
+    );
     Ok(())
 }
 
