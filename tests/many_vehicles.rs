@@ -235,7 +235,11 @@ fn forged_system_id_flood_leaves_memory_bounded_and_real_vehicles_estimating() {
     while gcs.per_system(t0).len() < 10 && t0.elapsed() < Duration::from_secs(15) {
         std::thread::sleep(Duration::from_millis(100));
     }
-    assert_eq!(gcs.per_system(t0).len(), 10, "all ten real vehicles estimate");
+    assert_eq!(
+        gcs.per_system(t0).len(),
+        10,
+        "all ten real vehicles estimate"
+    );
     std::thread::sleep(Duration::from_secs(1));
     let rss_before = rss_kb(&daemon);
 

@@ -235,12 +235,15 @@ impl SimArgs {
             .collect::<Result<Vec<_>, _>>()?;
         match (self.udpout, &self.tlog, sims.first_mut()) {
             (Some(target), None, _) => {
-                let s = run_fleet_udp(&mut sims, &UdpOptions {
-                    target,
-                    bind: self.bind,
-                    speedup: self.speedup,
-                    stop: None,
-                })?;
+                let s = run_fleet_udp(
+                    &mut sims,
+                    &UdpOptions {
+                        target,
+                        bind: self.bind,
+                        speedup: self.speedup,
+                        stop: None,
+                    },
+                )?;
                 Ok(format!(
                     "sent {} frames ({} refused), received {}, sim time {:.1} s",
                     s.frames_sent, s.frames_refused, s.frames_received, s.sim_time_s

@@ -9,7 +9,8 @@
 //! For each fleet size N: the release `mavins run` next to this binary (default configuration:
 //! stream requests on, 50 Hz estimates, `max_vehicles` 64) listens on loopback UDP; its resident
 //! memory is read idle; then `mavins-sitl --vehicles N` (box scenario, realistic noise, system
-//! ids 1..N, real time) streams into it. After a warm-up (alignment, stream requests answered) the
+//! ids 1..N, real time) streams into it. Once every vehicle has sent an estimate, and 3 s more
+//! (stream requests answered), the
 //! daemon's CPU time is read from /proc/PID/stat (utime + stime, over the wall time of the
 //! window) and its memory from /proc/PID/status (VmRSS at the end, VmHWM peak). Per vehicle:
 //! CPU / N, and (RSS − idle RSS) / N. A ground-station socket counts the estimate frames each
@@ -26,8 +27,12 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use mavins::link::frame::frames_in;
 
-/// Wall seconds after the simulator starts before the window opens (alignment, streams).
-const WARMUP_S: f64 = 8.0;
+/// The window opens this long after every vehicle has sent an estimate (stream requests
+/// answered, rates settled), s.
+const SETTLE_S: f64 = 3.0;
+/// Longest wait for every vehicle to estimate (building 50 simulated vehicles on a loaded
+/// 2-core machine takes ~15 s), s.
+const START_TIMEOUT_S: f64 = 90.0;
 
 /// A child process stopped (SIGINT, then reaped) when dropped.
 struct Proc(Option<Child>);
@@ -82,7 +87,13 @@ fn mem_mib(pid: u32, key: &str) -> anyhow::Result<f64> {
     let kib: f64 = status
         .lines()
         .filter_map(|l| l.strip_prefix(key))
-        .find_map(|v| v.trim_start_matches(':').split_whitespace().next()?.parse().ok())
+        .find_map(|v| {
+            v.trim_start_matches(':')
+                .split_whitespace()
+                .next()?
+                .parse()
+                .ok()
+        })
         .with_context(|| format!("no {key} in /proc/{pid}/status"))?;
     Ok(kib / 1024.0)
 }
@@ -141,14 +152,24 @@ fn run_one(dir: &Path, n: usize, seconds: f64, ticks: f64) -> anyhow::Result<()>
     let mut vehicles = Proc(Some(
         Command::new(&sitl)
             .args(["--vehicles", &n.to_string(), "--scenario", "box"])
-            .args(["--duration", &format!("{:.0}", WARMUP_S + seconds + 10.0)])
+            .args([
+                "--duration",
+                &format!("{:.0}", START_TIMEOUT_S + SETTLE_S + seconds),
+            ])
             .args(["--udpout", &format!("127.0.0.1:{ap_port}")])
             .env("RUST_LOG", "warn")
             .stdout(Stdio::null())
             .spawn()
             .with_context(|| format!("starting {}", sitl.display()))?,
     ));
-    std::thread::sleep(Duration::from_secs_f64(WARMUP_S));
+    let t_start = Instant::now();
+    while seen.lock().map_or(0, |s| s.len()) < n
+        && t_start.elapsed().as_secs_f64() < START_TIMEOUT_S
+    {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let ready_s = t_start.elapsed().as_secs_f64();
+    std::thread::sleep(Duration::from_secs_f64(SETTLE_S));
     let (cpu0, t0) = (cpu_s(pid, ticks)?, Instant::now());
     let sitl_cpu0 = cpu_s(vehicles.pid(), ticks)?;
     std::thread::sleep(Duration::from_secs_f64(seconds));
@@ -165,7 +186,7 @@ fn run_one(dir: &Path, n: usize, seconds: f64, ticks: f64) -> anyhow::Result<()>
     println!(
         "{n:>3} vehicles, {wall:.0} s at real time: daemon CPU {:.1} % of one core ({:.2} % per vehicle); \
          RSS {rss:.1} MiB (idle {idle_mib:.1} MiB, {:.2} MiB per vehicle), peak {peak:.1} MiB; \
-         estimates from {estimated} of {n} system ids; simulator CPU {:.1} %",
+         estimates from {estimated} of {n} system ids ({ready_s:.1} s after the start); simulator CPU {:.1} %",
         100.0 * cpu,
         100.0 * cpu / n as f64,
         per_vehicle_mib,
@@ -208,9 +229,7 @@ fn main() -> anyhow::Result<()> {
     }
     let ticks = ticks_per_s();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    println!(
-        "fleet_load: mavins run + mavins-sitl --vehicles N over loopback UDP ({cores} cores)"
-    );
+    println!("fleet_load: mavins run + mavins-sitl --vehicles N over loopback UDP ({cores} cores)");
     for n in sizes {
         run_one(dir, n, seconds, ticks)?;
     }

@@ -56,8 +56,8 @@ pub struct DaemonConfig {
     pub reboot_restream_s: f64,
     /// Vehicles (autopilot system ids, on any `--autopilot` link) estimated at once, each with its
     /// own estimator and output stream. 64: a large SITL swarm (ArduPilot's swarm examples fly
-    /// tens), while forged system ids can hold at most this many estimators (~1 MB each, see
-    /// docs/daemon.md); a newcomer takes a lost vehicle's place only, never a live one's.
+    /// tens), while forged system ids can hold at most this many estimators (~0.3 MiB each,
+    /// `fleet_load` in docs/daemon.md); a newcomer takes a lost vehicle's place only, never a live one's.
     pub max_vehicles: u32,
     /// A vehicle lost (no HEARTBEAT) this long is dropped and its memory freed, s. 60: twenty
     /// `autopilot_timeout_s`; an autopilot reboot (a few s, tests/restart_in_flight.rs) or a radio

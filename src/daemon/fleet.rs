@@ -70,6 +70,9 @@ impl Fleet {
             .primary()
             .and_then(|s| self.get(s))
             .map(Vehicle::summary);
-        (primary, self.vehicles.values().map(Vehicle::summary).collect())
+        (
+            primary,
+            self.vehicles.values().map(Vehicle::summary).collect(),
+        )
     }
 }

@@ -193,10 +193,7 @@ impl Daemon {
         };
         let addrs = LocalAddrs {
             autopilot: links[0].local_addr,
-            more_autopilots: links[1..n_autopilot]
-                .iter()
-                .map(|l| l.local_addr)
-                .collect(),
+            more_autopilots: links[1..n_autopilot].iter().map(|l| l.local_addr).collect(),
             gcs: links[n_autopilot..].iter().map(|l| l.local_addr).collect(),
         };
         let (est_tx, est_rx) = watch::channel(None);

@@ -477,7 +477,9 @@ mod tests {
         for i in 0..10 {
             s.observe(A, 0, &hdr(1, 1), &imu(), ms(20 + i));
         }
-        let Verdict::Lock { frames, previous, .. } = s.observe(A, 0, &hdr(1, 1), &hb(), ms(1000))
+        let Verdict::Lock {
+            frames, previous, ..
+        } = s.observe(A, 0, &hdr(1, 1), &hb(), ms(1000))
         else {
             panic!("no lock")
         };
@@ -569,8 +571,14 @@ mod tests {
             s.observe(A, 0, &hdr(sys, 1), &imu(), at(t + 1));
             s.observe(A, 0, &hdr(sys, 1), &hb(), at(t + 900))
         };
-        assert!(matches!(qualify(&mut s, 1, 0), Verdict::Lock { previous: None, .. }));
-        assert!(matches!(qualify(&mut s, 2, 0), Verdict::Lock { previous: None, .. }));
+        assert!(matches!(
+            qualify(&mut s, 1, 0),
+            Verdict::Lock { previous: None, .. }
+        ));
+        assert!(matches!(
+            qualify(&mut s, 2, 0),
+            Verdict::Lock { previous: None, .. }
+        ));
         // Both alive: a third that qualifies is refused (counted), and both still forward.
         assert!(matches!(qualify(&mut s, 3, 1000), Verdict::Hold));
         assert_eq!(s.stats().full_refused, 1);
@@ -590,7 +598,10 @@ mod tests {
         );
         // 2 silent for 10 s: dropped; 3 (heard at 4900) is kept.
         let dropped = s.drop_lost(at(13_700), Duration::from_secs(9));
-        assert_eq!(dropped.iter().map(|l| l.system).collect::<Vec<_>>(), vec![2]);
+        assert_eq!(
+            dropped.iter().map(|l| l.system).collect::<Vec<_>>(),
+            vec![2]
+        );
         assert!(s.locked_system(2).is_none() && s.locked_system(3).is_some());
         assert_eq!(s.stats().dropped, 1);
     }

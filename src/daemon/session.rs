@@ -538,10 +538,7 @@ impl Session {
             Dest::Outputs => self.cfg.daemon.send_to_autopilot,
             Dest::Autopilot | Dest::All => true,
         };
-        let origin = self
-            .selector
-            .locked_system(system)
-            .and_then(|l| l.origin);
+        let origin = self.selector.locked_system(system).and_then(|l| l.origin);
         let extra = MavMessage::extra_crc(msg.message_id());
         for i in 0..self.links.len() {
             let to = if i < self.n_autopilot {

@@ -239,7 +239,10 @@ impl Vehicle {
             self.streams.start(imu, now, "autopilot found");
         } else if let Some(since) = self.live.lost_since.take() {
             let gone = now.duration_since(since).as_secs_f64() + cfg.daemon.autopilot_timeout_s;
-            out.event(Severity::Notice, format!("autopilot back after {gone:.1} s"));
+            out.event(
+                Severity::Notice,
+                format!("autopilot back after {gone:.1} s"),
+            );
             self.streams.start(imu, now, "autopilot back");
         }
     }

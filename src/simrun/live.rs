@@ -14,12 +14,12 @@ use crate::estimate::Estimate;
 use crate::report::track::Track;
 use mavins_sitl::udp::run_fleet_udp;
 use mavins_sitl::{fleet_configs, SimConfig, Simulator, UdpOptions, UdpSummary};
-use tokio::sync::broadcast::error::RecvError;
 use std::net::{Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
+use tokio::sync::broadcast::error::RecvError;
 
 /// After the vehicle has stopped, how long the session keeps running so the last datagrams are
 /// processed and sent on.
