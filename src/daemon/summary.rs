@@ -117,9 +117,9 @@ impl SessionSummary {
     /// The summary's single-vehicle fields from `primary`, and the vehicle list.
     pub fn set_vehicles(&mut self, primary: Option<&VehicleSummary>, all: Vec<VehicleSummary>) {
         if let Some(p) = primary {
-            self.autopilot = p.autopilot.clone();
+            self.autopilot = p.autopilot;
             self.decode = p.decode.clone();
-            self.counters = p.counters.clone();
+            self.counters = p.counters;
             self.aid = p.aid;
             self.estimates = p.estimates;
             self.non_finite_withheld = p.non_finite_withheld;
