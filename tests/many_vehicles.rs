@@ -313,3 +313,76 @@ fn forged_system_id_flood_leaves_memory_bounded_and_real_vehicles_estimating() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn two_autopilot_links_each_vehicle_answered_on_its_own() {
+    let ports: Vec<u16> = (0..2)
+        .map(|_| {
+            UdpSocket::bind("127.0.0.1:0")
+                .and_then(|s| s.local_addr())
+                .expect("port")
+                .port()
+        })
+        .collect();
+    let gcs = Gcs::bind();
+    let mut daemon = Command::new(env!("CARGO_BIN_EXE_mavins"))
+        .arg("run")
+        .args(["--autopilot", &format!("udpin:127.0.0.1:{}", ports[0])])
+        .args(["--autopilot", &format!("udpin:127.0.0.1:{}", ports[1])])
+        .args(["--gcs", &format!("udpout:127.0.0.1:{}", gcs.port)])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start mavins run");
+    std::thread::sleep(Duration::from_millis(300));
+    // Vehicle 1 on the first link, vehicle 2 on the second, each its own socket and process side.
+    let base = Sim::parse_from(["sim", "--vehicles", "2", "--duration", "40"]).sim;
+    let stop = Arc::new(AtomicBool::new(false));
+    let runs: Vec<_> = base
+        .fleet()
+        .expect("fleet")
+        .into_iter()
+        .zip(&ports)
+        .map(|(cfg, port)| {
+            let udp = mavins_sitl::UdpOptions {
+                target: ([127, 0, 0, 1], *port).into(),
+                bind: "127.0.0.1:0".parse().expect("addr"),
+                speedup: 4.0,
+                stop: Some(stop.clone()),
+            };
+            std::thread::spawn(move || {
+                let mut sim = mavins_sitl::Simulator::new(cfg).expect("simulator");
+                sim.run_udp(&udp).expect("sitl run")
+            })
+        })
+        .collect();
+    let t0 = Instant::now();
+    let got: Vec<_> = runs
+        .into_iter()
+        .map(|r| r.join().expect("vehicle"))
+        .collect();
+    stop.store(true, Ordering::Relaxed);
+    let seen = gcs.per_system(t0);
+    let _ = Command::new("kill")
+        .args(["-INT", &daemon.id().to_string()])
+        .status();
+    let mut out = String::new();
+    if let Some(mut s) = daemon.stdout.take() {
+        let _ = s.read_to_string(&mut out);
+    }
+    let _ = daemon.wait();
+    eprintln!(
+        "estimate frames per system: {seen:?}; frames each vehicle received: {:?}",
+        got.iter().map(|g| g.frames_received).collect::<Vec<_>>()
+    );
+    for sys in [1, 2] {
+        // 40 s at 50 Hz, less the first seconds of alignment.
+        let n = seen.get(&sys).copied().unwrap_or(0);
+        assert!(n > 1500, "vehicle {sys}: {n} estimate frames\n{out}");
+    }
+    for (k, g) in got.iter().enumerate() {
+        // Its stream requests and our HEARTBEAT came back on its own link.
+        assert!(g.frames_received > 5, "vehicle {}: {g:?}", k + 1);
+    }
+    assert!(out.contains("vehicles: 2 estimated"), "{out}");
+}
