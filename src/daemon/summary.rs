@@ -138,7 +138,7 @@ fn vehicles(f: &mut fmt::Formatter<'_>, s: &SessionSummary) -> fmt::Result {
         s.vehicles.len(),
         s.vehicles_dropped,
         if s.vehicles.len() > 1 {
-            " (the lines above are the first admitted; each one:)"
+            "; the lines above are the primary vehicle's (the first admitted), each one's:"
         } else {
             ""
         }
