@@ -181,6 +181,19 @@ fn ten_vehicles_into_one_daemon_each_estimate_as_well_as_alone() {
     );
 }
 
+/// SIGINT to `mavins run`, and the session summary it prints.
+fn stop_daemon(mut daemon: Child) -> String {
+    let _ = Command::new("kill")
+        .args(["-INT", &daemon.id().to_string()])
+        .status();
+    let mut out = String::new();
+    if let Some(mut s) = daemon.stdout.take() {
+        let _ = s.read_to_string(&mut out);
+    }
+    let _ = daemon.wait();
+    out
+}
+
 /// Resident memory of a process, kB (`/proc/PID/status` VmRSS).
 fn rss_kb(child: &Child) -> u64 {
     std::fs::read_to_string(format!("/proc/{}/status", child.id()))
@@ -203,7 +216,7 @@ fn forged_system_id_flood_leaves_memory_bounded_and_real_vehicles_estimating() {
         .expect("port")
         .port();
     let gcs = Gcs::bind();
-    let mut daemon = Command::new(env!("CARGO_BIN_EXE_mavins"))
+    let daemon = Command::new(env!("CARGO_BIN_EXE_mavins"))
         .args(["run", "--autopilot", &format!("udpin:127.0.0.1:{ap_port}")])
         .args(["--gcs", &format!("udpout:127.0.0.1:{}", gcs.port)])
         .arg("--config")
@@ -276,14 +289,7 @@ fn forged_system_id_flood_leaves_memory_bounded_and_real_vehicles_estimating() {
     let late = gcs.per_system(after_flood);
     stop.store(true, Ordering::Relaxed);
     let _ = fleet.join();
-    let _ = Command::new("kill")
-        .args(["-INT", &daemon.id().to_string()])
-        .status();
-    let mut out = String::new();
-    if let Some(mut s) = daemon.stdout.take() {
-        let _ = s.read_to_string(&mut out);
-    }
-    let _ = daemon.wait();
+    let out = stop_daemon(daemon);
     eprintln!(
         "flood: {sent} frames in 8 s; RSS {rss_before} -> {rss_after} kB; estimate frames per system in the 3 s after: {late:?}"
     );
@@ -325,7 +331,7 @@ fn two_autopilot_links_each_vehicle_answered_on_its_own() {
         })
         .collect();
     let gcs = Gcs::bind();
-    let mut daemon = Command::new(env!("CARGO_BIN_EXE_mavins"))
+    let daemon = Command::new(env!("CARGO_BIN_EXE_mavins"))
         .arg("run")
         .args(["--autopilot", &format!("udpin:127.0.0.1:{}", ports[0])])
         .args(["--autopilot", &format!("udpin:127.0.0.1:{}", ports[1])])
@@ -363,14 +369,7 @@ fn two_autopilot_links_each_vehicle_answered_on_its_own() {
         .collect();
     stop.store(true, Ordering::Relaxed);
     let seen = gcs.per_system(t0);
-    let _ = Command::new("kill")
-        .args(["-INT", &daemon.id().to_string()])
-        .status();
-    let mut out = String::new();
-    if let Some(mut s) = daemon.stdout.take() {
-        let _ = s.read_to_string(&mut out);
-    }
-    let _ = daemon.wait();
+    let out = stop_daemon(daemon);
     eprintln!(
         "estimate frames per system: {seen:?}; frames each vehicle received: {:?}",
         got.iter().map(|g| g.frames_received).collect::<Vec<_>>()
