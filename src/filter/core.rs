@@ -384,20 +384,36 @@ impl FilterCore {
     /// The nominal state is finite.
     pub(crate) fn nav_finite(&self) -> bool {
         let n = &self.nominal;
+        let (v, q) = (&n.nav.v_ned, &n.nav.q_nb.coords);
+        let (bg, ba, bgps) = (&n.gyro_bias, &n.accel_bias, &n.gps_bias_m);
+        // One flat array and a branch-free sum: x − x is 0 for a finite x and NaN for ±∞ or NaN,
+        // so the sum is 0 exactly when every value is finite (an IMU step's hot path).
         [
             n.nav.lat_rad,
             n.nav.lon_rad,
             n.nav.h_m,
             n.baro_bias_m,
             n.declination_rad,
+            v.x,
+            v.y,
+            v.z,
+            q.x,
+            q.y,
+            q.z,
+            q.w,
+            bg.x,
+            bg.y,
+            bg.z,
+            ba.x,
+            ba.y,
+            ba.z,
+            bgps.x,
+            bgps.y,
+            bgps.z,
         ]
         .iter()
-        .chain(n.nav.v_ned.iter())
-        .chain(n.nav.q_nb.coords.iter())
-        .chain(n.gyro_bias.iter())
-        .chain(n.accel_bias.iter())
-        .chain(n.gps_bias_m.iter())
-        .all(|v| v.is_finite())
+        .fold(0.0, |acc, x| acc + (x - x))
+            == 0.0
     }
 
     /// Check the covariance after a prediction or update, repair it and say so (at most one

@@ -62,6 +62,30 @@ impl ProcessNoise {
     pub fn gps_bias_decay(&self, dt: f64) -> f64 {
         (-dt / self.gps_bias_tau_s).exp()
     }
+
+    /// Random-walk noise per state, added to the covariance's diagonal per second of prediction
+    /// (units²/s; 0 for a state without one). A new random-walk state adds one line here.
+    pub fn random_walk(&self) -> [f64; N] {
+        let mut rw = [0.0; N];
+        for i in 0..3 {
+            rw[VEL + i] = self.accel;
+            rw[ATT + i] = self.gyro;
+            rw[BG + i] = self.gyro_bias;
+            rw[BA + i] = self.accel_bias;
+            rw[MAGB + i] = self.mag_bias;
+        }
+        rw[BARO] = self.baro_bias;
+        rw[DECL] = self.declination;
+        rw
+    }
+
+    /// The first-order Gauss–Markov states: (index, time constant τ s, steady-state variance
+    /// σ²). A new Gauss–Markov state adds its entry here.
+    pub fn gauss_markov(&self) -> [(usize, f64, f64); 3] {
+        let [h, v] = self.gps_bias_var;
+        let tau = self.gps_bias_tau_s;
+        [(GPSB, tau, h), (GPSB + 1, tau, h), (GPSB + 2, tau, v)]
+    }
 }
 
 // The block-sparse code below relies on the navigation errors filling rows 0..9.
@@ -96,8 +120,16 @@ fn f_rows<const C: usize>(
 
 /// Propagate `p` over `dt` seconds with attitude `c_nb` (body → NED DCM), mean specific
 /// force `f_n` (NED, m/s²) and the heading turned through `turn_rad` (|Δψ|, rad) over the
-/// interval. Only the blocks F touches are computed: F P lives in rows 0..9 and F P Fᵀ in the
-/// top-left 9×9 block.
+/// interval.
+///
+/// Cost linear in N: F is zero outside rows 0..9, so with A = F P (9 × N, from the P before the
+/// step) the new P is, block by block (nav = rows/columns 0..9, sensor = the rest),
+///   nav × nav:       P + T (A + Aᵀ) + T² F Aᵀ, symmetrised, + Q T on the diagonal
+///   nav × sensor:    P + T A (mirrored into sensor × nav)
+///   sensor × sensor: untouched but for Q T on the diagonal (random walks, [`ProcessNoise::random_walk`])
+///                    and the decay of the Gauss–Markov rows/columns ([`ProcessNoise::gauss_markov`]).
+/// A sensor state appended with a random walk or a first-order Gauss–Markov model only needs
+/// its entry in one of those two tables; nothing here changes.
 pub fn propagate_cov(
     p: &mut Cov,
     c_nb: &Matrix3<f64>,
@@ -111,37 +143,46 @@ pub fn propagate_cov(
     let fp: SMatrix<f64, K, N> = f_rows(p, c_nb, &fx);
     let fpt: SMatrix<f64, N, K> = fp.transpose();
     let fpft: SMatrix<f64, K, K> = f_rows(&fpt, c_nb, &fx);
-    // Top-left block: P + T (F P + P Fᵀ) + T² F P Fᵀ.
-    let fp_tl = fp.fixed_view::<K, K>(0, 0);
-    let tl = p.fixed_view::<K, K>(0, 0) + (fp_tl + fp_tl.transpose()) * dt + fpft * (dt * dt);
-    p.fixed_view_mut::<K, K>(0, 0).copy_from(&tl);
-    // Off-diagonal blocks: P + T F P (and its transpose); the sensor-error block is untouched.
-    let tr = p.fixed_view::<K, { N - K }>(0, K) + fp.fixed_view::<K, { N - K }>(0, K) * dt;
-    p.fixed_view_mut::<K, { N - K }>(0, K).copy_from(&tr);
-    p.fixed_view_mut::<{ N - K }, K>(K, 0)
-        .copy_from(&tr.transpose());
-    for i in 0..3 {
-        p[(VEL + i, VEL + i)] += q.accel * dt;
-        p[(ATT + i, ATT + i)] += q.gyro * dt;
-        p[(BG + i, BG + i)] += q.gyro_bias * dt;
-        p[(BA + i, BA + i)] += q.accel_bias * dt;
-        p[(MAGB + i, MAGB + i)] += q.mag_bias * dt;
+    let dt2 = dt * dt;
+    // Q T on the diagonal, per state (0 where there is no random walk). The declination also
+    // takes the compass residual per radian turned through.
+    let mut add = q.random_walk();
+    for a in add.iter_mut() {
+        *a *= dt;
     }
-    p[(BARO, BARO)] += q.baro_bias * dt;
-    p[(DECL, DECL)] += q.declination * dt + q.compass_residual_per_rad * turn_rad;
-    // GPS bias, first-order Gauss–Markov: b ← φ b + w, φ = e^(−T/τ), Var w = σ² (1 − φ²)
+    add[DECL] += q.compass_residual_per_rad * turn_rad;
+    // Navigation block, upper triangle with its mirror: each pair read before it is written.
+    for j in 0..K {
+        for i in 0..j {
+            let vij = p[(i, j)] + (fp[(i, j)] + fp[(j, i)]) * dt + fpft[(i, j)] * dt2;
+            let vji = p[(j, i)] + (fp[(j, i)] + fp[(i, j)]) * dt + fpft[(j, i)] * dt2;
+            let m = 0.5 * (vij + vji);
+            p[(i, j)] = m;
+            p[(j, i)] = m;
+        }
+        let v = p[(j, j)] + (fp[(j, j)] + fp[(j, j)]) * dt + fpft[(j, j)] * dt2;
+        p[(j, j)] = if add[j] != 0.0 { v + add[j] } else { v };
+    }
+    // Navigation × sensor blocks, and the sensor variances.
+    for j in K..N {
+        for i in 0..K {
+            let v = p[(i, j)] + fp[(i, j)] * dt;
+            p[(i, j)] = v;
+            p[(j, i)] = v;
+        }
+        if add[j] != 0.0 {
+            p[(j, j)] += add[j];
+        }
+    }
+    // First-order Gauss–Markov states: b ← φ b + w, φ = e^(−T/τ), Var w = σ² (1 − φ²)
     // (Brown & Hwang, *Introduction to Random Signals and Applied Kalman Filtering*, §4.2).
     // F P above did not touch these rows, so only the decay of their rows/columns remains.
-    let phi = q.gps_bias_decay(dt);
-    p.fixed_view_mut::<3, N>(GPSB, 0).scale_mut(phi);
-    p.fixed_view_mut::<N, 3>(0, GPSB).scale_mut(phi);
-    for i in GPSB..GPSB + 3 {
-        let var = q.gps_bias_var[usize::from(i == GPSB + 2)];
+    for (i, tau_s, var) in q.gauss_markov() {
+        let phi = (-dt / tau_s).exp();
+        p.row_mut(i).scale_mut(phi);
+        p.column_mut(i).scale_mut(phi);
         p[(i, i)] += var * (1.0 - phi * phi);
     }
-    // Every block but the top-left one was written symmetrically; F P Fᵀ there is symmetric
-    // only up to rounding.
-    crate::kalman::update::symmetrize_leading(p, K);
 }
 
 /// The dense transition matrix Φ = I + F T (for tests and documentation).

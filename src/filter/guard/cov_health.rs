@@ -63,9 +63,68 @@ fn reset(p: &mut Cov, start: usize, len: usize, var: f64) {
     }
 }
 
+/// The largest variance of each state (its block's cap; 1e6 for a state in no block, as
+/// `block_of`), built once at compile time.
+const MAX_VAR: [f64; N] = {
+    let mut m = [1e6; N];
+    let mut b = BLOCKS.len();
+    // Backwards, so that the first block holding a state wins, as in `block_of`.
+    while b > 0 {
+        b -= 1;
+        let (s, l, _, max) = BLOCKS[b];
+        let mut i = s;
+        while i < s + l && i < N {
+            m[i] = max;
+            i += 1;
+        }
+    }
+    m
+};
+
+/// Squared correlation below which an entry certainly passes the ±1 test of step 3 (a margin
+/// of 1e-9 far above rounding, so no square root is needed to be sure).
+const CLEAR_CORR2: f64 = 1.0 - 1e-9;
+
+/// True when `p` certainly passes every check of [`check_and_repair`], so that the full check
+/// would change nothing: every variance positive and under its cap, every entry finite,
+/// symmetric within the tolerance and with a correlation clearly inside ±1. One pass over the
+/// upper triangle, no square roots, O(N²) multiply-compares. A NaN or infinity fails one of the
+/// comparisons (NaN compares false; ∞ exceeds every cap and every bound), so a matrix with one
+/// goes to the full check.
+fn clearly_healthy(p: &Cov) -> bool {
+    let mut diag = [0.0; N];
+    let mut ok = true;
+    let mut scale = 0.0f64;
+    for (i, d) in diag.iter_mut().enumerate() {
+        *d = p[(i, i)];
+        ok &= *d > 0.0 && *d <= MAX_VAR[i];
+        scale = scale.max(*d);
+    }
+    if !ok {
+        return false;
+    }
+    let tol = ASYMMETRY_TOL * scale;
+    let s = p.as_slice();
+    for j in 1..N {
+        // Column j above the diagonal, p[(0..j, j)], against row j, p[(j, 0..j)] (column-major).
+        let col = &s[j * N..j * N + j];
+        let row = s[j..].iter().step_by(N);
+        let dj = CLEAR_CORR2 * diag[j];
+        for ((&a, &b), &di) in col.iter().zip(row).zip(diag.iter()) {
+            ok &= ((a - b).abs() <= tol) & (a * a <= dj * di);
+        }
+    }
+    ok
+}
+
 /// Check `p` and repair it in place.
 pub fn check_and_repair(p: &mut Cov) -> Findings {
     let mut f = Findings::default();
+    // A healthy matrix (every prediction and update on the logs) is recognised in one pass;
+    // only a doubtful one runs the steps below.
+    if clearly_healthy(p) {
+        return f;
+    }
     // 1. Non-finite entries or non-positive variances: reset the block of each row concerned.
     for i in 0..N {
         let bad_row = !p[(i, i)].is_finite()
@@ -160,5 +219,45 @@ mod tests {
         assert_eq!(p[(15, 15)], BLOCKS[5].3);
         assert!(p[(0, 1)] <= 1e6 * (1.0 + 1e-12) && p[(0, 1)] == p[(1, 0)]);
         assert!(!check_and_repair(&mut p).any(), "repair is complete");
+    }
+
+    #[test]
+    fn the_quick_test_passes_only_what_the_full_check_leaves_alone() {
+        let mut healthy = Cov::zeros();
+        for i in 0..N {
+            healthy[(i, i)] = MAX_VAR[i] * 0.5;
+        }
+        healthy[(0, 3)] = 0.3 * (healthy[(0, 0)] * healthy[(3, 3)]).sqrt();
+        healthy[(3, 0)] = healthy[(0, 3)];
+        assert!(clearly_healthy(&healthy));
+        // Each fault alone makes the quick test defer to the full check, which repairs it.
+        // (row, column, value, mirrored): the last one breaks symmetry (tolerance 1e-9 of the
+        // largest variance, 5e4 here).
+        let faults: [(usize, usize, f64, bool); 6] = [
+            (2, 2, f64::NAN, true),
+            (5, 9, f64::INFINITY, true),
+            (8, 8, -1.0, true),
+            (15, 15, 2.0 * MAX_VAR[15], true),
+            (0, 3, 1.000_000_1 * (healthy[(0, 0)] * healthy[(3, 3)]).sqrt(), true),
+            (0, 1, 1e6, false),
+        ];
+        for (i, j, v, mirrored) in faults {
+            let mut p = healthy;
+            p[(i, j)] = v;
+            if mirrored {
+                p[(j, i)] = v;
+            }
+            assert!(!clearly_healthy(&p), "fault at ({i}, {j}) = {v}");
+            assert!(check_and_repair(&mut p).any(), "fault at ({i}, {j}) = {v}");
+        }
+        // A correlation just inside the margin is left to the full check, which keeps it.
+        let mut p = healthy;
+        let c = (1.0 - 1e-10) * (p[(0, 0)] * p[(3, 3)]).sqrt();
+        p[(0, 3)] = c;
+        p[(3, 0)] = c;
+        assert!(!clearly_healthy(&p));
+        let before = p;
+        assert!(!check_and_repair(&mut p).any());
+        assert_eq!(p, before);
     }
 }
