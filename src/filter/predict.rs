@@ -99,16 +99,15 @@ fn f_rows<const C: usize>(
     fx: &Matrix3<f64>,
 ) -> SMatrix<f64, 9, C> {
     let mut out = SMatrix::<f64, 9, C>::zeros();
-    // Column by column: three 3-vectors in, three out (3×3 products the compiler unrolls).
-    for j in 0..C {
-        let col = m.column(j);
+    // Column by column (column-major arrays, fixed sizes): three 3-vectors in, three out (3×3
+    // products the compiler unrolls).
+    for (o, col) in out.data.0.iter_mut().zip(m.data.0.iter()) {
         let v = Vector3::new(col[VEL], col[VEL + 1], col[VEL + 2]);
         let a = Vector3::new(col[ATT], col[ATT + 1], col[ATT + 2]);
         let ba = Vector3::new(col[BA], col[BA + 1], col[BA + 2]);
         let bg = Vector3::new(col[BG], col[BG + 1], col[BG + 2]);
         let dv = -(fx * a) - c_nb * ba;
         let dth = -(c_nb * bg);
-        let mut o = out.column_mut(j);
         for i in 0..3 {
             o[POS + i] = v[i];
             o[VEL + i] = dv[i];
@@ -151,27 +150,30 @@ pub fn propagate_cov(
         *a *= dt;
     }
     add[DECL] += q.compass_residual_per_rad * turn_rad;
+    // On the column-major arrays, x[j][i] = x[(i, j)]: fixed sizes, no bounds checks.
+    let (a, f2) = (&fp.data.0, &fpft.data.0);
+    let c = &mut p.data.0;
     // Navigation block, upper triangle with its mirror: each pair read before it is written.
     for j in 0..K {
         for i in 0..j {
-            let vij = p[(i, j)] + (fp[(i, j)] + fp[(j, i)]) * dt + fpft[(i, j)] * dt2;
-            let vji = p[(j, i)] + (fp[(j, i)] + fp[(i, j)]) * dt + fpft[(j, i)] * dt2;
+            let vij = c[j][i] + (a[j][i] + a[i][j]) * dt + f2[j][i] * dt2;
+            let vji = c[i][j] + (a[i][j] + a[j][i]) * dt + f2[i][j] * dt2;
             let m = 0.5 * (vij + vji);
-            p[(i, j)] = m;
-            p[(j, i)] = m;
+            c[j][i] = m;
+            c[i][j] = m;
         }
-        let v = p[(j, j)] + (fp[(j, j)] + fp[(j, j)]) * dt + fpft[(j, j)] * dt2;
-        p[(j, j)] = if add[j] != 0.0 { v + add[j] } else { v };
+        let v = c[j][j] + (a[j][j] + a[j][j]) * dt + f2[j][j] * dt2;
+        c[j][j] = if add[j] != 0.0 { v + add[j] } else { v };
     }
     // Navigation × sensor blocks, and the sensor variances.
     for j in K..N {
         for i in 0..K {
-            let v = p[(i, j)] + fp[(i, j)] * dt;
-            p[(i, j)] = v;
-            p[(j, i)] = v;
+            let v = c[j][i] + a[j][i] * dt;
+            c[j][i] = v;
+            c[i][j] = v;
         }
         if add[j] != 0.0 {
-            p[(j, j)] += add[j];
+            c[j][j] += add[j];
         }
     }
     // First-order Gauss–Markov states: b ← φ b + w, φ = e^(−T/τ), Var w = σ² (1 − φ²)

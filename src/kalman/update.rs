@@ -90,15 +90,18 @@ pub fn gated_update<const N: usize, const M: usize>(
     // element by element on the upper triangle and mirrored (symmetric by construction, no
     // N×N temporaries).
     let ks: SMatrix<f64, N, M> = k * s;
+    // On the column-major arrays (a[m][i] = a[(i, m)]): fixed sizes, no bounds checks.
+    let (kc, pc, ksc) = (&k.data.0, &pct.data.0, &ks.data.0);
+    let pp = &mut p.data.0;
     for i in 0..N {
         for j in i..N {
             let mut d = 0.0;
             for m in 0..M {
-                d += k[(i, m)] * pct[(j, m)] + pct[(i, m)] * k[(j, m)] - ks[(i, m)] * k[(j, m)];
+                d += kc[m][i] * pc[m][j] + pc[m][i] * kc[m][j] - ksc[m][i] * kc[m][j];
             }
-            let v = p[(i, j)] - d;
-            p[(i, j)] = v;
-            p[(j, i)] = v;
+            let v = pp[j][i] - d;
+            pp[j][i] = v;
+            pp[i][j] = v;
         }
     }
     UpdateResult {

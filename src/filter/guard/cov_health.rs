@@ -104,14 +104,13 @@ fn clearly_healthy(p: &Cov) -> bool {
         return false;
     }
     let tol = ASYMMETRY_TOL * scale;
-    let s = p.as_slice();
+    // Column-major storage, c[j][i] = p[(i, j)]: fixed sizes, so no bounds checks.
+    let c = &p.data.0;
     for j in 1..N {
-        // Column j above the diagonal, p[(0..j, j)], against row j, p[(j, 0..j)] (column-major).
-        let col = &s[j * N..j * N + j];
-        let row = s[j..].iter().step_by(N);
         let dj = CLEAR_CORR2 * diag[j];
-        for ((&a, &b), &di) in col.iter().zip(row).zip(diag.iter()) {
-            ok &= ((a - b).abs() <= tol) & (a * a <= dj * di);
+        for i in 0..j {
+            let (a, b) = (c[j][i], c[i][j]);
+            ok &= ((a - b).abs() <= tol) & (a * a <= dj * diag[i]);
         }
     }
     ok
