@@ -117,6 +117,29 @@ fn f_rows<const C: usize>(
     out
 }
 
+/// F·P, rows 0..9 (the only ones F has), for a symmetric P, as rows: out[r][j] = (F P)[(r, j)].
+/// Row r of P is its column r (P is kept exactly symmetric), so every row of F P is a sum of
+/// whole columns of P scaled by entries of F: contiguous loops over N the compiler vectorises.
+/// Per element the operations are those of [`f_rows`] in the same order (nalgebra's 3×3
+/// product accumulates k = 0, 1, 2), so the result is the same to the bit.
+fn fp_rows_symmetric(p: &Cov, c_nb: &Matrix3<f64>, fx: &Matrix3<f64>) -> [[f64; N]; 9] {
+    let c = &p.data.0;
+    let mut out = [[0.0; N]; 9];
+    for i in 0..3 {
+        out[POS + i] = c[VEL + i];
+        let (f0, f1, f2) = (fx[(i, 0)], fx[(i, 1)], fx[(i, 2)]);
+        let (c0, c1, c2) = (c_nb[(i, 0)], c_nb[(i, 1)], c_nb[(i, 2)]);
+        for j in 0..N {
+            let fa = f2 * c[ATT + 2][j] + (f1 * c[ATT + 1][j] + f0 * c[ATT][j]);
+            let cba = c2 * c[BA + 2][j] + (c1 * c[BA + 1][j] + c0 * c[BA][j]);
+            let cbg = c2 * c[BG + 2][j] + (c1 * c[BG + 1][j] + c0 * c[BG][j]);
+            out[VEL + i][j] = -fa - cba;
+            out[ATT + i][j] = -cbg;
+        }
+    }
+    out
+}
+
 /// Propagate `p` over `dt` seconds with attitude `c_nb` (body → NED DCM), mean specific
 /// force `f_n` (NED, m/s²) and the heading turned through `turn_rad` (|Δψ|, rad) over the
 /// interval.
@@ -139,8 +162,11 @@ pub fn propagate_cov(
 ) {
     const K: usize = 9;
     let fx = skew(f_n);
-    let fp: SMatrix<f64, K, N> = f_rows(p, c_nb, &fx);
-    let fpt: SMatrix<f64, N, K> = fp.transpose();
+    debug_assert!(p == &p.transpose(), "the covariance is kept exactly symmetric");
+    // A = F P as rows, that is (F P)ᵀ = P Fᵀ as columns; F P Fᵀ = F (F P)ᵀ.
+    let fpt = SMatrix::<f64, N, K>::from_data(nalgebra::ArrayStorage(fp_rows_symmetric(
+        p, c_nb, &fx,
+    )));
     let fpft: SMatrix<f64, K, K> = f_rows(&fpt, c_nb, &fx);
     let dt2 = dt * dt;
     // Q T on the diagonal, per state (0 where there is no random walk). The declination also
@@ -151,13 +177,14 @@ pub fn propagate_cov(
     }
     add[DECL] += q.compass_residual_per_rad * turn_rad;
     // On the column-major arrays, x[j][i] = x[(i, j)]: fixed sizes, no bounds checks.
-    let (a, f2) = (&fp.data.0, &fpft.data.0);
+    // a[i][j] = A[(i, j)] = (F P)[(i, j)], held as the columns of (F P)ᵀ.
+    let (a, f2) = (&fpt.data.0, &fpft.data.0);
     let c = &mut p.data.0;
     // Navigation block, upper triangle with its mirror: each pair read before it is written.
     for j in 0..K {
         for i in 0..j {
-            let vij = c[j][i] + (a[j][i] + a[i][j]) * dt + f2[j][i] * dt2;
-            let vji = c[i][j] + (a[i][j] + a[j][i]) * dt + f2[i][j] * dt2;
+            let vij = c[j][i] + (a[i][j] + a[j][i]) * dt + f2[j][i] * dt2;
+            let vji = c[i][j] + (a[j][i] + a[i][j]) * dt + f2[i][j] * dt2;
             let m = 0.5 * (vij + vji);
             c[j][i] = m;
             c[i][j] = m;
@@ -168,7 +195,7 @@ pub fn propagate_cov(
     // Navigation × sensor blocks, and the sensor variances.
     for j in K..N {
         for i in 0..K {
-            let v = c[j][i] + a[j][i] * dt;
+            let v = c[j][i] + a[i][j] * dt;
             c[j][i] = v;
             c[i][j] = v;
         }

@@ -90,18 +90,23 @@ pub fn gated_update<const N: usize, const M: usize>(
     // element by element on the upper triangle and mirrored (symmetric by construction, no
     // N×N temporaries).
     let ks: SMatrix<f64, N, M> = k * s;
-    // On the column-major arrays (a[m][i] = a[(i, m)]): fixed sizes, no bounds checks.
+    // On the column-major arrays (a[m][i] = a[(i, m)]): fixed sizes, no bounds checks. The
+    // upper triangle column by column (a contiguous loop over i the compiler vectorises), then
+    // mirrored into the lower one.
     let (kc, pc, ksc) = (&k.data.0, &pct.data.0, &ks.data.0);
     let pp = &mut p.data.0;
-    for i in 0..N {
-        for j in i..N {
+    for (j, col) in pp.iter_mut().enumerate() {
+        for (i, pij) in col.iter_mut().enumerate().take(j + 1) {
             let mut d = 0.0;
             for m in 0..M {
                 d += kc[m][i] * pc[m][j] + pc[m][i] * kc[m][j] - ksc[m][i] * kc[m][j];
             }
-            let v = pp[j][i] - d;
-            pp[j][i] = v;
-            pp[i][j] = v;
+            *pij -= d;
+        }
+    }
+    for j in 1..N {
+        for i in 0..j {
+            pp[i][j] = pp[j][i];
         }
     }
     UpdateResult {
