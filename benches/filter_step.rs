@@ -4,6 +4,11 @@
 //! samples (predict) and GPS fixes (position + horizontal velocity update), against mavins fed
 //! the same IMU and GPS samples only. Medians of `PEER_REPS` alternating runs; the ratio is from
 //! this one run. `cargo bench --bench filter_step`; it prints figures, nothing is asserted.
+//!
+//! Against another build: `MAVINS_BASELINE_BENCH=<that build's filter_step binary> cargo bench
+//! --bench filter_step` also runs that binary and this one as fresh processes, alternating
+//! `BASELINE_REPS` times, and prints the medians of their "every aiding source" figures and the
+//! ratio, all from this one command.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use mavins::config::Config;
@@ -20,6 +25,8 @@ use std::time::{Duration, Instant};
 
 /// Alternating repetitions of the peer comparison.
 const PEER_REPS: usize = 7;
+/// Alternating process pairs (baseline build, this build) of the build comparison.
+const BASELINE_REPS: usize = 5;
 
 /// The `eskf` crate over the samples: predict on every IMU sample, a position + 2-D velocity
 /// update on every 3-D fix. Noise: its defaults, with GPS 1-σ 2 m / 0.3 m/s (the simulator's
@@ -111,6 +118,49 @@ fn peers(cfg: &Config, samples: &[Sample], imu_steps: u64) {
     );
 }
 
+/// The "every aiding source" figure (µs per IMU step) of a filter_step binary run as a child
+/// process (it prints its figures and runs no criterion group).
+fn child_figure(exe: &std::ffi::OsStr) -> f64 {
+    let out = std::process::Command::new(exe)
+        .args(["--bench", "no-criterion-group"])
+        .env("MAVINS_BASELINE_CHILD", "1")
+        .env_remove("MAVINS_BASELINE_BENCH")
+        .output()
+        .expect("run a filter_step binary");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let key = "every aiding source ";
+    text.lines()
+        .find_map(|l| {
+            let rest = &l[l.find(key)? + key.len()..];
+            rest.split_whitespace().next()?.parse().ok()
+        })
+        .unwrap_or_else(|| panic!("no \"{key}\" figure from {exe:?}: {text}"))
+}
+
+/// With `MAVINS_BASELINE_BENCH` set: that build and this one, alternating fresh processes.
+fn versus_baseline() {
+    let Some(base) = std::env::var_os("MAVINS_BASELINE_BENCH") else {
+        return;
+    };
+    if std::env::var_os("MAVINS_BASELINE_CHILD").is_some() {
+        return;
+    }
+    let me = std::env::current_exe().expect("this binary's path");
+    let (mut theirs, mut ours) = (Vec::new(), Vec::new());
+    for _ in 0..BASELINE_REPS {
+        theirs.push(child_figure(&base));
+        ours.push(child_figure(me.as_os_str()));
+    }
+    let (theirs, ours) = (median(theirs), median(ours));
+    println!(
+        "box.tlog, mavins with every aiding source, per IMU step (median of {BASELINE_REPS} alternating processes): baseline {} {:.3} us; this build {:.3} us; baseline / this build = {:.2}",
+        std::path::Path::new(&base).display(),
+        theirs,
+        ours,
+        theirs / ours
+    );
+}
+
 fn load() -> (Vec<u8>, Vec<Sample>) {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/box.tlog");
     let bytes = std::fs::read(path).expect("tests/data/box.tlog");
@@ -123,6 +173,7 @@ fn load() -> (Vec<u8>, Vec<Sample>) {
 }
 
 fn bench(c: &mut Criterion) {
+    versus_baseline();
     let (bytes, samples) = load();
     let imu_steps = samples
         .iter()
