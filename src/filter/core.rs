@@ -386,8 +386,8 @@ impl FilterCore {
         let n = &self.nominal;
         let (v, q) = (&n.nav.v_ned, &n.nav.q_nb.coords);
         let (bg, ba, bgps) = (&n.gyro_bias, &n.accel_bias, &n.gps_bias_m);
-        // One flat array and a branch-free sum: x − x is 0 for a finite x and NaN for ±∞ or NaN,
-        // so the sum is 0 exactly when every value is finite (an IMU step's hot path).
+        // One flat array and a branch-free sum: x · 0 is ±0 for a finite x and NaN for ±∞ or
+        // NaN, so the sum is 0 exactly when every value is finite (an IMU step's hot path).
         [
             n.nav.lat_rad,
             n.nav.lon_rad,
@@ -412,7 +412,7 @@ impl FilterCore {
             bgps.z,
         ]
         .iter()
-        .fold(0.0, |acc, x| acc + (x - x))
+        .fold(0.0, |acc, x| acc + x * 0.0)
             == 0.0
     }
 

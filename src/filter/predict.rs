@@ -162,11 +162,13 @@ pub fn propagate_cov(
 ) {
     const K: usize = 9;
     let fx = skew(f_n);
-    debug_assert!(p == &p.transpose(), "the covariance is kept exactly symmetric");
+    debug_assert!(
+        p == &p.transpose(),
+        "the covariance is kept exactly symmetric"
+    );
     // A = F P as rows, that is (F P)ᵀ = P Fᵀ as columns; F P Fᵀ = F (F P)ᵀ.
-    let fpt = SMatrix::<f64, N, K>::from_data(nalgebra::ArrayStorage(fp_rows_symmetric(
-        p, c_nb, &fx,
-    )));
+    let fpt =
+        SMatrix::<f64, N, K>::from_data(nalgebra::ArrayStorage(fp_rows_symmetric(p, c_nb, &fx)));
     let fpft: SMatrix<f64, K, K> = f_rows(&fpt, c_nb, &fx);
     let dt2 = dt * dt;
     // Q T on the diagonal, per state (0 where there is no random walk). The declination also

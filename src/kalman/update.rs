@@ -105,8 +105,9 @@ pub fn gated_update<const N: usize, const M: usize>(
         }
     }
     for j in 1..N {
-        for i in 0..j {
-            pp[i][j] = pp[j][i];
+        let (left, right) = pp.split_at_mut(j);
+        for (i, col_i) in left.iter_mut().enumerate() {
+            col_i[j] = right[0][i];
         }
     }
     UpdateResult {

@@ -237,7 +237,12 @@ mod tests {
             (5, 9, f64::INFINITY, true),
             (8, 8, -1.0, true),
             (15, 15, 2.0 * MAX_VAR[15], true),
-            (0, 3, 1.000_000_1 * (healthy[(0, 0)] * healthy[(3, 3)]).sqrt(), true),
+            (
+                0,
+                3,
+                1.000_000_1 * (healthy[(0, 0)] * healthy[(3, 3)]).sqrt(),
+                true,
+            ),
             (0, 1, 1e6, false),
         ];
         for (i, j, v, mirrored) in faults {
