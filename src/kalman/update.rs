@@ -106,8 +106,8 @@ pub fn gated_update<const N: usize, const M: usize>(
     }
     for j in 1..N {
         let (left, right) = pp.split_at_mut(j);
-        for (i, col_i) in left.iter_mut().enumerate() {
-            col_i[j] = right[0][i];
+        for (col_i, &v) in left.iter_mut().zip(right[0].iter()) {
+            col_i[j] = v;
         }
     }
     UpdateResult {

@@ -104,13 +104,26 @@ fn clearly_healthy(p: &Cov) -> bool {
         return false;
     }
     let tol = ASYMMETRY_TOL * scale;
-    // Column-major storage, c[j][i] = p[(i, j)]: fixed sizes, so no bounds checks.
+    // The pair (a, b) = (p[(i, j)], p[(j, i)]) passes when symmetric within the tolerance and
+    // its correlation is clearly inside ±1 (`dj` = CLEAR_CORR2 · p[(j, j)]).
+    let pass = |a: f64, b: f64, dj: f64, di: f64| ((a - b).abs() <= tol) & (a * a <= dj * di);
+    // Column-major storage, c[j][i] = p[(i, j)]: fixed sizes, so no bounds checks. Two columns
+    // at a time: their mirrors p[(j, i)], p[(j + 1, i)] sit side by side in column i.
     let c = &p.data.0;
-    for j in 1..N {
+    let mut j = 1;
+    while j + 1 < N {
+        let (dj0, dj1) = (CLEAR_CORR2 * diag[j], CLEAR_CORR2 * diag[j + 1]);
+        for i in 0..j {
+            ok &=
+                pass(c[j][i], c[i][j], dj0, diag[i]) & pass(c[j + 1][i], c[i][j + 1], dj1, diag[i]);
+        }
+        ok &= pass(c[j + 1][j], c[j][j + 1], dj1, diag[j]);
+        j += 2;
+    }
+    if j < N {
         let dj = CLEAR_CORR2 * diag[j];
         for i in 0..j {
-            let (a, b) = (c[j][i], c[i][j]);
-            ok &= ((a - b).abs() <= tol) & (a * a <= dj * diag[i]);
+            ok &= pass(c[j][i], c[i][j], dj, diag[i]);
         }
     }
     ok
@@ -253,6 +266,14 @@ mod tests {
             }
             assert!(!clearly_healthy(&p), "fault at ({i}, {j}) = {v}");
             assert!(check_and_repair(&mut p).any(), "fault at ({i}, {j}) = {v}");
+        }
+        // Every off-diagonal entry, either triangle, is looked at.
+        for i in 0..N {
+            for j in (0..N).filter(|&j| j != i) {
+                let mut p = healthy;
+                p[(i, j)] = f64::NAN;
+                assert!(!clearly_healthy(&p), "NaN at ({i}, {j}) passed");
+            }
         }
         // A correlation just inside the margin is left to the full check, which keeps it.
         let mut p = healthy;
