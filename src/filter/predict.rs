@@ -62,6 +62,30 @@ impl ProcessNoise {
     pub fn gps_bias_decay(&self, dt: f64) -> f64 {
         (-dt / self.gps_bias_tau_s).exp()
     }
+
+    /// Random-walk noise per state, added to the covariance's diagonal per second of prediction
+    /// (units²/s; 0 for a state without one). A new random-walk state adds one line here.
+    pub fn random_walk(&self) -> [f64; N] {
+        let mut rw = [0.0; N];
+        for i in 0..3 {
+            rw[VEL + i] = self.accel;
+            rw[ATT + i] = self.gyro;
+            rw[BG + i] = self.gyro_bias;
+            rw[BA + i] = self.accel_bias;
+            rw[MAGB + i] = self.mag_bias;
+        }
+        rw[BARO] = self.baro_bias;
+        rw[DECL] = self.declination;
+        rw
+    }
+
+    /// The first-order Gauss–Markov states: (index, time constant τ s, steady-state variance
+    /// σ²). A new Gauss–Markov state adds its entry here.
+    pub fn gauss_markov(&self) -> [(usize, f64, f64); 3] {
+        let [h, v] = self.gps_bias_var;
+        let tau = self.gps_bias_tau_s;
+        [(GPSB, tau, h), (GPSB + 1, tau, h), (GPSB + 2, tau, v)]
+    }
 }
 
 // The block-sparse code below relies on the navigation errors filling rows 0..9.
@@ -75,16 +99,15 @@ fn f_rows<const C: usize>(
     fx: &Matrix3<f64>,
 ) -> SMatrix<f64, 9, C> {
     let mut out = SMatrix::<f64, 9, C>::zeros();
-    // Column by column: three 3-vectors in, three out (3×3 products the compiler unrolls).
-    for j in 0..C {
-        let col = m.column(j);
+    // Column by column (column-major arrays, fixed sizes): three 3-vectors in, three out (3×3
+    // products the compiler unrolls).
+    for (o, col) in out.data.0.iter_mut().zip(m.data.0.iter()) {
         let v = Vector3::new(col[VEL], col[VEL + 1], col[VEL + 2]);
         let a = Vector3::new(col[ATT], col[ATT + 1], col[ATT + 2]);
         let ba = Vector3::new(col[BA], col[BA + 1], col[BA + 2]);
         let bg = Vector3::new(col[BG], col[BG + 1], col[BG + 2]);
         let dv = -(fx * a) - c_nb * ba;
         let dth = -(c_nb * bg);
-        let mut o = out.column_mut(j);
         for i in 0..3 {
             o[POS + i] = v[i];
             o[VEL + i] = dv[i];
@@ -94,10 +117,41 @@ fn f_rows<const C: usize>(
     out
 }
 
+/// F·P, rows 0..9 (the only ones F has), for a symmetric P, as rows: out[r][j] = (F P)[(r, j)].
+/// Row r of P is its column r (P is kept exactly symmetric), so every row of F P is a sum of
+/// whole columns of P scaled by entries of F: contiguous loops over N the compiler vectorises.
+/// Per element the operations are those of [`f_rows`] in the same order (nalgebra's 3×3
+/// product accumulates k = 0, 1, 2), so the result is the same to the bit.
+fn fp_rows_symmetric(p: &Cov, c_nb: &Matrix3<f64>, fx: &Matrix3<f64>) -> [[f64; N]; 9] {
+    let c = &p.data.0;
+    let mut out = [[0.0; N]; 9];
+    for i in 0..3 {
+        out[POS + i] = c[VEL + i];
+        let (f0, f1, f2) = (fx[(i, 0)], fx[(i, 1)], fx[(i, 2)]);
+        let (c0, c1, c2) = (c_nb[(i, 0)], c_nb[(i, 1)], c_nb[(i, 2)]);
+        for j in 0..N {
+            let fa = f2 * c[ATT + 2][j] + (f1 * c[ATT + 1][j] + f0 * c[ATT][j]);
+            let cba = c2 * c[BA + 2][j] + (c1 * c[BA + 1][j] + c0 * c[BA][j]);
+            let cbg = c2 * c[BG + 2][j] + (c1 * c[BG + 1][j] + c0 * c[BG][j]);
+            out[VEL + i][j] = -fa - cba;
+            out[ATT + i][j] = -cbg;
+        }
+    }
+    out
+}
+
 /// Propagate `p` over `dt` seconds with attitude `c_nb` (body → NED DCM), mean specific
 /// force `f_n` (NED, m/s²) and the heading turned through `turn_rad` (|Δψ|, rad) over the
-/// interval. Only the blocks F touches are computed: F P lives in rows 0..9 and F P Fᵀ in the
-/// top-left 9×9 block.
+/// interval.
+///
+/// Cost linear in N: F is zero outside rows 0..9, so with A = F P (9 × N, from the P before the
+/// step) the new P is, block by block (nav = rows/columns 0..9, sensor = the rest),
+///   nav × nav:       P + T (A + Aᵀ) + T² F Aᵀ, symmetrised, + Q T on the diagonal
+///   nav × sensor:    P + T A (mirrored into sensor × nav)
+///   sensor × sensor: untouched but for Q T on the diagonal (random walks, [`ProcessNoise::random_walk`])
+///                    and the decay of the Gauss–Markov rows/columns ([`ProcessNoise::gauss_markov`]).
+/// A sensor state appended with a random walk or a first-order Gauss–Markov model only needs
+/// its entry in one of those two tables; nothing here changes.
 pub fn propagate_cov(
     p: &mut Cov,
     c_nb: &Matrix3<f64>,
@@ -108,40 +162,58 @@ pub fn propagate_cov(
 ) {
     const K: usize = 9;
     let fx = skew(f_n);
-    let fp: SMatrix<f64, K, N> = f_rows(p, c_nb, &fx);
-    let fpt: SMatrix<f64, N, K> = fp.transpose();
+    debug_assert!(
+        p == &p.transpose(),
+        "the covariance is kept exactly symmetric"
+    );
+    // A = F P as rows, that is (F P)ᵀ = P Fᵀ as columns; F P Fᵀ = F (F P)ᵀ.
+    let fpt =
+        SMatrix::<f64, N, K>::from_data(nalgebra::ArrayStorage(fp_rows_symmetric(p, c_nb, &fx)));
     let fpft: SMatrix<f64, K, K> = f_rows(&fpt, c_nb, &fx);
-    // Top-left block: P + T (F P + P Fᵀ) + T² F P Fᵀ.
-    let fp_tl = fp.fixed_view::<K, K>(0, 0);
-    let tl = p.fixed_view::<K, K>(0, 0) + (fp_tl + fp_tl.transpose()) * dt + fpft * (dt * dt);
-    p.fixed_view_mut::<K, K>(0, 0).copy_from(&tl);
-    // Off-diagonal blocks: P + T F P (and its transpose); the sensor-error block is untouched.
-    let tr = p.fixed_view::<K, { N - K }>(0, K) + fp.fixed_view::<K, { N - K }>(0, K) * dt;
-    p.fixed_view_mut::<K, { N - K }>(0, K).copy_from(&tr);
-    p.fixed_view_mut::<{ N - K }, K>(K, 0)
-        .copy_from(&tr.transpose());
-    for i in 0..3 {
-        p[(VEL + i, VEL + i)] += q.accel * dt;
-        p[(ATT + i, ATT + i)] += q.gyro * dt;
-        p[(BG + i, BG + i)] += q.gyro_bias * dt;
-        p[(BA + i, BA + i)] += q.accel_bias * dt;
-        p[(MAGB + i, MAGB + i)] += q.mag_bias * dt;
+    let dt2 = dt * dt;
+    // Q T on the diagonal, per state (0 where there is no random walk). The declination also
+    // takes the compass residual per radian turned through.
+    let mut add = q.random_walk();
+    for a in add.iter_mut() {
+        *a *= dt;
     }
-    p[(BARO, BARO)] += q.baro_bias * dt;
-    p[(DECL, DECL)] += q.declination * dt + q.compass_residual_per_rad * turn_rad;
-    // GPS bias, first-order Gauss–Markov: b ← φ b + w, φ = e^(−T/τ), Var w = σ² (1 − φ²)
+    add[DECL] += q.compass_residual_per_rad * turn_rad;
+    // On the column-major arrays, x[j][i] = x[(i, j)]: fixed sizes, no bounds checks.
+    // a[i][j] = A[(i, j)] = (F P)[(i, j)], held as the columns of (F P)ᵀ.
+    let (a, f2) = (&fpt.data.0, &fpft.data.0);
+    let c = &mut p.data.0;
+    // Navigation block, upper triangle with its mirror: each pair read before it is written.
+    for j in 0..K {
+        for i in 0..j {
+            let vij = c[j][i] + (a[i][j] + a[j][i]) * dt + f2[j][i] * dt2;
+            let vji = c[i][j] + (a[j][i] + a[i][j]) * dt + f2[i][j] * dt2;
+            let m = 0.5 * (vij + vji);
+            c[j][i] = m;
+            c[i][j] = m;
+        }
+        let v = c[j][j] + (a[j][j] + a[j][j]) * dt + f2[j][j] * dt2;
+        c[j][j] = if add[j] != 0.0 { v + add[j] } else { v };
+    }
+    // Navigation × sensor blocks, and the sensor variances.
+    for j in K..N {
+        for i in 0..K {
+            let v = c[j][i] + a[i][j] * dt;
+            c[j][i] = v;
+            c[i][j] = v;
+        }
+        if add[j] != 0.0 {
+            c[j][j] += add[j];
+        }
+    }
+    // First-order Gauss–Markov states: b ← φ b + w, φ = e^(−T/τ), Var w = σ² (1 − φ²)
     // (Brown & Hwang, *Introduction to Random Signals and Applied Kalman Filtering*, §4.2).
     // F P above did not touch these rows, so only the decay of their rows/columns remains.
-    let phi = q.gps_bias_decay(dt);
-    p.fixed_view_mut::<3, N>(GPSB, 0).scale_mut(phi);
-    p.fixed_view_mut::<N, 3>(0, GPSB).scale_mut(phi);
-    for i in GPSB..GPSB + 3 {
-        let var = q.gps_bias_var[usize::from(i == GPSB + 2)];
+    for (i, tau_s, var) in q.gauss_markov() {
+        let phi = (-dt / tau_s).exp();
+        p.row_mut(i).scale_mut(phi);
+        p.column_mut(i).scale_mut(phi);
         p[(i, i)] += var * (1.0 - phi * phi);
     }
-    // Every block but the top-left one was written symmetrically; F P Fᵀ there is symmetric
-    // only up to rounding.
-    crate::kalman::update::symmetrize_leading(p, K);
 }
 
 /// The dense transition matrix Φ = I + F T (for tests and documentation).
