@@ -85,6 +85,8 @@ pub struct ReplayResult {
     pub track: Track,
     pub estimates_written: u64,
     pub messages_out: u64,
+    /// The compass's learnt offsets at the end, once aligned.
+    pub compass: Option<crate::filter::estimator::CompassLearnt>,
 }
 
 fn write_err(path: &Path) -> impl FnOnce(std::io::Error) -> ReplayError + '_ {
@@ -359,6 +361,7 @@ impl<'a> Sinks<'a> {
             track,
             estimates_written,
             messages_out,
+            compass: est.is_aligned().then(|| est.compass()),
         })
     }
 

@@ -358,6 +358,12 @@ impl Simulator {
         }
     }
 
+    /// The truth `lag_s` before `t_s`, for a sensor whose reading is that old when sent
+    /// (`None` without a lag: the caller uses the present truth).
+    fn lagged_truth(&self, t_s: f64, lag_s: f64) -> Option<Truth> {
+        (lag_s > 0.0).then(|| self.truth.truth_at((t_s - lag_s).max(0.0)))
+    }
+
     /// Throttle for the compass's motor interference: thrust over hover thrust, |f^b| / g,
     /// while the motors run (from the end of the ground alignment to the end of the path), else 0.
     fn throttle(&self, truth: &Truth) -> f64 {
@@ -381,9 +387,12 @@ impl Simulator {
             Stream::RawImu => {
                 let dt = Self::since(&mut self.last.imu, now_us, nominal);
                 let imu = self.sensors.imu.sample(truth, dt, &mut self.rngs.imu);
-                let throttle = self.throttle(truth);
+                // The compass's reading is older than the IMU's (mag.rs).
+                let lagged = self.lagged_truth(t, self.sensors.mag.lag_s);
+                let at = lagged.as_ref().unwrap_or(truth);
+                let throttle = self.throttle(at);
                 let mag = self.sensors.mag.sample_at_throttle(
-                    truth,
+                    at,
                     &self.field_ned,
                     throttle,
                     dt,
@@ -396,14 +405,8 @@ impl Simulator {
             }
             Stream::ScaledPressure => {
                 let dt = Self::since(&mut self.last.baro, now_us, nominal);
-                let lag = self.sensors.baro.lag_s;
-                let lagged;
-                let at = if lag > 0.0 {
-                    lagged = self.truth.truth_at((t - lag).max(0.0));
-                    &lagged
-                } else {
-                    truth
-                };
+                let lagged = self.lagged_truth(t, self.sensors.baro.lag_s);
+                let at = lagged.as_ref().unwrap_or(truth);
                 let baro = self.sensors.baro.sample(at, dt, &mut self.rngs.baro);
                 // The pitot is read now (no filter lag), on planes only.
                 let pitot = (self.cfg.scenario.vehicle() == Vehicle::Plane)

@@ -369,6 +369,7 @@ fn summary_json(path: &Path, res: &ReplayResult, wall_s: f64) -> Value {
         "events": res.events_total,
         "warnings": warnings,
         "score": score(&res.track).as_ref().map(score_json),
+        "compass": res.compass.and_then(|c| serde_json::to_value(c).ok()),
     })
 }
 
@@ -411,6 +412,9 @@ fn print_summary(path: &Path, a: &Args, cfg: &Config, res: &ReplayResult, wall_s
                     s.rejected_count
                 );
             }
+        }
+        if let Some(c) = &res.compass {
+            println!("{c}");
         }
     } else {
         println!("the estimator never aligned (no still IMU window, GPS or magnetometer?)");

@@ -727,6 +727,7 @@ impl Session {
             decode: self.pipeline.decoder().stats().clone(),
             counters: est.counters(),
             aid: est.estimate().map(|e| e.aid),
+            compass: est.is_aligned().then(|| est.compass()),
             estimates: self.estimates_out,
             latency: self.latency.figures(),
             events_dropped: self.all_events.dropped,

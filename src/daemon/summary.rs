@@ -38,6 +38,8 @@ pub struct SessionSummary {
     pub counters: Counters,
     /// Per-source fused/rejected counts, once the estimator has aligned.
     pub aid: Option<[AidStatus; 10]>,
+    /// The compass's learnt offsets at the end, once aligned.
+    pub compass: Option<crate::filter::estimator::CompassLearnt>,
     /// Estimates produced on the output schedule.
     pub estimates: u64,
     /// Receive → send latency of the inputs that produced output (inside the daemon).
@@ -157,6 +159,9 @@ impl fmt::Display for SessionSummary {
                             a.rejected_count
                         )?;
                     }
+                }
+                if let Some(c) = &self.compass {
+                    writeln!(f, "{c}")?;
                 }
             }
             None => writeln!(f, "the estimator never aligned")?,

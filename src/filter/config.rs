@@ -19,6 +19,21 @@ pub enum FilterKind {
     Ins,
 }
 
+/// How the compass is fused (EKF3's `EK3_MAG_CAL` choices, AP_NavEKF3_MagFusion.cpp).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum MagFusion {
+    /// Heading on the ground, the 3-axis field in flight: from the first time the vehicle is
+    /// 2.5 m above where it aligned (EK3_MAG_CAL = 3, "after first climb yaw reset", at
+    /// EKF3_MAG_FINAL_RESET_ALT = 2.5 m), to the end of the flight.
+    #[default]
+    Auto,
+    /// Heading only, never the 3-axis field (EK3_MAG_CAL = 2, "never").
+    Heading,
+    /// The 3-axis field from alignment on (EK3_MAG_CAL = 4, "always").
+    Field,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FilterConfig {
@@ -123,6 +138,24 @@ pub struct FilterConfig {
     pub mag_bias_init_sd_gauss: f64,
     /// Random walk of the hard-iron offset, gauss/√s.
     pub mag_bias_rw_gauss: f64,
+    /// Compass fusion: "auto" (heading on the ground, the 3-axis field once 2.5 m above the
+    /// alignment height: EKF3's EK3_MAG_CAL = 3 and EKF3_MAG_FINAL_RESET_ALT), "heading"
+    /// (EK3_MAG_CAL = 2) or "field" (3-axis from alignment, EK3_MAG_CAL = 4).
+    pub mag_fusion: MagFusion,
+    /// 3-axis compass noise per axis, gauss: the weight heading fusion gives the compass,
+    /// mag_heading_sd_deg (3°) over a 0.3 G horizontal field, so the compass counts the same
+    /// on both sides of the switch (EKF3's EK3_MAG_M_NSE default 0.05 G is 3× larger). Raised
+    /// at alignment to the still window's spread when that is larger.
+    pub mag_field_sd_gauss: f64,
+    /// Initial 1-σ of each axis of the earth-field state, NED, gauss, about the World Magnetic
+    /// Model at the origin turned to the learnt declination: 0.02 G = 4 % of a 0.5 G field, the
+    /// scale error a compass calibration may leave (ArduPilot accepts diagonal soft-iron
+    /// COMPASS_DIA_* 0.8–1.2) well above the model's own error (WMM2025: ~150 nT = 1.5 mG).
+    pub mag_earth_init_sd_gauss: f64,
+    /// Random walk of the earth-field state, gauss/√s: the body offset's, EK3_MAGB_P_NSE 1e-4
+    /// (the earth's field does not change over a flight; EKF3's EK3_MAGE_P_NSE 1e-3 would let
+    /// its direction, and with it the heading in a hover, wander 5° in five minutes).
+    pub mag_earth_rw_gauss: f64,
     /// Anomaly check: largest difference of the field strength from the WMM's, gauss (0: off).
     pub mag_check_strength_gauss: f64,
     /// Anomaly check: largest difference of the inclination from the WMM's, deg (0: off).
@@ -203,6 +236,10 @@ impl Default for FilterConfig {
             mag_residual_deg: 0.0,
             mag_bias_init_sd_gauss: 0.005,
             mag_bias_rw_gauss: 1e-4,
+            mag_fusion: MagFusion::Auto,
+            mag_field_sd_gauss: 0.015,
+            mag_earth_init_sd_gauss: 0.02,
+            mag_earth_rw_gauss: 1e-4,
             mag_check_strength_gauss: 0.2,
             mag_check_incl_deg: 20.0,
             wmm_year: 2026.5,

@@ -20,7 +20,7 @@ use super::fuse::record_status;
 use super::history::History;
 use super::nominal::Nominal;
 use super::predict::{propagate_cov, ProcessNoise};
-use super::state::{Cov, ErrVec, Hmat, ATT, BA, BARO, BG, DECL, GPSB, MAGB, POS, VEL};
+use super::state::{Cov, ErrVec, Hmat, ATT, BA, BARO, BG, DECL, GPSB, MAGB, MAGE, POS, VEL};
 use crate::estimate::{AidStatus, GeoOrigin, Health};
 use crate::ins::mechanization::{increments, propagate, MechanizationOptions, NavState};
 use crate::kalman::update::{gated_update, UpdateResult};
@@ -139,6 +139,7 @@ impl FilterCore {
                 declination_rad: 0.0,
                 gps_bias_m: Vector3::zeros(),
                 mag_bias_gauss: Vector3::zeros(),
+                mag_earth_gauss: Vector3::zeros(),
             },
             p: Cov::identity(),
             origin: None,
@@ -595,6 +596,11 @@ impl FilterCore {
         self.nominal.gps_bias_m = b;
     }
 
+    /// Set the earth magnetic field estimate (NED, gauss; aiding/mag_field.rs).
+    pub(crate) fn set_mag_earth(&mut self, m: Vector3<f64>) {
+        self.nominal.mag_earth_gauss = m;
+    }
+
     /// Set the baro bias estimate (baro height minus true height, m).
     pub(crate) fn set_baro_bias(&mut self, b: f64) {
         self.nominal.baro_bias_m = b;
@@ -686,6 +692,7 @@ impl FilterCore {
             };
             p[(GPSB + i, GPSB + i)] = sd * sd;
             p[(MAGB + i, MAGB + i)] = c.mag_bias_init_sd_gauss.powi(2);
+            p[(MAGE + i, MAGE + i)] = c.mag_earth_init_sd_gauss.powi(2);
         }
         self.p = p;
     }

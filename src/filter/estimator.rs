@@ -12,7 +12,7 @@ use super::config::FilterConfig;
 use super::core::{FilterCore, ImuStep};
 use super::events::Event;
 use super::guard::motion_align::MotionAligner;
-use super::state::{Cov, BA, BARO, BG, DECL, MAGB};
+use super::state::{Cov, BA, BARO, BG, DECL, MAGB, MAGE};
 use super::timing::Delays;
 use crate::estimate::{AidStatus, Estimate};
 use crate::sample::{Imu, Sample, SampleData};
@@ -207,13 +207,63 @@ impl Estimator {
     /// The compass's learnt hard-iron offset (body FRD, gauss) and its 1-σ per axis, for
     /// reports.
     pub fn mag_bias(&self) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) {
-        let (n, p) = (self.core.nominal(), self.core.covariance());
-        let sd = nalgebra::Vector3::from_fn(|i, _| p[(MAGB + i, MAGB + i)].max(0.0).sqrt());
-        (n.mag_bias_gauss, sd)
+        (self.core.nominal().mag_bias_gauss, self.sd3(MAGB))
+    }
+
+    /// What the compass fusion has learnt, for the replay and session summaries.
+    pub fn compass(&self) -> CompassLearnt {
+        let (b, b_sd) = self.mag_bias();
+        let earth = self.mag_earth();
+        CompassLearnt {
+            bias_gauss: b.into(),
+            bias_sd_gauss: b_sd.into(),
+            earth_ned_gauss: earth.map(|e| e.0.into()),
+            earth_sd_gauss: earth.map(|e| e.1.into()),
+        }
+    }
+
+    /// The learnt earth magnetic field (NED, gauss) and its 1-σ per axis, for reports; `None`
+    /// until the 3-axis compass fusion has started (aiding/mag_field.rs).
+    pub fn mag_earth(&self) -> Option<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)> {
+        let m = self.core.nominal().mag_earth_gauss;
+        (m != nalgebra::Vector3::zeros()).then(|| (m, self.sd3(MAGE)))
+    }
+
+    /// 1-σ of the three error states from `i`.
+    fn sd3(&self, i: usize) -> nalgebra::Vector3<f64> {
+        let p = self.core.covariance();
+        nalgebra::Vector3::from_fn(|k, _| p[(i + k, i + k)].max(0.0).sqrt())
     }
 
     /// The full error covariance (for consistency tests).
     pub fn covariance(&self) -> &Cov {
         self.core.covariance()
+    }
+}
+
+/// The compass's learnt offsets: the hard-iron offset (body FRD, gauss) and, once 3-axis fusion
+/// has started, the earth field (NED, gauss), each with its 1-σ per axis.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct CompassLearnt {
+    pub bias_gauss: [f64; 3],
+    pub bias_sd_gauss: [f64; 3],
+    pub earth_ned_gauss: Option<[f64; 3]>,
+    pub earth_sd_gauss: Option<[f64; 3]>,
+}
+
+impl std::fmt::Display for CompassLearnt {
+    /// One line, in milligauss: "offset x y z ± sx sy sz mG, earth field N E D ± … mG".
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mg = |v: &[f64; 3]| format!("{:.1} {:.1} {:.1}", v[0] * 1e3, v[1] * 1e3, v[2] * 1e3);
+        write!(
+            f,
+            "compass offset (body FRD) {} ± {} mG",
+            mg(&self.bias_gauss),
+            mg(&self.bias_sd_gauss)
+        )?;
+        match (&self.earth_ned_gauss, &self.earth_sd_gauss) {
+            (Some(e), Some(sd)) => write!(f, ", earth field (NED) {} ± {} mG", mg(e), mg(sd)),
+            _ => write!(f, ", earth field not fused (heading only)"),
+        }
     }
 }

@@ -2,7 +2,9 @@
 //! hard-iron offset h, motor/current interference u per unit throttle τ (the field of the motor
 //! currents, fixed in the body frame and proportional to them: ArduPilot's `COMPASS_MOT_X/Y/Z`
 //! model with `COMPASS_MOTCT` = 1, throttle-based), and per-axis errors e (noise, and any of the
-//! notes' deterministic terms).
+//! notes' deterministic terms). A reading is `lag_s` old when it is sent: the simulator samples
+//! the truth that much earlier (an autopilot reads its compass at 10–100 Hz in its own thread
+//! and sends the latest reading; ArduPilot's EKF3 takes it as 60 ms old, `magDelay_ms`).
 
 use nalgebra::{Matrix3, Vector3};
 use rand::Rng;
@@ -20,6 +22,8 @@ pub struct MagModel {
     pub motor_gauss_per_throttle: Vector3<f64>,
     /// Per-axis errors, gauss.
     pub noise: Triad,
+    /// Age of a reading when it is sent, s (the caller samples the truth this much earlier).
+    pub lag_s: f64,
 }
 
 impl Default for MagModel {
@@ -29,6 +33,7 @@ impl Default for MagModel {
             soft_iron: Matrix3::identity(),
             motor_gauss_per_throttle: Vector3::zeros(),
             noise: Triad::default(),
+            lag_s: 0.0,
         }
     }
 }

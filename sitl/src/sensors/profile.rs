@@ -115,7 +115,8 @@ fn with_scale_and_range(mut m: ErrorModel, scale: f64, saturation: f64) -> Error
 ///   (0.03, −0.02, 0.05) m/s², Gauss–Markov 0.01 m/s² / 600 s, scale +0.2 %, saturation 16 g;
 /// * mag: white σ 3 mG per sample; the residual of a compass calibration (ArduPilot's RAW_IMU
 ///   field is already offset-corrected): hard iron (6, −5, 4) mG, soft iron 1.01/0.99/1.00 with
-///   0.005/0.003 cross terms (≈ 1.5° of heading error if left uncalibrated);
+///   0.005/0.003 cross terms (≈ 1.5° of heading error if left uncalibrated); 60 ms old when
+///   sent (ArduPilot EKF3's compass delay, `magDelay_ms` = 60 in AP_NavEKF3.cpp);
 /// * baro: white σ 0.3 m per 20 Hz sample, Gauss–Markov drift 0.5 m / 300 s, 60 ms old when sent
 ///   (ArduPilot's filtered baro);
 /// * GPS 5 Hz, 100 ms lag: white 0.3 m (N, E) / 0.5 m (D), Gauss–Markov bias 0.7 m / 60 s (N, E)
@@ -163,6 +164,7 @@ pub(super) fn realistic() -> SensorModels {
             soft_iron: Matrix3::new(1.01, 0.005, 0.0, 0.005, 0.99, 0.003, 0.0, 0.003, 1.0),
             motor_gauss_per_throttle: Vector3::zeros(),
             noise: Triad::uniform(ErrorModel::white(0.003, IMU_DT)),
+            lag_s: 0.06,
         },
         baro: BaroModel {
             altitude: drifting(0.3, 0.05, 0.0, 0.5, 300.0),

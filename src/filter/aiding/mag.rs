@@ -17,18 +17,33 @@
 //! m_n = Ĉ_nb (m_b − b̂) = m_n,true − [m_n×] δθ ... + Ĉ_nb δb, so α(m_n) gains +J Ĉ_nb δb. With heading-only fusion b is observable only
 //! as the heading changes (a constant offset at one heading is indistinguishable from the
 //! declination): turns make it known, and its σ says how well.
+//!
+//! Which model runs (`mag_fusion`, EKF3's EK3_MAG_CAL): heading on the ground, where the field
+//! near the ground and the vehicle standing still make the 3-axis states poorly observable; the
+//! 3-axis field (mag_field.rs: earth field, body offset and attitude) from the first time the
+//! vehicle is 2.5 m above where it aligned (EKF3's final in-flight yaw reset height,
+//! EKF3_MAG_FINAL_RESET_ALT) to the end of the flight. The 3-axis model needs the World
+//! Magnetic Model at the origin to start from; without an origin the heading stays in use.
+//! The anomaly check runs before either: a disturbed field is fused by neither.
 
 use super::mag_anomaly::{Anomaly, AnomalyCheck};
+use super::mag_field;
 use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus, Health};
-use crate::filter::config::{FilterConfig, FilterKind};
+use crate::filter::config::{FilterConfig, FilterKind, MagFusion};
 use crate::filter::core::FilterCore;
 use crate::filter::state::{Hmat, ATT, DECL, MAGB};
 use crate::filter::timing::Delays;
+use crate::ins::mechanization::NavState;
 use crate::ins::rotation::{skew, wrap_pi};
+use crate::ins::wmm::MagField;
 use crate::kalman::chi2;
 use crate::sample::SampleData;
 use nalgebra::{RowVector3, SMatrix, SVector, Vector3};
+
+/// Height above the alignment height from which `mag_fusion = "auto"` fuses the 3-axis field,
+/// m (EKF3_MAG_FINAL_RESET_ALT, AP_NavEKF3_core.h).
+const FIELD_FROM_HEIGHT_M: f64 = 2.5;
 
 /// Minimum interval between fused magnetometer samples, µs (RAW_IMU carries the field at
 /// the IMU rate; 10 Hz is plenty for heading and keeps correlated noise from over-counting).
@@ -68,6 +83,11 @@ impl MagSpread {
         let bh2 = self.mean.x * self.mean.x + self.mean.y * self.mean.y;
         (self.n >= 20 && bh2 > 1e-4).then(|| (self.var.x + self.var.y) / bh2)
     }
+
+    /// Per-axis noise variance (gauss²) of single samples: the mean of the three axes' spread.
+    fn field_var(&self) -> Option<f64> {
+        (self.n >= 20).then(|| self.var.sum() / 3.0)
+    }
 }
 
 /// The compass: its status, fusion rate limit, still-window spread and heading noise.
@@ -81,8 +101,19 @@ pub(crate) struct MagSource {
     heading_var: f64,
     /// χ² threshold, 1 degree of freedom.
     gate: f64,
-    /// The anomaly check against the WMM at the origin (set once the origin is known).
+    /// 3-axis noise variance per axis, gauss² (`mag_field_sd_gauss`, raised at alignment like
+    /// the heading's), and its χ² threshold for 3 degrees of freedom.
+    field_var: f64,
+    gate3: f64,
+    /// The WMM at the origin and the anomaly check against it (set once the origin is known).
+    wmm: Option<MagField>,
     anomaly: Option<AnomalyCheck>,
+    /// Height (m above the ellipsoid) at the first fusion after alignment, and whether the
+    /// 3-axis field is in use (latched to the end of the flight, as EKF3's final yaw reset).
+    aligned_h_m: Option<f64>,
+    field_on: bool,
+    /// The record of the declination tie (a synthetic observation, not reported).
+    tie_status: AidStatus,
     /// The field failed the anomaly check at the last sample (logged on change).
     disturbed: bool,
 }
@@ -95,7 +126,13 @@ impl MagSource {
             spread: MagSpread::new(),
             heading_var: cfg.mag_heading_sd_deg.to_radians().powi(2),
             gate: chi2::quantile(cfg.mag_gate_prob, 1.0),
+            field_var: cfg.mag_field_sd_gauss.powi(2),
+            gate3: chi2::quantile(cfg.mag_gate_prob, 3.0),
+            wmm: None,
             anomaly: None,
+            aligned_h_m: None,
+            field_on: false,
+            tie_status: AidStatus::default(),
             disturbed: false,
         }
     }
@@ -103,16 +140,14 @@ impl MagSource {
     /// Whether `m_n` is the earth's field as far as the anomaly check can tell; a disturbed
     /// sample counts as rejected (mag_anomaly.rs).
     fn field_ok(&mut self, core: &FilterCore, m_n: &Vector3<f64>) -> bool {
-        if self.anomaly.is_none() {
+        if self.wmm.is_none() {
             let cfg = core.cfg();
-            self.anomaly = core
-                .origin()
-                .and_then(|o| {
-                    crate::ins::wmm::field(o.lat_rad, o.lon_rad, o.alt_msl_m, cfg.wmm_year)
-                })
-                .map(|w| {
-                    AnomalyCheck::new(&w, cfg.mag_check_strength_gauss, cfg.mag_check_incl_deg)
-                });
+            self.wmm = core.origin().and_then(|o| {
+                crate::ins::wmm::field(o.lat_rad, o.lon_rad, o.alt_msl_m, cfg.wmm_year)
+            });
+            self.anomaly = self.wmm.map(|w| {
+                AnomalyCheck::new(&w, cfg.mag_check_strength_gauss, cfg.mag_check_incl_deg)
+            });
         }
         let found = self.anomaly.map_or(Anomaly::None, |a| a.check(m_n));
         let disturbed = found != Anomaly::None;
@@ -162,6 +197,54 @@ impl MagSource {
         if !self.field_ok(core, &m_n) {
             return;
         }
+        if self.use_field(core, &nav) {
+            mag_field::fuse(
+                core,
+                &mut self.status,
+                t_us,
+                &nav,
+                m_b,
+                (self.field_var, self.gate3),
+            );
+            mag_field::tie_declination(core, &mut self.tie_status, t_us);
+        } else {
+            self.fuse_heading(core, t_us, &nav, &m_n);
+        }
+    }
+
+    /// Whether the 3-axis field is fused now (`mag_fusion`, module docs); starts it (from the
+    /// WMM, mag_field.rs) the first time it is.
+    fn use_field(&mut self, core: &mut FilterCore, nav: &NavState) -> bool {
+        if self.field_on {
+            return true;
+        }
+        let h0 = *self.aligned_h_m.get_or_insert(nav.h_m);
+        let wanted = match core.cfg().mag_fusion {
+            MagFusion::Heading => false,
+            MagFusion::Field => true,
+            MagFusion::Auto => nav.h_m - h0 > FIELD_FROM_HEIGHT_M,
+        };
+        if let (true, Some(wmm)) = (wanted, self.wmm) {
+            mag_field::start(core, &wmm);
+            self.field_on = true;
+            let n = core.nominal();
+            tracing::info!(
+                declination_deg = n.declination_rad.to_degrees(),
+                bias_mgauss = ?(n.mag_bias_gauss * 1e3).as_slice(),
+                "compass: 3-axis field fusion from here (earth field from the WMM)"
+            );
+        }
+        self.field_on
+    }
+
+    /// Heading fusion of the corrected field rotated to NED, `m_n` (module docs).
+    fn fuse_heading(
+        &mut self,
+        core: &mut FilterCore,
+        t_us: u64,
+        nav: &NavState,
+        m_n: &Vector3<f64>,
+    ) {
         let horiz2 = m_n.x * m_n.x + m_n.y * m_n.y;
         if horiz2 < 1e-4 {
             return;
@@ -214,8 +297,13 @@ impl AidingSource for MagSource {
 
     /// A noisy compass gets a heading noise to match its still-window spread.
     fn on_aligned(&mut self, adapt_noise: bool) {
+        self.aligned_h_m = None;
+        self.field_on = false;
         if !adapt_noise {
             return;
+        }
+        if let Some(v) = self.spread.field_var() {
+            self.field_var = self.field_var.max(v);
         }
         if let Some(v) = self.spread.heading_var() {
             if v > self.heading_var {

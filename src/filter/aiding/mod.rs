@@ -12,8 +12,10 @@
 //! `all` below.
 //! - `gps/`: GPS position and velocity (origin, latency learning, spoofing check, rejection
 //!   and reset control, fusion).
-//! - `mag`: compass heading with the declination and hard-iron states; its noise from the
-//!   still window. `mag_anomaly`: the field against the WMM in strength and inclination.
+//! - `mag`: the compass — which model runs (heading on the ground, 3-axis field in flight),
+//!   heading fusion with the declination and hard-iron states, its noise from the still
+//!   window. `mag_field`: the 3-axis model (earth field, hard iron, attitude) and its start
+//!   from the WMM. `mag_anomaly`: the field against the WMM in strength and inclination.
 //! - `baro`: barometric height with the baro-bias state.
 //! - `attitude`: the autopilot's own attitude (off by default).
 //! - `vision`, `odometry`, `wheels`, `range`, `flow`: auxiliary aiding.
@@ -27,6 +29,7 @@ pub mod flow;
 pub mod gps;
 pub mod mag;
 pub mod mag_anomaly;
+pub mod mag_field;
 pub mod odometry;
 pub mod range;
 pub mod source;
