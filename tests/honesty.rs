@@ -37,14 +37,7 @@ const VEL_LOW: &str = "the default accelerometer noise (EKF3-like, for vibration
 const ATT_LOW: &str = "without turns the compass's hard-iron offset is not observable: its prior \
      (5 mG, about 1.2° of heading) stays in the yaw σ while the simulated (or SITL's ideal) \
      compass's yaw error is smaller";
-const KNOWN_GAPS: [(&str, &str, Check, &str); 8] = [
-    (
-        "box",
-        "attitude",
-        Check::Inside,
-        "the simulator's compass has no delay, the default assumes ArduPilot's (EKF3 60 ms, \
-         [delays] mag_ms 80): the 720° spin at 36°/s puts ~2.9° into each compass heading",
-    ),
+const KNOWN_GAPS: [(&str, &str, Check, &str); 7] = [
     ("hover", "velocity", Check::NeesLow, VEL_LOW),
     ("hover", "attitude", Check::NeesLow, ATT_LOW),
     ("climb", "attitude", Check::NeesLow, ATT_LOW),

@@ -142,6 +142,9 @@ fn run_fast(a: &Args, cfg: &mavins::config::Config, path: &std::path::Path) -> a
         Some(s) => print!("{}", summary_table(s)),
         None => println!("the estimator never aligned: no accuracy table"),
     }
+    if let Some(c) = &res.compass {
+        println!("{c}");
+    }
     if let Some(dir) = &a.report {
         let title = format!("mavins sim: {} seed {} (fast mode)", sim.scenario, sim.seed);
         let facts = flight_facts(a, cfg);

@@ -78,8 +78,13 @@ pub struct FilterConfig {
     /// GPS velocity 1-σ floor, m/s (vel_acc is used when larger): the Doppler velocity noise of
     /// a standalone receiver (ArduPilot's noisy SITL adds 0.15 m/s).
     pub gps_vel_sd_min_mps: f64,
-    /// Smallest scale the GPS velocity noise variance may learn from its innovations
-    /// (aiding/gps/noise.rs; 1 = off).
+    /// Smallest scale of the GPS velocity noise variance learnt from the velocity innovations
+    /// (innovation-based adaptive estimation, Mohamed & Schwarz 1999): the reported accuracy (or
+    /// the floor above) is an upper bound, and a receiver that delivers better than it reports
+    /// gets down to this fraction of it (0.5: σ / √2; the realistic simulator reports 0.2 m/s for
+    /// 0.1 m/s of noise, but its vibration-free IMU also makes the velocity look better than a
+    /// real vehicle's, and the honesty tests, tests/honesty.rs, keep position NEES ≤ 6 at 0.5 and
+    /// not at 0.25). 1 turns it off.
     pub gps_vel_noise_min_scale: f64,
     /// Horizontal 1-σ of the slowly wandering part of the GPS position error (multipath,
     /// atmosphere), m: a first-order Gauss–Markov state per axis, so errors that do not
@@ -133,10 +138,14 @@ pub struct FilterConfig {
     /// after calibration), deg: the declination state, which absorbs it, is let wander by
     /// this much per quarter turn of heading. 0 suits SITL's ideal compass; 1–2 a real one.
     pub mag_residual_deg: f64,
-    /// Initial 1-σ of each axis of the compass's hard-iron offset left after calibration,
-    /// body FRD, gauss (a state per axis, learnt as the heading changes).
+    /// Initial 1-σ of each axis of the compass's hard-iron offset left after calibration, body
+    /// FRD, gauss: one state per axis, learnt as the heading changes (EKF3's body magnetic field
+    /// states, PX4 EKF2's mag_B). 0.005 G = 5 mG per axis, about 1.2° of heading over a 0.24 G
+    /// horizontal field: the per-axis RMS of the residual the realistic simulator leaves after
+    /// calibration, (6, −5, 4) mG, well inside what ArduPilot's calibration accepts (COMPASS_CAL_FIT
+    /// default 16 mG RMS fit residual).
     pub mag_bias_init_sd_gauss: f64,
-    /// Random walk of the hard-iron offset, gauss/√s.
+    /// Random walk of the hard-iron offset, gauss/√s: EKF3's EK3_MAGB_P_NSE default 1e-4.
     pub mag_bias_rw_gauss: f64,
     /// Compass fusion: "auto" (heading on the ground, the 3-axis field once 2.5 m above the
     /// alignment height: EKF3's EK3_MAG_CAL = 3 and EKF3_MAG_FINAL_RESET_ALT), "heading"
@@ -156,9 +165,11 @@ pub struct FilterConfig {
     /// (the earth's field does not change over a flight; EKF3's EK3_MAGE_P_NSE 1e-3 would let
     /// its direction, and with it the heading in a hover, wander 5° in five minutes).
     pub mag_earth_rw_gauss: f64,
-    /// Anomaly check: largest difference of the field strength from the WMM's, gauss (0: off).
+    /// Magnetic-anomaly check against the World Magnetic Model at the origin: a field whose
+    /// strength differs by more than this (gauss) is not fused (PX4 EKF2_MAG_CHK_STR default 0.2).
+    /// 0 turns it off.
     pub mag_check_strength_gauss: f64,
-    /// Anomaly check: largest difference of the inclination from the WMM's, deg (0: off).
+    /// The same for the inclination, deg (PX4 EKF2_MAG_CHK_INC default 20). 0 turns it off.
     pub mag_check_incl_deg: f64,
     /// Decimal year for the World Magnetic Model.
     pub wmm_year: f64,
