@@ -39,9 +39,13 @@ pub enum MagFusion {
 pub struct FilterConfig {
     /// Aiding scheme: "eskf", "reset" or "ins".
     pub kind: FilterKind,
-    /// Gyro white-noise density (angle random walk), rad/s/√Hz.
+    /// Gyro white-noise density (angle random walk), rad/s/√Hz: EKF3's EK3_GYRO_P_NSE default
+    /// (0.015 rad/s, applied per 12 ms filter step, EKF_TARGET_DT) as a density, 0.015 √0.012.
+    /// Raised at alignment to what the still window shows (`adapt_imu_noise`).
     pub gyro_noise_rps: f64,
-    /// Accelerometer white-noise density (velocity random walk), m/s²/√Hz.
+    /// Accelerometer white-noise density (velocity random walk), m/s²/√Hz: EKF3's
+    /// EK3_ACC_P_NSE default (0.35 m/s² per 12 ms filter step) as a density, 0.35 √0.012.
+    /// Raised at alignment to what the still window shows (`adapt_imu_noise`).
     pub accel_noise_mps2: f64,
     /// Gyro bias random walk (rate random walk), rad/s²/√Hz.
     pub gyro_bias_rw_rps2: f64,
@@ -208,8 +212,8 @@ impl Default for FilterConfig {
     fn default() -> Self {
         Self {
             kind: FilterKind::Eskf,
-            gyro_noise_rps: 0.003,
-            accel_noise_mps2: 0.05,
+            gyro_noise_rps: 0.0016,
+            accel_noise_mps2: 0.038,
             gyro_bias_rw_rps2: 5e-5,
             accel_bias_rw_mps3: 1e-3,
             gyro_bias_instability_rps: 0.0,
