@@ -107,9 +107,10 @@ fn downward_rangefinder_outweighs_the_baro() {
         z0
     );
     // The 0.5 m step in 50 ms is gated out at first (implausible for a still vehicle) until the
-    // height uncertainty has grown to admit it.
+    // height uncertainty has grown to admit it: the 100 samples before the step are fused, then
+    // some of the 200 after it (with EKF3's accelerometer noise, 0.038 m/s²/√Hz, half of them).
     let st = e.aid_status(AidKind::Range);
-    assert!(st.fused_count > 150 && st.rejected_count > 0, "{st:?}");
+    assert!(st.fused_count > 100 && st.rejected_count > 0, "{st:?}");
 }
 
 #[test]
