@@ -27,6 +27,8 @@ pub struct VehicleSummary {
     pub decode: DecodeStats,
     pub counters: Counters,
     pub aid: Option<[AidStatus; 10]>,
+    /// The compass's learnt offsets at the end, once aligned.
+    pub compass: Option<crate::filter::estimator::CompassLearnt>,
     /// Estimates published on the output schedule.
     pub estimates: u64,
     /// Horizontal position σ of the latest estimate, m.
@@ -67,6 +69,8 @@ pub struct SessionSummary {
     pub counters: Counters,
     /// Per-source fused/rejected counts, once the estimator has aligned.
     pub aid: Option<[AidStatus; 10]>,
+    /// The compass's learnt offsets at the end, once aligned.
+    pub compass: Option<crate::filter::estimator::CompassLearnt>,
     /// Estimates produced on the output schedule.
     pub estimates: u64,
     /// Receive → send latency of the inputs that produced output (inside the daemon).
@@ -121,6 +125,7 @@ impl SessionSummary {
             self.decode = p.decode.clone();
             self.counters = p.counters;
             self.aid = p.aid;
+            self.compass = p.compass;
             self.estimates = p.estimates;
             self.non_finite_withheld = p.non_finite_withheld;
             self.non_finite_restarts = p.non_finite_restarts;
@@ -240,6 +245,9 @@ impl fmt::Display for SessionSummary {
                             a.rejected_count
                         )?;
                     }
+                }
+                if let Some(c) = &self.compass {
+                    writeln!(f, "{c}")?;
                 }
             }
             None => writeln!(f, "the estimator never aligned")?,

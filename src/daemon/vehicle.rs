@@ -335,6 +335,7 @@ impl Vehicle {
             decode: self.pipeline.decoder().stats().clone(),
             counters: est.counters(),
             aid: est.estimate().map(|e| e.aid),
+            compass: est.is_aligned().then(|| est.compass()),
             estimates: self.estimates_out,
             sd_horizontal_m: est.estimate().map(|e| {
                 let sd = e.sd();

@@ -19,14 +19,33 @@ pub enum FilterKind {
     Ins,
 }
 
+/// How the compass is fused (EKF3's `EK3_MAG_CAL` choices, AP_NavEKF3_MagFusion.cpp).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum MagFusion {
+    /// Heading on the ground, the 3-axis field in flight: from the first time the vehicle is
+    /// 2.5 m above where it aligned (EK3_MAG_CAL = 3, "after first climb yaw reset", at
+    /// EKF3_MAG_FINAL_RESET_ALT = 2.5 m), to the end of the flight.
+    #[default]
+    Auto,
+    /// Heading only, never the 3-axis field (EK3_MAG_CAL = 2, "never").
+    Heading,
+    /// The 3-axis field from alignment on (EK3_MAG_CAL = 4, "always").
+    Field,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FilterConfig {
     /// Aiding scheme: "eskf", "reset" or "ins".
     pub kind: FilterKind,
-    /// Gyro white-noise density (angle random walk), rad/s/√Hz.
+    /// Gyro white-noise density (angle random walk), rad/s/√Hz: EKF3's EK3_GYRO_P_NSE default
+    /// (0.015 rad/s, applied per 12 ms filter step, EKF_TARGET_DT) as a density, 0.015 √0.012.
+    /// Raised at alignment to what the still window shows (`adapt_imu_noise`).
     pub gyro_noise_rps: f64,
-    /// Accelerometer white-noise density (velocity random walk), m/s²/√Hz.
+    /// Accelerometer white-noise density (velocity random walk), m/s²/√Hz: EKF3's
+    /// EK3_ACC_P_NSE default (0.35 m/s² per 12 ms filter step) as a density, 0.35 √0.012.
+    /// Raised at alignment to what the still window shows (`adapt_imu_noise`).
     pub accel_noise_mps2: f64,
     /// Gyro bias random walk (rate random walk), rad/s²/√Hz.
     pub gyro_bias_rw_rps2: f64,
@@ -63,8 +82,13 @@ pub struct FilterConfig {
     /// GPS velocity 1-σ floor, m/s (vel_acc is used when larger): the Doppler velocity noise of
     /// a standalone receiver (ArduPilot's noisy SITL adds 0.15 m/s).
     pub gps_vel_sd_min_mps: f64,
-    /// Smallest scale the GPS velocity noise variance may learn from its innovations
-    /// (aiding/gps/noise.rs; 1 = off).
+    /// Smallest scale of the GPS velocity noise variance learnt from the velocity innovations
+    /// (innovation-based adaptive estimation, Mohamed & Schwarz 1999): the reported accuracy (or
+    /// the floor above) is an upper bound, and a receiver that delivers better than it reports
+    /// gets down to this fraction of it (0.5: σ / √2; the realistic simulator reports 0.2 m/s for
+    /// 0.1 m/s of noise, but its vibration-free IMU also makes the velocity look better than a
+    /// real vehicle's, and the honesty tests, tests/honesty.rs, keep position NEES ≤ 6 at 0.5 and
+    /// not at 0.25). 1 turns it off.
     pub gps_vel_noise_min_scale: f64,
     /// Horizontal 1-σ of the slowly wandering part of the GPS position error (multipath,
     /// atmosphere), m: a first-order Gauss–Markov state per axis, so errors that do not
@@ -118,14 +142,38 @@ pub struct FilterConfig {
     /// after calibration), deg: the declination state, which absorbs it, is let wander by
     /// this much per quarter turn of heading. 0 suits SITL's ideal compass; 1–2 a real one.
     pub mag_residual_deg: f64,
-    /// Initial 1-σ of each axis of the compass's hard-iron offset left after calibration,
-    /// body FRD, gauss (a state per axis, learnt as the heading changes).
+    /// Initial 1-σ of each axis of the compass's hard-iron offset left after calibration, body
+    /// FRD, gauss: one state per axis, learnt as the heading changes (EKF3's body magnetic field
+    /// states, PX4 EKF2's mag_B). 0.005 G = 5 mG per axis, about 1.2° of heading over a 0.24 G
+    /// horizontal field: the per-axis RMS of the residual the realistic simulator leaves after
+    /// calibration, (6, −5, 4) mG, well inside what ArduPilot's calibration accepts (COMPASS_CAL_FIT
+    /// default 16 mG RMS fit residual).
     pub mag_bias_init_sd_gauss: f64,
-    /// Random walk of the hard-iron offset, gauss/√s.
+    /// Random walk of the hard-iron offset, gauss/√s: EKF3's EK3_MAGB_P_NSE default 1e-4.
     pub mag_bias_rw_gauss: f64,
-    /// Anomaly check: largest difference of the field strength from the WMM's, gauss (0: off).
+    /// Compass fusion: "auto" (heading on the ground, the 3-axis field once 2.5 m above the
+    /// alignment height: EKF3's EK3_MAG_CAL = 3 and EKF3_MAG_FINAL_RESET_ALT), "heading"
+    /// (EK3_MAG_CAL = 2) or "field" (3-axis from alignment, EK3_MAG_CAL = 4).
+    pub mag_fusion: MagFusion,
+    /// 3-axis compass noise per axis, gauss: the weight heading fusion gives the compass,
+    /// mag_heading_sd_deg (3°) over a 0.3 G horizontal field, so the compass counts the same
+    /// on both sides of the switch (EKF3's EK3_MAG_M_NSE default 0.05 G is 3× larger). Raised
+    /// at alignment to the still window's spread when that is larger.
+    pub mag_field_sd_gauss: f64,
+    /// Initial 1-σ of each axis of the earth-field state, NED, gauss, about the World Magnetic
+    /// Model at the origin turned to the learnt declination: 0.02 G = 4 % of a 0.5 G field, the
+    /// scale error a compass calibration may leave (ArduPilot accepts diagonal soft-iron
+    /// COMPASS_DIA_* 0.8–1.2) well above the model's own error (WMM2025: ~150 nT = 1.5 mG).
+    pub mag_earth_init_sd_gauss: f64,
+    /// Random walk of the earth-field state, gauss/√s: the body offset's, EK3_MAGB_P_NSE 1e-4
+    /// (the earth's field does not change over a flight; EKF3's EK3_MAGE_P_NSE 1e-3 would let
+    /// its direction, and with it the heading in a hover, wander 5° in five minutes).
+    pub mag_earth_rw_gauss: f64,
+    /// Magnetic-anomaly check against the World Magnetic Model at the origin: a field whose
+    /// strength differs by more than this (gauss) is not fused (PX4 EKF2_MAG_CHK_STR default 0.2).
+    /// 0 turns it off.
     pub mag_check_strength_gauss: f64,
-    /// Anomaly check: largest difference of the inclination from the WMM's, deg (0: off).
+    /// The same for the inclination, deg (PX4 EKF2_MAG_CHK_INC default 20). 0 turns it off.
     pub mag_check_incl_deg: f64,
     /// Decimal year for the World Magnetic Model.
     pub wmm_year: f64,
@@ -164,8 +212,8 @@ impl Default for FilterConfig {
     fn default() -> Self {
         Self {
             kind: FilterKind::Eskf,
-            gyro_noise_rps: 0.003,
-            accel_noise_mps2: 0.05,
+            gyro_noise_rps: 0.0016,
+            accel_noise_mps2: 0.038,
             gyro_bias_rw_rps2: 5e-5,
             accel_bias_rw_mps3: 1e-3,
             gyro_bias_instability_rps: 0.0,
@@ -203,6 +251,10 @@ impl Default for FilterConfig {
             mag_residual_deg: 0.0,
             mag_bias_init_sd_gauss: 0.005,
             mag_bias_rw_gauss: 1e-4,
+            mag_fusion: MagFusion::Auto,
+            mag_field_sd_gauss: 0.015,
+            mag_earth_init_sd_gauss: 0.02,
+            mag_earth_rw_gauss: 1e-4,
             mag_check_strength_gauss: 0.2,
             mag_check_incl_deg: 20.0,
             wmm_year: 2026.5,
