@@ -13,7 +13,7 @@
 use super::aiding::gps::{fusion::position_prior_from_fix, origin::good_for_origin};
 use super::core::FilterCore;
 use super::events::Severity;
-use super::guard::motion_align::{HeadingSource, MotionAligner};
+use super::guard::motion_align::{HeadingSource, MotionAligner, MotionPriors};
 use super::state::{ATT, POS, VEL};
 use crate::estimate::GeoOrigin;
 use crate::ins::rotation::quat_from_euler;
@@ -23,6 +23,10 @@ use nalgebra::Vector3;
 /// GPS ground speed below which the vehicle may count as still, m/s: 3σ of a standalone
 /// receiver's Doppler speed noise (0.15 m/s per axis, `gps_vel_sd_min_mps`) with margin.
 const ALIGN_STILL_SPEED_MPS: f64 = 0.5;
+/// Largest tilt 1-σ a solution in motion is accepted with before the timeout, rad (5°): the
+/// error state's small-angle model stays within 0.4 % (1 − cos 5°) of the projected gravity
+/// at 1σ and within 3.5 % at 3σ.
+const MOTION_TILT_SD_MAX_RAD: f64 = 0.0873;
 
 /// Collects IMU samples in fixed windows and reports the latest window's statistics.
 #[derive(Debug, Clone)]
@@ -165,7 +169,7 @@ pub(crate) fn try_align(
     // hover, a vibrating airframe on the ground — waits for a still window or the timeout.)
     let still = motion.speed_mps().is_none_or(|s| s < ALIGN_STILL_SPEED_MPS);
     if let (Some(g), true, false) = (gps, mag_ready, still) {
-        if align_in_motion(core, motion, t_us, &g, mag) {
+        if align_in_motion(core, motion, t_us, &g, mag, timed_out) {
             return Some(false);
         }
         if !timed_out {
@@ -272,6 +276,7 @@ fn align_in_motion(
     t_us: u64,
     g: &crate::sample::Gps,
     mag: Option<Vector3<f64>>,
+    timed_out: bool,
 ) -> bool {
     let cfg = core.cfg();
     let field = crate::ins::wmm::field(g.lat_rad, g.lon_rad, g.alt_msl_m, cfg.wmm_year);
@@ -297,10 +302,26 @@ fn align_in_motion(
         h_m: g.alt_msl_m,
         ..core.nominal().nav
     };
-    let gravity = core.gravity_down(&nav);
-    let Some(fix) = motion.solve(mag_pair, vel_sd, gravity) else {
+    let priors = MotionPriors {
+        vel_sd_mps: vel_sd,
+        // Before the latency is learnt the configured GPS delay may be wrong by all of itself
+        // (PX4's SIH fixes carry none, ArduPilot's SITL 80 ms): the larger of that and the
+        // delays' stated uncertainty.
+        timing_sd_s: cfg.delays.gps_ms.max(cfg.delays.sd_ms) * 1e-3,
+        accel_bias_sd_mps2: cfg.accel_bias_init_sd_mps2,
+        mag_heading_sd_rad: cfg.mag_heading_sd_deg.to_radians(),
+        mag_bias_sd_gauss: cfg.mag_bias_init_sd_gauss,
+        gravity_mps2: core.gravity_down(&nav),
+    };
+    let Some(fix) = motion.solve(mag_pair, &priors) else {
         return false;
     };
+    // A solution whose tilt is too uncertain for the first-order attitude error waits for a
+    // calmer pair of fixes (a multicopter's hard manoeuvre lasts a second or two), unless the
+    // alignment has timed out.
+    if fix.tilt_sd_rad > MOTION_TILT_SD_MAX_RAD && !timed_out {
+        return false;
+    }
     let decl = field.map(|f| f.declination_rad).unwrap_or(0.0);
     nav.v_ned = fix.v_ned;
     nav.q_nb = fix.q_nb;

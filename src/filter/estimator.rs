@@ -88,12 +88,20 @@ impl Estimator {
                     core.ignored();
                 }
                 // Hook (guard/motion_align.rs): before alignment every new fix's velocity is
-                // kept, at its time of validity.
-                if let (SampleData::Gps(g), false) = (data, core.is_aligned()) {
-                    if core.latest.gps.is_some_and(|(t, _)| t == s.t_us) {
-                        let delay = Delays::us(core.cfg().delays.gps_ms);
-                        self.motion.push_gps(s.t_us.saturating_sub(delay), g);
+                // kept, at its time of validity, and so is every compass sample.
+                match (data, core.is_aligned()) {
+                    (SampleData::Gps(g), false) => {
+                        if core.latest.gps.is_some_and(|(t, _)| t == s.t_us) {
+                            let delay = Delays::us(core.cfg().delays.gps_ms);
+                            self.motion.push_gps(s.t_us.saturating_sub(delay), g);
+                        }
                     }
+                    (SampleData::Mag(m), false) if core.latest.mag == Some(m.field_gauss) => {
+                        let delay = Delays::us(core.cfg().delays.mag_ms);
+                        self.motion
+                            .push_mag(s.t_us.saturating_sub(delay), &m.field_gauss);
+                    }
+                    _ => {}
                 }
             }
         }
