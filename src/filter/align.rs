@@ -38,6 +38,11 @@ pub struct Leveller {
     sum_f2: Vector3<f64>,
     sum_w: Vector3<f64>,
     sum_w2: Vector3<f64>,
+    /// The previous sample (specific force, rate) and the sums of squared first differences.
+    prev: Option<(Vector3<f64>, Vector3<f64>)>,
+    sum_df2: Vector3<f64>,
+    sum_dw2: Vector3<f64>,
+    n_diff: usize,
     /// The last complete window.
     pub last: Option<WindowStats>,
 }
@@ -52,6 +57,11 @@ pub struct WindowStats {
     pub sd_f: Vector3<f64>,
     pub mean_w: Vector3<f64>,
     pub sd_w: Vector3<f64>,
+    /// White-noise 1-σ per sample from first differences, sd(x_k − x_(k−1)) / √2 (the Allan
+    /// deviation at one sample): motion changes successive samples far less than the noise,
+    /// so it holds in flight too (specific force m/s², rate rad/s).
+    pub noise_f: Vector3<f64>,
+    pub noise_w: Vector3<f64>,
 }
 
 impl WindowStats {
@@ -78,6 +88,10 @@ impl Leveller {
             sum_f2: Vector3::zeros(),
             sum_w: Vector3::zeros(),
             sum_w2: Vector3::zeros(),
+            prev: None,
+            sum_df2: Vector3::zeros(),
+            sum_dw2: Vector3::zeros(),
+            n_diff: 0,
             last: None,
         }
     }
@@ -89,6 +103,13 @@ impl Leveller {
         self.sum_f2 += imu.accel_mps2.component_mul(&imu.accel_mps2);
         self.sum_w += imu.gyro_rps;
         self.sum_w2 += imu.gyro_rps.component_mul(&imu.gyro_rps);
+        if let Some((f0, w0)) = self.prev {
+            let (df, dw) = (imu.accel_mps2 - f0, imu.gyro_rps - w0);
+            self.sum_df2 += df.component_mul(&df);
+            self.sum_dw2 += dw.component_mul(&dw);
+            self.n_diff += 1;
+        }
+        self.prev = Some((imu.accel_mps2, imu.gyro_rps));
         if t_us.saturating_sub(start) >= self.window_us {
             let n = self.n as f64;
             let mean_f = self.sum_f / n;
@@ -96,6 +117,8 @@ impl Leveller {
             let var = |s2: &Vector3<f64>, m: &Vector3<f64>| {
                 (s2 / n - m.component_mul(m)).map(|v| v.max(0.0).sqrt())
             };
+            let nd = self.n_diff.max(1) as f64;
+            let diff_sd = |s2: &Vector3<f64>| (s2 / (2.0 * nd)).map(f64::sqrt);
             self.last = Some(WindowStats {
                 end_us: t_us,
                 duration_s: (t_us - start) as f64 * 1e-6,
@@ -104,6 +127,8 @@ impl Leveller {
                 sd_f: var(&self.sum_f2, &mean_f),
                 mean_w,
                 sd_w: var(&self.sum_w2, &mean_w),
+                noise_f: diff_sd(&self.sum_df2),
+                noise_w: diff_sd(&self.sum_dw2),
             });
             *self = Self {
                 last: self.last,
@@ -125,11 +150,17 @@ pub fn magnetic_heading(m_b: &Vector3<f64>, roll: f64, pitch: f64) -> f64 {
 }
 
 /// White noise of variance σ² per sample at interval Δt has density σ √Δt (per √Hz); take
-/// the larger of that and the configured density, per sensor (the worst axis).
-fn adapt_noise(core: &mut FilterCore, stats: &WindowStats) {
+/// the larger of that and the configured density, per sensor (the worst axis). `sd_w`, `sd_f`:
+/// the per-sample 1-σ of the rate and the specific force.
+fn adapt_noise(
+    core: &mut FilterCore,
+    stats: &WindowStats,
+    sd_w: &Vector3<f64>,
+    sd_f: &Vector3<f64>,
+) {
     let dt = stats.duration_s / (stats.n - 1) as f64;
-    let gyro = stats.sd_w.max() * dt.sqrt();
-    let accel = stats.sd_f.max() * dt.sqrt();
+    let gyro = sd_w.max() * dt.sqrt();
+    let accel = sd_f.max() * dt.sqrt();
     let (gyro_cfg, accel_cfg) = (core.cfg().gyro_noise_rps, core.cfg().accel_noise_mps2);
     let g = gyro.max(gyro_cfg);
     let a = accel.max(accel_cfg);
@@ -170,6 +201,11 @@ pub(crate) fn try_align(
     let still = motion.speed_mps().is_none_or(|s| s < ALIGN_STILL_SPEED_MPS);
     if let (Some(g), true, false) = (gps, mag_ready, still) {
         if align_in_motion(core, motion, t_us, &g, mag, timed_out) {
+            // The IMU's white noise from successive samples (motion does not inflate it, as it
+            // does the window's spread about its mean).
+            if core.cfg().adapt_imu_noise && stats.n > 1 {
+                adapt_noise(core, &stats, &stats.noise_w, &stats.noise_f);
+            }
             return Some(false);
         }
         if !timed_out {
@@ -185,7 +221,7 @@ pub(crate) fn try_align(
     let (earth_rate, wmm_year, yaw_init_sd_deg) =
         (cfg.earth_rate, cfg.wmm_year, cfg.yaw_init_sd_deg);
     if adapted {
-        adapt_noise(core, &stats);
+        adapt_noise(core, &stats, &stats.sd_w, &stats.sd_f);
     }
     let (lat, lon, alt) = match gps {
         Some(g) => (g.lat_rad, g.lon_rad, g.alt_msl_m),
