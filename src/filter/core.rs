@@ -20,7 +20,7 @@ use super::fuse::record_status;
 use super::history::History;
 use super::nominal::Nominal;
 use super::predict::{propagate_cov, ProcessNoise};
-use super::state::{Cov, ErrVec, Hmat, ATT, BA, BARO, BG, DECL, GPSB, MAGB, POS, VEL};
+use super::state::{Cov, ErrVec, Hmat, ATT, BA, BARO, BG, DECL, GND, GPSB, MAGB, POS, VEL};
 use crate::estimate::{AidStatus, GeoOrigin, Health};
 use crate::ins::mechanization::{increments, propagate, MechanizationOptions, NavState};
 use crate::kalman::update::{gated_update, UpdateResult};
@@ -97,8 +97,6 @@ pub(crate) struct FilterCore {
     cov_turn_rad: f64,
     /// When an absolute position (GPS, vision) was last fused, µs.
     last_pos_fused_us: u64,
-    /// Down coordinate of the flat ground under a downward rangefinder (local NED, m).
-    ground_d: Option<f64>,
     pub(crate) latest: Latest,
     counters: Counters,
     events: Vec<Event>,
@@ -139,6 +137,7 @@ impl FilterCore {
                 declination_rad: 0.0,
                 gps_bias_m: Vector3::zeros(),
                 mag_bias_gauss: Vector3::zeros(),
+                ground_d_m: None,
             },
             p: Cov::identity(),
             origin: None,
@@ -150,7 +149,6 @@ impl FilterCore {
             cov_fn_dt: Vector3::zeros(),
             cov_turn_rad: 0.0,
             last_pos_fused_us: 0,
-            ground_d: None,
             latest: Latest::default(),
             counters: Counters::default(),
             events: Vec::new(),
@@ -246,12 +244,21 @@ impl FilterCore {
 
     /// Down coordinate of the flat ground under a downward rangefinder, once known (NED, m).
     pub(crate) fn ground_d(&self) -> Option<f64> {
-        self.ground_d
+        self.nominal.ground_d_m
     }
 
-    /// The ground's down coordinate, fixed to `d` by the first caller (NED, m).
-    pub(crate) fn ground_d_or(&mut self, d: f64) -> f64 {
-        *self.ground_d.get_or_insert(d)
+    /// Set the ground's down coordinate to ĝ = p̂_D + z from a downward range z (NED, m) of
+    /// variance `range_var` (m²). Its error δg = δp_D − n is the height's error at this moment
+    /// less the range noise: the ground row of P is the height's, its variance the height's
+    /// plus the range's. The range then constrains height above ground, not absolute height.
+    pub(crate) fn set_ground_d(&mut self, d: f64, range_var: f64) {
+        self.nominal.ground_d_m = Some(d);
+        let row = self.p.row(POS + 2).into_owned();
+        for j in 0..self.p.ncols() {
+            self.p[(GND, j)] = row[j];
+            self.p[(j, GND)] = row[j];
+        }
+        self.p[(GND, GND)] = self.p[(POS + 2, POS + 2)] + range_var;
     }
 
     // ---- bookkeeping ----
@@ -687,6 +694,9 @@ impl FilterCore {
             p[(GPSB + i, GPSB + i)] = sd * sd;
             p[(MAGB + i, MAGB + i)] = c.mag_bias_init_sd_gauss.powi(2);
         }
+        // The ground is not known until a downward range sets it (`set_ground_d`), nor after a
+        // new alignment: the vertical position's prior.
+        p[(GND, GND)] = alt_sd * alt_sd;
         self.p = p;
     }
 }

@@ -1,7 +1,7 @@
 //! The nominal (whole) state that the error state corrects: navigation state plus the
 //! sensor-error states, and the injection of an estimated error δx into it.
 
-use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, GPSB, MAGB, POS, VEL};
+use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, GND, GPSB, MAGB, POS, VEL};
 use crate::ins::earth;
 use crate::ins::mechanization::NavState;
 use crate::ins::rotation::quat_from_rotvec;
@@ -22,6 +22,9 @@ pub struct Nominal {
     pub gps_bias_m: Vector3<f64>,
     /// Compass hard-iron offset, body FRD, gauss (subtracted from the field).
     pub mag_bias_gauss: Vector3<f64>,
+    /// Down coordinate of the flat ground under a downward rangefinder (local NED, m), once a
+    /// range has set it.
+    pub ground_d_m: Option<f64>,
 }
 
 /// Correct a navigation state by the position, velocity and attitude parts of δx, where
@@ -47,5 +50,8 @@ impl Nominal {
         self.declination_rad += dx[DECL];
         self.gps_bias_m += dx.fixed_rows::<3>(GPSB);
         self.mag_bias_gauss += dx.fixed_rows::<3>(MAGB);
+        if let Some(g) = &mut self.ground_d_m {
+            *g += dx[GND];
+        }
     }
 }

@@ -2,15 +2,16 @@
 //! down to flat ground at the origin's height (DISTANCE_SENSOR facing down).
 //! Anchor: r = |p − a|, ν = r − |p̂ − a|, H = [(p̂ − a)ᵀ / |p̂ − a| on δp].
 //! Down: for small tilt r cos φ cos θ = height above the ground = g_D − p_D, with the ground's
-//! down coordinate g_D fixed by the first downward sample (flat ground; the origin's GPS height
-//! is too coarse to serve), so z = r cos φ cos θ, ν = z − (g_D − p̂_D), H = [−1 on δp_D]
-//! (the tilt's own error is second order and left out).
+//! down coordinate g_D a state (flat ground, as PX4 EKF2's terrain vertical position), set by
+//! the first downward sample to p̂_D + z with the height's uncertainty at that moment
+//! (`FilterCore::set_ground_d`): so z = r cos φ cos θ, ν = z − (ĝ_D − p̂_D),
+//! H = [−1 on δp_D, +1 on δg] (the tilt's own error is second order and left out).
 
 use super::source::AidingSource;
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;
-use crate::filter::state::{Hmat, POS};
+use crate::filter::state::{Hmat, GND, POS};
 use crate::kalman::chi2;
 use crate::sample::{Range, SampleData};
 use nalgebra::{SMatrix, SVector};
@@ -65,8 +66,15 @@ impl RangeSource {
                     return;
                 }
                 h[(0, POS + 2)] = -1.0;
+                h[(0, GND)] = 1.0;
                 let z = rg.range_m * roll.cos() * pitch.cos();
-                let ground_d = core.ground_d_or(p.z + z);
+                let ground_d = match core.ground_d() {
+                    Some(g) => g,
+                    None => {
+                        core.set_ground_d(p.z + z, rg.sigma_m.powi(2));
+                        p.z + z
+                    }
+                };
                 (z, ground_d - p.z)
             }
         };
