@@ -260,6 +260,9 @@ pub(crate) fn try_align(
     };
     // Position unknown (1 km, 100 m) until a fix sets it, with the baro bias.
     core.start(nav, decl, gyro_bias, (1e3, 1e2, yaw_sd));
+    if mag.is_some() {
+        core.correlate_heading_with_declination();
+    }
     let origin = gps.map(|g| {
         position_prior_from_fix(core, &g);
         GeoOrigin {
@@ -363,6 +366,9 @@ fn align_in_motion(
     nav.q_nb = fix.q_nb;
     let yaw_sd = fix.yaw_sd_rad.max(yaw_min);
     core.start(nav, decl, Vector3::zeros(), (1e3, 1e2, yaw_sd));
+    if fix.heading == HeadingSource::Compass {
+        core.correlate_heading_with_declination();
+    }
     position_prior_from_fix(core, g);
     // Carry the fix to now at its velocity (NED, m), the velocity's uncertainty over that
     // time added to the position's.

@@ -649,6 +649,19 @@ impl FilterCore {
         self.init_covariance(pos_sd, alt_sd, yaw_sd_rad);
     }
 
+    /// The heading was set from the compass plus the declination state (ψ̂ = ψ_m + D̂): its
+    /// error carries the declination state's, δψ = δD + (the compass's own error), so the
+    /// heading variance gains D's variance and the two are correlated by it. The compass then
+    /// observes only ψ − D (mag.rs: H = −1 on δψ, +1 on δD) and leaves the absolute heading
+    /// as uncertain as the magnetic model until GPS motion resolves it (Groves §6.1.1, §14.2:
+    /// magnetic heading error includes the declination error).
+    pub(crate) fn correlate_heading_with_declination(&mut self) {
+        let vd = self.p[(DECL, DECL)];
+        self.p[(ATT + 2, ATT + 2)] += vd;
+        self.p[(ATT + 2, DECL)] = vd;
+        self.p[(DECL, ATT + 2)] = vd;
+    }
+
     /// Mark the solution aligned, with origin `o` when a fix was there; the history restarts.
     pub(crate) fn finish_alignment(&mut self, o: Option<GeoOrigin>) {
         if let Some(o) = o {
