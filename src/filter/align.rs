@@ -260,9 +260,6 @@ pub(crate) fn try_align(
     };
     // Position unknown (1 km, 100 m) until a fix sets it, with the baro bias.
     core.start(nav, decl, gyro_bias, (1e3, 1e2, yaw_sd));
-    if mag.is_some() {
-        core.correlate_heading_with_declination();
-    }
     let origin = gps.map(|g| {
         position_prior_from_fix(core, &g);
         GeoOrigin {
