@@ -23,6 +23,9 @@ use nalgebra::Vector3;
 /// GPS ground speed below which the vehicle may count as still, m/s: 3σ of a standalone
 /// receiver's Doppler speed noise (0.15 m/s per axis, `gps_vel_sd_min_mps`) with margin.
 const ALIGN_STILL_SPEED_MPS: f64 = 0.5;
+/// Mean rate (in units of the gyro bias prior's 1-σ) beyond which the vehicle is turning, not
+/// still: 3σ.
+const GYRO_BIAS_PRIOR_SIGMAS: f64 = 3.0;
 /// Largest tilt 1-σ a solution in motion is accepted with before the timeout, rad (5°): the
 /// error state's small-angle model stays within 0.4 % (1 − cos 5°) of the projected gravity
 /// at 1σ and within 3.5 % at 3σ.
@@ -198,7 +201,13 @@ pub(crate) fn try_align(
     // Hook (guard/motion_align.rs): still only when the GPS agrees — a steady cruise has a
     // quiet IMU too. Moving by the GPS: align in motion. (A busy IMU with the GPS still —
     // hover, a vibrating airframe on the ground — waits for a still window or the timeout.)
-    let still = motion.speed_mps().is_none_or(|s| s < ALIGN_STILL_SPEED_MPS);
+    // Also still only when the mean rate can be the gyro's bias: a hovering multicopter, GPS
+    // still and IMU quiet, sways its attitude by a degree or two a second; taken for bias that
+    // rate tilts the solution as fast. Beyond 3σ of the bias prior (`gyro_bias_init_sd_rps`;
+    // the earth rate, 7e-5 rad/s, is far below) the vehicle is turning: align in motion (the
+    // gyro carries the attitude over the fix pair, zero velocity is motion too).
+    let rotating = stats.mean_w.amax() > GYRO_BIAS_PRIOR_SIGMAS * cfg.gyro_bias_init_sd_rps;
+    let still = motion.speed_mps().is_none_or(|s| s < ALIGN_STILL_SPEED_MPS) && !rotating;
     if let (Some(g), true, false) = (gps, mag_ready, still) {
         if align_in_motion(core, motion, t_us, &g, mag, timed_out) {
             // The IMU's white noise from successive samples (motion does not inflate it, as it
