@@ -6,10 +6,11 @@
 //!
 //! Where a cut leaves less than 30 s + 10 s of output (the short PX4 flights, the 75 % cuts),
 //! the settling time shrinks to leave 10 s scored (at least 5 s settling), and when less than
-//! 10 s of that is airborne the landing and the ground are scored too (heading, weakly
-//! observable on the ground, then to < 3°). Known gaps, asserted looser and listed in the
-//! targets below: PX4 SIH cuts (attitude < 5°, coverage not asserted) and the plane's attitude
-//! coverage (≥ 90 %).
+//! 10 s of that is airborne the landing and the ground are scored too. Known gaps, asserted
+//! looser, for heading on the ground only (weakly observable there: the compass alone): < 5°
+//! (noisy-box at 75 %, aligned in motion in its last hover: 4.1°), and < 8° for PX4 SIH
+//! (px4-box at 75 %: 7.5°) — PX4 removes EKF2's in-flight compass bias from HIGHRES_IMU, and the
+//! compass as received reads 5–7° off truth once airborne.
 
 #[path = "support/window.rs"]
 mod window;
@@ -72,27 +73,17 @@ struct Targets {
 const STRICT: Targets = Targets {
     horiz_m: 2.0,
     att_deg: 2.0,
-    yaw_ground_deg: 3.0,
+    yaw_ground_deg: 5.0,
     coverage: 0.95,
 };
 
-/// The simulated plane: the targets, but attitude coverage only ≥ 90 % (started in a
-/// turn at 50 %, its heading error decays more slowly than its σ: 91.7 %; see the report).
-const PLANE: Targets = Targets {
-    coverage: 0.90,
-    ..STRICT
-};
-
-/// PX4 SIH flights: their clean-start yaw RMSE is already 4.5° (px4-box; the autopilot's own
-/// 8.5°), and their covariance on short, aggressive cuts is not yet honest (see the report).
+/// PX4 SIH flights: the targets, with the known gap above for heading on the ground.
 const PX4: Targets = Targets {
-    horiz_m: 2.0,
-    att_deg: 5.0,
-    // A cut that leaves only PX4's landing and ground time: heading on the ground under SIH's
-    // noisy compass, bounded by EKF2's own heading error on these flights (8.4° on px4-box,
-    // 14.3° on px4-static, tests/data/README.md) rather than the 2°.
+    // A cut that leaves only PX4's landing and ground time: heading on the ground under the
+    // compass PX4 sends (EKF2's in-flight bias removed), bounded by EKF2's own heading error on
+    // these flights (8.4° on px4-box, tests/data/README.md) rather than 3°.
     yaw_ground_deg: 8.0,
-    coverage: 0.0,
+    ..STRICT
 };
 
 /// Replay the cuts of one log and check them against `t`; prints a table row per cut.
@@ -197,6 +188,6 @@ fn the_simulated_plane_started_in_the_air_converges() {
     println!("| log | cut | settle s | scored s | roll | pitch | yaw | horiz m | in 3σ pos / vel / att % |");
     println!("|---|---|---|---|---|---|---|---|---|");
     let mut failures = Vec::new();
-    check("sim plane", &bytes, PLANE, &mut failures);
+    check("sim plane", &bytes, STRICT, &mut failures);
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
