@@ -203,10 +203,16 @@ pub(crate) fn try_align(
     // hover, a vibrating airframe on the ground — waits for a still window or the timeout.)
     // Also still only when the mean rate can be the gyro's bias: a hovering multicopter, GPS
     // still and IMU quiet, sways its attitude by a degree or two a second; taken for bias that
-    // rate tilts the solution as fast. Beyond 3σ of the bias prior (`gyro_bias_init_sd_rps`;
-    // the earth rate, 7e-5 rad/s, is far below) the vehicle is turning: align in motion (the
-    // gyro carries the attitude over the fix pair, zero velocity is motion too).
-    let rotating = stats.mean_w.amax() > GYRO_BIAS_PRIOR_SIGMAS * cfg.gyro_bias_init_sd_rps;
+    // rate tilts the solution as fast. Beyond 3σ of the bias prior (`gyro_bias_init_sd_rps`,
+    // with the mean's own noise; the earth rate, 7e-5 rad/s, is far below) the vehicle is
+    // turning: align in motion (the gyro carries the attitude over the fix pair, zero velocity
+    // is motion too).
+    // The window's mean carries the gyro noise too, sd/√n per axis.
+    let rotating = (0..3).any(|i| {
+        let sd =
+            (cfg.gyro_bias_init_sd_rps.powi(2) + stats.sd_w[i].powi(2) / stats.n as f64).sqrt();
+        stats.mean_w[i].abs() > GYRO_BIAS_PRIOR_SIGMAS * sd
+    });
     let still = motion.speed_mps().is_none_or(|s| s < ALIGN_STILL_SPEED_MPS) && !rotating;
     if let (Some(g), true, false) = (gps, mag_ready, still) {
         if align_in_motion(core, motion, t_us, &g, mag, timed_out) {
