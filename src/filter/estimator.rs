@@ -90,11 +90,11 @@ impl Estimator {
                 // Hook (guard/motion_align.rs): before alignment every new fix's velocity is
                 // kept, at its time of validity, and so is every compass sample.
                 match (data, core.is_aligned()) {
-                    (SampleData::Gps(g), false) => {
-                        if core.latest.gps.is_some_and(|(t, _)| t == s.t_us) {
-                            let delay = Delays::us(core.cfg().delays.gps_ms);
-                            self.motion.push_gps(s.t_us.saturating_sub(delay), g);
-                        }
+                    (SampleData::Gps(g), false)
+                        if core.latest.gps.is_some_and(|(t, _)| t == s.t_us) =>
+                    {
+                        let delay = Delays::us(core.cfg().delays.gps_ms);
+                        self.motion.push_gps(s.t_us.saturating_sub(delay), g);
                     }
                     (SampleData::Mag(m), false) if core.latest.mag == Some(m.field_gauss) => {
                         let delay = Delays::us(core.cfg().delays.mag_ms);
