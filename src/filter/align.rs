@@ -13,7 +13,7 @@
 use super::aiding::gps::{fusion::position_prior_from_fix, origin::good_for_origin};
 use super::core::FilterCore;
 use super::events::Severity;
-use super::guard::motion_align::{HeadingSource, MotionAligner};
+use super::guard::motion_align::{HeadingSource, MotionAligner, MotionPriors};
 use super::state::{ATT, POS, VEL};
 use crate::estimate::GeoOrigin;
 use crate::ins::rotation::quat_from_euler;
@@ -23,6 +23,13 @@ use nalgebra::Vector3;
 /// GPS ground speed below which the vehicle may count as still, m/s: 3σ of a standalone
 /// receiver's Doppler speed noise (0.15 m/s per axis, `gps_vel_sd_min_mps`) with margin.
 const ALIGN_STILL_SPEED_MPS: f64 = 0.5;
+/// Mean rate (in units of the gyro bias prior's 1-σ) beyond which the vehicle is turning, not
+/// still: 3σ.
+const GYRO_BIAS_PRIOR_SIGMAS: f64 = 3.0;
+/// Largest tilt 1-σ a solution in motion is accepted with before the timeout, rad (5°): the
+/// error state's small-angle model stays within 0.4 % (1 − cos 5°) of the projected gravity
+/// at 1σ and within 3.5 % at 3σ.
+const MOTION_TILT_SD_MAX_RAD: f64 = 0.0873;
 
 /// Collects IMU samples in fixed windows and reports the latest window's statistics.
 #[derive(Debug, Clone)]
@@ -34,6 +41,11 @@ pub struct Leveller {
     sum_f2: Vector3<f64>,
     sum_w: Vector3<f64>,
     sum_w2: Vector3<f64>,
+    /// The previous sample (specific force, rate) and the sums of squared first differences.
+    prev: Option<(Vector3<f64>, Vector3<f64>)>,
+    sum_df2: Vector3<f64>,
+    sum_dw2: Vector3<f64>,
+    n_diff: usize,
     /// The last complete window.
     pub last: Option<WindowStats>,
 }
@@ -48,6 +60,11 @@ pub struct WindowStats {
     pub sd_f: Vector3<f64>,
     pub mean_w: Vector3<f64>,
     pub sd_w: Vector3<f64>,
+    /// White-noise 1-σ per sample from first differences, sd(x_k − x_(k−1)) / √2 (the Allan
+    /// deviation at one sample): motion changes successive samples far less than the noise,
+    /// so it holds in flight too (specific force m/s², rate rad/s).
+    pub noise_f: Vector3<f64>,
+    pub noise_w: Vector3<f64>,
 }
 
 impl WindowStats {
@@ -74,6 +91,10 @@ impl Leveller {
             sum_f2: Vector3::zeros(),
             sum_w: Vector3::zeros(),
             sum_w2: Vector3::zeros(),
+            prev: None,
+            sum_df2: Vector3::zeros(),
+            sum_dw2: Vector3::zeros(),
+            n_diff: 0,
             last: None,
         }
     }
@@ -85,6 +106,13 @@ impl Leveller {
         self.sum_f2 += imu.accel_mps2.component_mul(&imu.accel_mps2);
         self.sum_w += imu.gyro_rps;
         self.sum_w2 += imu.gyro_rps.component_mul(&imu.gyro_rps);
+        if let Some((f0, w0)) = self.prev {
+            let (df, dw) = (imu.accel_mps2 - f0, imu.gyro_rps - w0);
+            self.sum_df2 += df.component_mul(&df);
+            self.sum_dw2 += dw.component_mul(&dw);
+            self.n_diff += 1;
+        }
+        self.prev = Some((imu.accel_mps2, imu.gyro_rps));
         if t_us.saturating_sub(start) >= self.window_us {
             let n = self.n as f64;
             let mean_f = self.sum_f / n;
@@ -92,6 +120,8 @@ impl Leveller {
             let var = |s2: &Vector3<f64>, m: &Vector3<f64>| {
                 (s2 / n - m.component_mul(m)).map(|v| v.max(0.0).sqrt())
             };
+            let nd = self.n_diff.max(1) as f64;
+            let diff_sd = |s2: &Vector3<f64>| (s2 / (2.0 * nd)).map(f64::sqrt);
             self.last = Some(WindowStats {
                 end_us: t_us,
                 duration_s: (t_us - start) as f64 * 1e-6,
@@ -100,6 +130,8 @@ impl Leveller {
                 sd_f: var(&self.sum_f2, &mean_f),
                 mean_w,
                 sd_w: var(&self.sum_w2, &mean_w),
+                noise_f: diff_sd(&self.sum_df2),
+                noise_w: diff_sd(&self.sum_dw2),
             });
             *self = Self {
                 last: self.last,
@@ -121,11 +153,17 @@ pub fn magnetic_heading(m_b: &Vector3<f64>, roll: f64, pitch: f64) -> f64 {
 }
 
 /// White noise of variance σ² per sample at interval Δt has density σ √Δt (per √Hz); take
-/// the larger of that and the configured density, per sensor (the worst axis).
-fn adapt_noise(core: &mut FilterCore, stats: &WindowStats) {
+/// the larger of that and the configured density, per sensor (the worst axis). `sd_w`, `sd_f`:
+/// the per-sample 1-σ of the rate and the specific force.
+fn adapt_noise(
+    core: &mut FilterCore,
+    stats: &WindowStats,
+    sd_w: &Vector3<f64>,
+    sd_f: &Vector3<f64>,
+) {
     let dt = stats.duration_s / (stats.n - 1) as f64;
-    let gyro = stats.sd_w.max() * dt.sqrt();
-    let accel = stats.sd_f.max() * dt.sqrt();
+    let gyro = sd_w.max() * dt.sqrt();
+    let accel = sd_f.max() * dt.sqrt();
     let (gyro_cfg, accel_cfg) = (core.cfg().gyro_noise_rps, core.cfg().accel_noise_mps2);
     let g = gyro.max(gyro_cfg);
     let a = accel.max(accel_cfg);
@@ -163,9 +201,26 @@ pub(crate) fn try_align(
     // Hook (guard/motion_align.rs): still only when the GPS agrees — a steady cruise has a
     // quiet IMU too. Moving by the GPS: align in motion. (A busy IMU with the GPS still —
     // hover, a vibrating airframe on the ground — waits for a still window or the timeout.)
-    let still = motion.speed_mps().is_none_or(|s| s < ALIGN_STILL_SPEED_MPS);
+    // Also still only when the mean rate can be the gyro's bias: a hovering multicopter, GPS
+    // still and IMU quiet, sways its attitude by a degree or two a second; taken for bias that
+    // rate tilts the solution as fast. Beyond 3σ of the bias prior (`gyro_bias_init_sd_rps`,
+    // with the mean's own noise; the earth rate, 7e-5 rad/s, is far below) the vehicle is
+    // turning: align in motion (the gyro carries the attitude over the fix pair, zero velocity
+    // is motion too).
+    // The window's mean carries the gyro noise too, sd/√n per axis.
+    let rotating = (0..3).any(|i| {
+        let sd =
+            (cfg.gyro_bias_init_sd_rps.powi(2) + stats.sd_w[i].powi(2) / stats.n as f64).sqrt();
+        stats.mean_w[i].abs() > GYRO_BIAS_PRIOR_SIGMAS * sd
+    });
+    let still = motion.speed_mps().is_none_or(|s| s < ALIGN_STILL_SPEED_MPS) && !rotating;
     if let (Some(g), true, false) = (gps, mag_ready, still) {
-        if align_in_motion(core, motion, t_us, &g, mag) {
+        if align_in_motion(core, motion, t_us, &g, mag, timed_out) {
+            // The IMU's white noise from successive samples (motion does not inflate it, as it
+            // does the window's spread about its mean).
+            if core.cfg().adapt_imu_noise && stats.n > 1 {
+                adapt_noise(core, &stats, &stats.noise_w, &stats.noise_f);
+            }
             return Some(false);
         }
         if !timed_out {
@@ -181,7 +236,7 @@ pub(crate) fn try_align(
     let (earth_rate, wmm_year, yaw_init_sd_deg) =
         (cfg.earth_rate, cfg.wmm_year, cfg.yaw_init_sd_deg);
     if adapted {
-        adapt_noise(core, &stats);
+        adapt_noise(core, &stats, &stats.sd_w, &stats.sd_f);
     }
     let (lat, lon, alt) = match gps {
         Some(g) => (g.lat_rad, g.lon_rad, g.alt_msl_m),
@@ -272,6 +327,7 @@ fn align_in_motion(
     t_us: u64,
     g: &crate::sample::Gps,
     mag: Option<Vector3<f64>>,
+    timed_out: bool,
 ) -> bool {
     let cfg = core.cfg();
     let field = crate::ins::wmm::field(g.lat_rad, g.lon_rad, g.alt_msl_m, cfg.wmm_year);
@@ -297,15 +353,34 @@ fn align_in_motion(
         h_m: g.alt_msl_m,
         ..core.nominal().nav
     };
-    let gravity = core.gravity_down(&nav);
-    let Some(fix) = motion.solve(mag_pair, vel_sd, gravity) else {
+    let priors = MotionPriors {
+        vel_sd_mps: vel_sd,
+        // Before the latency is learnt the configured GPS delay may be wrong by all of itself
+        // (PX4's SIH fixes carry none, ArduPilot's SITL 80 ms): the larger of that and the
+        // delays' stated uncertainty.
+        timing_sd_s: cfg.delays.gps_ms.max(cfg.delays.sd_ms) * 1e-3,
+        accel_bias_sd_mps2: cfg.accel_bias_init_sd_mps2,
+        mag_heading_sd_rad: cfg.mag_heading_sd_deg.to_radians(),
+        mag_bias_sd_gauss: cfg.mag_bias_init_sd_gauss,
+        gravity_mps2: core.gravity_down(&nav),
+    };
+    let Some(fix) = motion.solve(mag_pair, &priors) else {
         return false;
     };
+    // A solution whose tilt is too uncertain for the first-order attitude error waits for a
+    // calmer pair of fixes (a multicopter's hard manoeuvre lasts a second or two), unless the
+    // alignment has timed out.
+    if fix.tilt_sd_rad > MOTION_TILT_SD_MAX_RAD && !timed_out {
+        return false;
+    }
     let decl = field.map(|f| f.declination_rad).unwrap_or(0.0);
     nav.v_ned = fix.v_ned;
     nav.q_nb = fix.q_nb;
     let yaw_sd = fix.yaw_sd_rad.max(yaw_min);
     core.start(nav, decl, Vector3::zeros(), (1e3, 1e2, yaw_sd));
+    if fix.heading == HeadingSource::Compass {
+        core.correlate_heading_with_declination();
+    }
     position_prior_from_fix(core, g);
     // Carry the fix to now at its velocity (NED, m), the velocity's uncertainty over that
     // time added to the position's.

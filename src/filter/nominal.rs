@@ -1,7 +1,7 @@
 //! The nominal (whole) state that the error state corrects: navigation state plus the
 //! sensor-error states, and the injection of an estimated error δx into it.
 
-use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, GPSB, MAGB, MAGE, POS, VEL};
+use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, GND, GPSB, MAGB, MAGE, POS, VEL};
 use crate::ins::earth;
 use crate::ins::mechanization::NavState;
 use crate::ins::rotation::quat_from_rotvec;
@@ -25,6 +25,9 @@ pub struct Nominal {
     /// Earth magnetic field at the vehicle, NED, gauss (set from the WMM when 3-axis compass
     /// fusion starts, aiding/mag_field.rs; zero before).
     pub mag_earth_gauss: Vector3<f64>,
+    /// Down coordinate of the flat ground under a downward rangefinder (local NED, m), once a
+    /// range has set it.
+    pub ground_d_m: Option<f64>,
 }
 
 /// Correct a navigation state by the position, velocity and attitude parts of δx, where
@@ -51,5 +54,8 @@ impl Nominal {
         self.gps_bias_m += dx.fixed_rows::<3>(GPSB);
         self.mag_bias_gauss += dx.fixed_rows::<3>(MAGB);
         self.mag_earth_gauss += dx.fixed_rows::<3>(MAGE);
+        if let Some(g) = &mut self.ground_d_m {
+            *g += dx[GND];
+        }
     }
 }
