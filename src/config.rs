@@ -3,12 +3,13 @@
 //! commented default (`config_default.toml`, checked against these defaults by a test).
 //!
 //! Each table's type lives with the part it configures (`filter::FilterConfig`,
-//! `link::decode::DecodeConfig`, `output::OutputConfig`), except `[daemon]`'s, which lives here in
+//! `filter::aiding::drag::DragConfig`, `link::decode::DecodeConfig`, `output::OutputConfig`), except `[daemon]`'s, which lives here in
 //! `config/daemon.rs`: the daemon consumes the whole [`Config`], so `config` must not import it.
 
 pub mod check;
 pub mod daemon;
 
+use crate::filter::aiding::drag::DragConfig;
 use crate::filter::{Delays, FilterConfig};
 use crate::link::decode::DecodeConfig;
 use crate::output::OutputConfig;
@@ -23,6 +24,8 @@ pub struct Config {
     pub filter: FilterConfig,
     /// Sensor delays, the one timing table: how old each sensor's reading is at its stamp.
     pub delays: Delays,
+    /// Multirotor drag model (off until a coefficient is set).
+    pub drag: DragConfig,
     /// MAVLink decoding: sender units, which system and IMU stream to use.
     pub decode: DecodeConfig,
     /// The outgoing stream: message rates and our component id.

@@ -161,6 +161,17 @@ pub struct Estimate {
     pub accel_bias_sd_mps2: Vector3<f64>,
     pub health: Health,
     pub aid: [AidStatus; 10],
+    /// The horizontal wind and its variances, when the estimator has wind states.
+    pub wind: Option<Wind>,
+}
+
+/// Horizontal wind: the air's velocity over the ground (the direction it blows towards).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wind {
+    /// North, east, m/s.
+    pub ne_mps: nalgebra::Vector2<f64>,
+    /// Variances of north and east, (m/s)².
+    pub var_ne: nalgebra::Vector2<f64>,
 }
 
 impl Estimate {

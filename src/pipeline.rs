@@ -32,6 +32,8 @@ pub struct Pipeline {
     own_component: u8,
     /// Autopilot reboots the estimator has been told about.
     reboots_seen: u64,
+    /// The MAV_TYPE the estimator has been told about.
+    vehicle_type_seen: Option<u8>,
 }
 
 impl Pipeline {
@@ -51,6 +53,7 @@ impl Pipeline {
             }),
             estimator: Estimator::new(FilterConfig {
                 delays: cfg.delays.clone(),
+                drag: cfg.drag.clone(),
                 ..cfg.filter.clone()
             }),
             period_us,
@@ -58,6 +61,7 @@ impl Pipeline {
             samples: Vec::with_capacity(4),
             own_component: cfg.output.component_id,
             reboots_seen: 0,
+            vehicle_type_seen: None,
         }
     }
 
@@ -102,6 +106,15 @@ impl Pipeline {
         sink: &mut dyn FnMut(Emitted<'_>),
     ) {
         self.decode(rx_us, header, msg);
+        // The vehicle class (which air-data aids apply) from the autopilot's HEARTBEAT.type.
+        let vt = self.decoder.autopilot().and_then(|a| a.vehicle_type);
+        if vt != self.vehicle_type_seen {
+            self.vehicle_type_seen = vt;
+            if let Some(t) = vt {
+                self.estimator
+                    .set_vehicle(crate::filter::VehicleClass::from_mav_type(t));
+            }
+        }
         // A new epoch of the autopilot's clock (reboot): the estimator re-derives its state.
         let reboots = self.decoder.stats().reboots;
         if reboots != self.reboots_seen {

@@ -15,6 +15,7 @@ use mavins::filter::FilterKind;
 use mavins::replay::{replay_file_with, Hooks, ReplayOptions};
 use mavins::report::score::{score, Rmse, Score, RMSE_COLUMNS};
 use mavins::report::series::SeriesCollector;
+use mavins::simrun::air_score::AirScorer;
 use mavins::simrun::compare::{compare, markdown, CompareOptions};
 use mavins::simrun::exact::{ExactTruth, NavErrors};
 use mavins::simrun::live::{run_live, LiveOptions};
@@ -116,7 +117,13 @@ fn run_fast(a: &Args, cfg: &mavins::config::Config, path: &std::path::Path) -> a
     };
     // The estimator's events are printed as they happen (see `init_logging`).
     let mut series = SeriesCollector::new();
+    // Wind and GPS-loss figures against the exact truth (scoring only).
+    let truth = ExactTruth::new(&sim)?;
+    let mut air = AirScorer::new(&truth, &sim);
     let mut observe = |em: &mavins::pipeline::Emitted<'_>| {
+        if let mavins::pipeline::Emitted::Estimate(e) = em {
+            air.push(e);
+        }
         if a.report.is_some() {
             series.push(em)
         }
@@ -141,6 +148,9 @@ fn run_fast(a: &Args, cfg: &mavins::config::Config, path: &std::path::Path) -> a
     match &scored {
         Some(s) => print!("{}", summary_table(s)),
         None => println!("the estimator never aligned: no accuracy table"),
+    }
+    for line in air.finish().lines() {
+        println!("{line}");
     }
     if let Some(dir) = &a.report {
         let title = format!("mavins sim: {} seed {} (fast mode)", sim.scenario, sim.seed);

@@ -1,8 +1,9 @@
 //! Filter settings: noise densities, aiding noise floors, gates (the sensor delays are in
-//! timing.rs, `[delays]`). Every field has a
+//! timing.rs, `[delays]`; the drag model in aiding/drag.rs, `[drag]`). Every field has a
 //! default that works for ArduPilot and PX4 copters and planes without per-log tuning; the
 //! `[filter]` table of the TOML config overrides any of them.
 
+use super::aiding::drag::DragConfig;
 use super::timing::Delays;
 use serde::{Deserialize, Serialize};
 
@@ -123,6 +124,13 @@ pub struct FilterConfig {
     pub mag_bias_init_sd_gauss: f64,
     /// Random walk of the hard-iron offset, gauss/√s.
     pub mag_bias_rw_gauss: f64,
+    /// Initial 1-σ of each horizontal wind component (NED north/east), m/s: a breeze of up to
+    /// 10 m/s (Beaufort 5, about the limit small multirotors fly in) at 2σ. The wind states learn
+    /// only from an air-data aid (multirotor drag, `[drag]`); otherwise they stay at this prior.
+    pub wind_init_sd_mps: f64,
+    /// Horizontal wind random walk, m/s²/√Hz: PX4 EKF2's EKF2_WIND_NSE default (0.05; ArduPilot
+    /// EKF3's EK3_WIND_P_NSE, 0.2 m/s², also scales with height rate).
+    pub wind_rw_mps2: f64,
     /// Anomaly check: largest difference of the field strength from the WMM's, gauss (0: off).
     pub mag_check_strength_gauss: f64,
     /// Anomaly check: largest difference of the inclination from the WMM's, deg (0: off).
@@ -158,6 +166,9 @@ pub struct FilterConfig {
     /// Sensor delays (`[delays]`, not part of this table; the pipeline copies them in).
     #[serde(skip)]
     pub delays: Delays,
+    /// Multirotor drag model (`[drag]`, not part of this table; the pipeline copies it in).
+    #[serde(skip)]
+    pub drag: DragConfig,
 }
 
 impl Default for FilterConfig {
@@ -203,6 +214,8 @@ impl Default for FilterConfig {
             mag_residual_deg: 0.0,
             mag_bias_init_sd_gauss: 0.005,
             mag_bias_rw_gauss: 1e-4,
+            wind_init_sd_mps: 5.0,
+            wind_rw_mps2: 0.05,
             mag_check_strength_gauss: 0.2,
             mag_check_incl_deg: 20.0,
             wmm_year: 2026.5,
@@ -219,6 +232,7 @@ impl Default for FilterConfig {
             static_gyro_sd_rps: 0.02,
             align_timeout_s: 10.0,
             delays: Delays::default(),
+            drag: DragConfig::default(),
         }
     }
 }

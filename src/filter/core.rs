@@ -20,7 +20,8 @@ use super::fuse::record_status;
 use super::history::History;
 use super::nominal::Nominal;
 use super::predict::{propagate_cov, ProcessNoise};
-use super::state::{Cov, ErrVec, Hmat, ATT, BA, BARO, BG, DECL, GPSB, MAGB, POS, VEL};
+use super::state::{Cov, ErrVec, Hmat, ATT, BA, BARO, BG, DECL, GPSB, MAGB, POS, VEL, WIND};
+use super::vehicle::VehicleClass;
 use crate::estimate::{AidStatus, GeoOrigin, Health};
 use crate::ins::mechanization::{increments, propagate, MechanizationOptions, NavState};
 use crate::kalman::update::{gated_update, UpdateResult};
@@ -106,6 +107,8 @@ pub(crate) struct FilterCore {
     imu_clip: super::guard::imu_clip::ClipRun,
     /// Hook (guard/cov_health.rs): time of the last covariance-repair event (rate limit).
     last_repair_event_us: Option<u64>,
+    /// The vehicle class, from the autopilot's HEARTBEAT (vehicle.rs).
+    vehicle: VehicleClass,
 }
 
 impl FilterCore {
@@ -139,6 +142,7 @@ impl FilterCore {
                 declination_rad: 0.0,
                 gps_bias_m: Vector3::zeros(),
                 mag_bias_gauss: Vector3::zeros(),
+                wind_ne_mps: nalgebra::Vector2::zeros(),
             },
             p: Cov::identity(),
             origin: None,
@@ -156,6 +160,7 @@ impl FilterCore {
             events: Vec::new(),
             imu_clip: Default::default(),
             last_repair_event_us: None,
+            vehicle: VehicleClass::Unknown,
         }
     }
 
@@ -167,6 +172,14 @@ impl FilterCore {
 
     pub(crate) fn kind(&self) -> FilterKind {
         self.cfg.kind
+    }
+
+    pub(crate) fn vehicle(&self) -> VehicleClass {
+        self.vehicle
+    }
+
+    pub(crate) fn set_vehicle(&mut self, v: VehicleClass) {
+        self.vehicle = v;
     }
 
     pub(crate) fn is_aligned(&self) -> bool {
@@ -397,6 +410,7 @@ impl FilterCore {
         .chain(n.gyro_bias.iter())
         .chain(n.accel_bias.iter())
         .chain(n.gps_bias_m.iter())
+        .chain(n.wind_ne_mps.iter())
         .all(|v| v.is_finite())
     }
 
@@ -448,6 +462,7 @@ impl FilterCore {
             self.nominal.baro_bias_m = 0.0;
             self.nominal.gps_bias_m = Vector3::zeros();
             self.nominal.declination_rad = 0.0;
+            self.nominal.wind_ne_mps = nalgebra::Vector2::zeros();
         }
         self.event(
             t_us,
@@ -686,6 +701,9 @@ impl FilterCore {
             };
             p[(GPSB + i, GPSB + i)] = sd * sd;
             p[(MAGB + i, MAGB + i)] = c.mag_bias_init_sd_gauss.powi(2);
+        }
+        for i in 0..2 {
+            p[(WIND + i, WIND + i)] = c.wind_init_sd_mps.powi(2);
         }
         self.p = p;
     }

@@ -12,9 +12,10 @@ use super::config::FilterConfig;
 use super::core::{FilterCore, ImuStep};
 use super::events::Event;
 use super::guard::motion_align::MotionAligner;
-use super::state::{Cov, BA, BARO, BG, DECL, MAGB};
+use super::state::{Cov, BA, BARO, BG, DECL, MAGB, WIND};
 use super::timing::Delays;
-use crate::estimate::{AidStatus, Estimate};
+use super::vehicle::VehicleClass;
+use crate::estimate::{AidStatus, Estimate, Wind};
 use crate::sample::{Imu, Sample, SampleData};
 use nalgebra::Vector3;
 
@@ -52,6 +53,11 @@ impl Estimator {
 
     pub fn counters(&self) -> Counters {
         self.core.counters()
+    }
+
+    /// The vehicle class (from the autopilot's HEARTBEAT.type): which air-data aids apply.
+    pub fn set_vehicle(&mut self, v: VehicleClass) {
+        self.core.set_vehicle(v);
     }
 
     /// Time of the latest IMU sample integrated, autopilot µs.
@@ -102,7 +108,12 @@ impl Estimator {
 
     fn on_imu(&mut self, t_us: u64, imu: &Imu) -> bool {
         match self.core.imu_step(t_us, imu) {
-            ImuStep::Advanced => true,
+            ImuStep::Advanced => {
+                for src in &mut self.sources {
+                    src.on_imu_step(&mut self.core, t_us);
+                }
+                true
+            }
             ImuStep::Nothing => false,
             ImuStep::Lost => {
                 self.restart_alignment();
@@ -192,6 +203,13 @@ impl Estimator {
             accel_bias_sd_mps2: sd(BA),
             health,
             aid,
+            wind: Some(Wind {
+                ne_mps: nominal.wind_ne_mps,
+                var_ne: nalgebra::Vector2::new(
+                    p[(WIND, WIND)].max(0.0),
+                    p[(WIND + 1, WIND + 1)].max(0.0),
+                ),
+            }),
         })
     }
 

@@ -17,6 +17,7 @@
 //! - `guard/`: what keeps the estimate uncertain rather than wrong, and never stuck: alignment in
 //!   motion, GPS recovery, IMU clipping, the covariance health check (depend only on `state`,
 //!   `nominal`, `ins` and `sample`; hooked into `align`, `aiding/gps/control` and `core`).
+//! - `vehicle`: the vehicle class (from MAV_TYPE) that decides which air-data aids apply.
 //! - `state`: the error-state index table (the only place indices are defined); `config`:
 //!   noise densities, floors, gates (`[filter]`); `timing`: every sensor delay (`[delays]`);
 //!   `events`: what the estimator tells people.
@@ -35,8 +36,10 @@ pub mod nominal;
 pub mod predict;
 pub mod state;
 pub mod timing;
+pub mod vehicle;
 
 pub use config::{FilterConfig, FilterKind};
 pub use estimator::Estimator;
 pub use events::{Event, Severity};
 pub use timing::Delays;
+pub use vehicle::VehicleClass;

@@ -1,11 +1,11 @@
 //! The nominal (whole) state that the error state corrects: navigation state plus the
 //! sensor-error states, and the injection of an estimated error δx into it.
 
-use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, GPSB, MAGB, POS, VEL};
+use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, GPSB, MAGB, POS, VEL, WIND};
 use crate::ins::earth;
 use crate::ins::mechanization::NavState;
 use crate::ins::rotation::quat_from_rotvec;
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Nominal {
@@ -22,6 +22,8 @@ pub struct Nominal {
     pub gps_bias_m: Vector3<f64>,
     /// Compass hard-iron offset, body FRD, gauss (subtracted from the field).
     pub mag_bias_gauss: Vector3<f64>,
+    /// Horizontal wind (the air's velocity over the ground), NED north/east, m/s.
+    pub wind_ne_mps: Vector2<f64>,
 }
 
 /// Correct a navigation state by the position, velocity and attitude parts of δx, where
@@ -47,5 +49,6 @@ impl Nominal {
         self.declination_rad += dx[DECL];
         self.gps_bias_m += dx.fixed_rows::<3>(GPSB);
         self.mag_bias_gauss += dx.fixed_rows::<3>(MAGB);
+        self.wind_ne_mps += dx.fixed_rows::<2>(WIND);
     }
 }

@@ -9,12 +9,13 @@
 //!   δḃ_g, δḃ_a, δḃ_baro, δḊ = white noise (random walks); δD also takes the compass's
 //!   heading-dependent residual as a random walk in the heading turned through (below);
 //!   δḃ_mag = white noise (gauss/√s; EKF3's EK3_MAGB_P_NSE, PX4's EKF2_MAG_B_NOISE)
+//!   δẇ = white noise (horizontal wind, NED, m/s²/√Hz; EKF3's EK3_WIND_P_NSE, PX4's EKF2_WIND_NSE)
 //! Discretised over T as Φ = I + F T and P ← Φ P Φᵀ + Q T with
 //! Q = diag(0, σ_a² I, σ_g² I, σ_bg² I, σ_ba² I, σ_baro², σ_D²) (noise densities squared).
 //! Φ P Φᵀ = P + T (F P + (F P)ᵀ) + T² F P Fᵀ is computed block-sparse: F has four 3×3 blocks.
 
 use super::config::FilterConfig;
-use super::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, MAGB, N, POS, VEL};
+use super::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, MAGB, N, POS, VEL, WIND};
 use crate::ins::rotation::skew;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
@@ -35,6 +36,8 @@ pub struct ProcessNoise {
     pub gps_bias_tau_s: f64,
     /// Compass hard-iron offset random walk, gauss²/s.
     pub mag_bias: f64,
+    /// Horizontal wind random walk, (m/s)²/s.
+    pub wind: f64,
 }
 
 impl ProcessNoise {
@@ -54,6 +57,7 @@ impl ProcessNoise {
             gps_bias_var: [c.gps_bias_sd_m.powi(2), c.gps_bias_vert_sd_m.powi(2)],
             gps_bias_tau_s: c.gps_bias_tau_s.max(1e-3),
             mag_bias: c.mag_bias_rw_gauss.powi(2),
+            wind: c.wind_rw_mps2.powi(2),
         }
     }
 
@@ -128,6 +132,9 @@ pub fn propagate_cov(
         p[(MAGB + i, MAGB + i)] += q.mag_bias * dt;
     }
     p[(BARO, BARO)] += q.baro_bias * dt;
+    for i in 0..2 {
+        p[(WIND + i, WIND + i)] += q.wind * dt;
+    }
     p[(DECL, DECL)] += q.declination * dt + q.compass_residual_per_rad * turn_rad;
     // GPS bias, first-order Gauss–Markov: b ← φ b + w, φ = e^(−T/τ), Var w = σ² (1 − φ²)
     // (Brown & Hwang, *Introduction to Random Signals and Applied Kalman Filtering*, §4.2).
@@ -184,6 +191,7 @@ mod tests {
             gps_bias_var: [0.0, 0.0],
             gps_bias_tau_s: 1e12,
             mag_bias: 0.0,
+            wind: 0.0,
         };
         let mut p = p0;
         propagate_cov(&mut p, &c, &f, dt, 0.3, &zero);

@@ -5,12 +5,14 @@
 //! δb_baro (m, baro height minus true height) | δD (magnetic declination, rad) |
 //! δb_gps (NED, m: the slowly wandering part of the GPS position error, first-order Gauss–Markov) |
 //! δb_mag (body FRD, gauss: the compass's hard-iron offset left after calibration, EKF3's
-//! body magnetic field states 19–21 / PX4 EKF2's mag_B)].
+//! body magnetic field states 19–21 / PX4 EKF2's mag_B) |
+//! δw (horizontal wind, NED north/east, m/s: the air's velocity over the ground, a random walk;
+//! EKF3's wind states 22–23 / PX4 EKF2's wind_vel)].
 
 use nalgebra::{SMatrix, SVector};
 
 /// Number of error states.
-pub const N: usize = 23;
+pub const N: usize = 25;
 /// Position error, NED, m.
 pub const POS: usize = 0;
 /// Velocity error, NED, m/s.
@@ -29,6 +31,8 @@ pub const DECL: usize = 16;
 pub const GPSB: usize = 17;
 /// Compass hard-iron offset error, body FRD, gauss.
 pub const MAGB: usize = 20;
+/// Horizontal wind error, NED north/east, m/s.
+pub const WIND: usize = 23;
 
 pub type ErrVec = SVector<f64, N>;
 pub type Cov = SMatrix<f64, N, N>;
@@ -39,5 +43,5 @@ pub type Hmat<const M: usize> = SMatrix<f64, M, N>;
 pub const NAMES: [&str; N] = [
     "dpn", "dpe", "dpd", "dvn", "dve", "dvd", "dthn", "dthe", "dthd", "dbgx", "dbgy", "dbgz",
     "dbax", "dbay", "dbaz", "dbaro", "ddecl", "dgpsbn", "dgpsbe", "dgpsbd", "dmagbx", "dmagby",
-    "dmagbz",
+    "dmagbz", "dwindn", "dwinde",
 ];

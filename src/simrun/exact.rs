@@ -190,6 +190,7 @@ mod tests {
             accel_bias_sd_mps2: Vector3::zeros(),
             health: Health::default(),
             aid: [AidStatus::default(); 10],
+            wind: None,
         }
     }
 

@@ -9,8 +9,10 @@
 //!   (no sockets, as fast as the CPU allows).
 //! - [`exact`]: errors of an estimate against the simulator's exact truth (`truth_at`), and a
 //!   [`crate::report::track::Track`] built from exact truth for [`crate::report::score::score`].
+//! - [`air_score`]: wind error and the worst moment of each GPS loss against exact truth.
 //! - [`compare`]: the scenario × filter table of RMSE against truth (notes Fig. 6.21 vs 6.20).
 
+pub mod air_score;
 pub mod compare;
 pub mod exact;
 pub mod fast;

@@ -7,6 +7,7 @@
 
 use crate::filter::core::FilterCore;
 use crate::filter::state::{Hmat, ATT, VEL};
+use crate::ins::mechanization::NavState;
 use crate::ins::rotation::skew;
 use nalgebra::SVector;
 
@@ -14,10 +15,16 @@ use nalgebra::SVector;
 pub(crate) fn model(core: &mut FilterCore, t_us: u64) -> Option<(SVector<f64, 3>, Hmat<3>)> {
     let nav = core.state_for_update(t_us)?;
     let c_bn = nav.q_nb.inverse().to_rotation_matrix().into_inner();
-    let v_b = c_bn * nav.v_ned;
+    Some((c_bn * nav.v_ned, jacobian(&nav)))
+}
+
+/// The Jacobian rows of C_bn v_n at `nav` (the drag model, drag.rs, uses it with the
+/// air-relative velocity in place of `v_ned`).
+pub(crate) fn jacobian(nav: &NavState) -> Hmat<3> {
+    let c_bn = nav.q_nb.inverse().to_rotation_matrix().into_inner();
     let mut h = Hmat::<3>::zeros();
     h.fixed_view_mut::<3, 3>(0, VEL).copy_from(&c_bn);
     h.fixed_view_mut::<3, 3>(0, ATT)
         .copy_from(&(c_bn * skew(&nav.v_ned)));
-    Some((v_b, h))
+    h
 }

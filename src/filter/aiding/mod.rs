@@ -17,12 +17,15 @@
 //! - `baro`: barometric height with the baro-bias state.
 //! - `attitude`: the autopilot's own attitude (off by default).
 //! - `vision`, `odometry`, `wheels`, `range`, `flow`: auxiliary aiding.
-//! - `body_velocity`: the body-frame velocity model odometry and wheels share.
+//! - `drag`: multirotor drag, the body x/y specific force as a measure of the velocity relative
+//!   to the air (the wind states' aid; `[drag]`, off until a coefficient is set).
+//! - `body_velocity`: the body-frame velocity model odometry, wheels and drag share.
 //! - `source`: the `AidingSource` trait, the interface between a source and the estimator.
 
 pub mod attitude;
 pub mod baro;
 pub mod body_velocity;
+pub mod drag;
 pub mod flow;
 pub mod gps;
 pub mod mag;
@@ -49,5 +52,6 @@ pub(crate) fn all(cfg: &FilterConfig) -> Vec<Box<dyn AidingSource>> {
         Box::new(wheels::WheelSource::new(cfg)),
         Box::new(range::RangeSource::new(cfg)),
         Box::new(flow::FlowSource::new(cfg)),
+        Box::new(drag::DragSource::new(cfg)),
     ]
 }

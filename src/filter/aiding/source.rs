@@ -12,6 +12,9 @@ pub(crate) trait AidingSource: SourceClone + std::fmt::Debug + Send + Sync {
     fn on_sample(&mut self, core: &mut FilterCore, t_us: u64, data: &SampleData) -> bool;
     /// Copy this source's status records into their slots (`AidKind::index`).
     fn status(&self, aid: &mut [AidStatus; 10]);
+    /// An IMU step advanced the aligned solution to `t_us` (sources built on the IMU itself,
+    /// such as multirotor drag, drag.rs, take their measurement here).
+    fn on_imu_step(&mut self, _core: &mut FilterCore, _t_us: u64) {}
     /// Set this source's health flags.
     fn health(&self, _h: &mut Health) {}
     /// The filter has just aligned; `adapt_noise` when it adapted the IMU noise to the still

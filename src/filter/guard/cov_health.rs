@@ -5,14 +5,15 @@
 //! the matrix symmetrised — and reported so the estimator can raise an event. A healthy matrix
 //! is left bit for bit as it was.
 
-use crate::filter::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, MAGB, N, NAMES, POS, VEL};
+use crate::filter::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, MAGB, N, NAMES, POS, VEL, WIND};
 
 /// The error-state blocks: (first index, length, prior variance on reset, largest variance).
 /// Prior variances: position 1 km and velocity 10 m/s (anything a GPS fix can then correct),
 /// attitude 30° (large, still inside the filter's small-angle reach), biases at several times
-/// the alignment priors of config_default.toml, the compass offset 100 mG (gauss²). Caps: 10 000 km,
-/// 1 km/s, π rad, 10× the priors; the compass offset 1.8 G (ArduPilot's COMPASS_OFS_MAX, 1800 mG).
-pub const BLOCKS: [(usize, usize, f64, f64); 9] = [
+/// the alignment priors of config_default.toml, the compass offset 100 mG (gauss²), the wind
+/// 10 m/s. Caps: 10 000 km, 1 km/s, π rad, 10× the priors; the compass offset 1.8 G (ArduPilot's
+/// COMPASS_OFS_MAX, 1800 mG); the wind 100 m/s (no vehicle flies in more).
+pub const BLOCKS: [(usize, usize, f64, f64); 10] = [
     (POS, 3, 1e6, 1e14),
     (VEL, 3, 1e2, 1e6),
     (ATT, 3, 0.274, 9.87),
@@ -22,6 +23,7 @@ pub const BLOCKS: [(usize, usize, f64, f64); 9] = [
     (DECL, 1, 0.274, 9.87),
     (GPSB, 3, 1e2, 1e4),
     (MAGB, 3, 1e-2, 3.24),
+    (WIND, 2, 1e2, 1e4),
 ];
 
 /// Relative asymmetry above which the matrix is symmetrised.
