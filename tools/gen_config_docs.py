@@ -14,6 +14,11 @@ NEW_INTROS = {
     "delays": "Every sensor delay in one place, per sender where it differs, each with its source: "
     "the age of a sample at its time stamp, which the estimator subtracts to fuse it at its time "
     "of validity. See [the estimator](estimator.md).",
+    "drag": "The multirotor drag model (EKF3's EK3_DRAG_*, PX4's EKF2_BCOEF_*/EKF2_MCOEF): with a "
+    "coefficient set, the accelerometer's body x/y specific force is fused as a measure of the "
+    "velocity relative to the air, which learns the wind and bounds the drift when GPS is lost. "
+    "Off by default, as both autopilots ship it; `mavins calibrate drag FLIGHT.tlog` fits the "
+    "coefficients. See [the estimator's sensors](estimator-sensors.md#wind-and-drag).",
 }
 
 

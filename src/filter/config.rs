@@ -126,10 +126,11 @@ pub struct FilterConfig {
     pub mag_bias_rw_gauss: f64,
     /// Initial 1-σ of each horizontal wind component (NED north/east), m/s: a breeze of up to
     /// 10 m/s (Beaufort 5, about the limit small multirotors fly in) at 2σ. The wind states learn
-    /// only from an air-data aid (multirotor drag, `[drag]`); otherwise they stay at this prior.
+    /// only from an air-data aid (multirotor drag, `[drag]`); without one their variance only grows.
     pub wind_init_sd_mps: f64,
-    /// Horizontal wind random walk, m/s²/√Hz: PX4 EKF2's EKF2_WIND_NSE default (0.05; ArduPilot
-    /// EKF3's EK3_WIND_P_NSE, 0.2 m/s², also scales with height rate).
+    /// Horizontal wind random walk, m/s²/√Hz: ArduPilot EKF3's EK3_WIND_P_NSE default (0.2; PX4
+    /// EKF2's EKF2_WIND_NSE is 0.05). The simulator's box with drag fusion and 1.5 m/s gusts
+    /// keeps its GPS-loss error lowest here (tests/wind_drag.rs).
     pub wind_rw_mps2: f64,
     /// Anomaly check: largest difference of the field strength from the WMM's, gauss (0: off).
     pub mag_check_strength_gauss: f64,
@@ -215,7 +216,7 @@ impl Default for FilterConfig {
             mag_bias_init_sd_gauss: 0.005,
             mag_bias_rw_gauss: 1e-4,
             wind_init_sd_mps: 5.0,
-            wind_rw_mps2: 0.05,
+            wind_rw_mps2: 0.2,
             mag_check_strength_gauss: 0.2,
             mag_check_incl_deg: 20.0,
             wmm_year: 2026.5,
