@@ -161,7 +161,8 @@ pub struct Estimate {
     pub accel_bias_sd_mps2: Vector3<f64>,
     pub health: Health,
     pub aid: [AidStatus; 10],
-    /// The horizontal wind and its variances, when the estimator has wind states.
+    /// The horizontal wind and its variances, once an air-data aid (drag) has fused into the
+    /// wind states; `None` before (the wind is then not estimated).
     pub wind: Option<Wind>,
 }
 

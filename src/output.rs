@@ -1,5 +1,5 @@
 //! The estimator's outgoing MAVLink stream, shared by the daemon and replay's output tlog:
-//! estimate messages at the output rate, ESTIMATOR_STATUS at its own rate, HEARTBEAT at 1 Hz
+//! estimate messages at the output rate, ESTIMATOR_STATUS and WIND_COV at their own rates, HEARTBEAT at 1 Hz
 //! (all on the autopilot clock, so live and replay produce the same messages), STATUSTEXT
 //! for estimator events. A non-finite estimate is never emitted (last-line guard: counted in
 //! [`OutputStream::non_finite`], logged).
@@ -18,6 +18,9 @@ pub struct OutputConfig {
     pub estimate_hz: f64,
     /// Rate of ESTIMATOR_STATUS, Hz.
     pub status_hz: f64,
+    /// Rate of WIND_COV, Hz (sent once the wind is aided, e.g. by multirotor drag): 1 Hz, the
+    /// bandwidth MAVLink's WIND_COV definition describes ("a 1 Hz lowpassed wind estimate").
+    pub wind_hz: f64,
     /// Our MAVLink component id; the system id is the autopilot's. 97 lies in the range MAVLink
     /// leaves to privately managed components (MAV_COMP_ID_USER1..USER75 = 25..99), which no
     /// standard device claims; 191 (MAV_COMP_ID_ONBOARD_COMPUTER) is a companion computer's own
@@ -30,15 +33,17 @@ impl Default for OutputConfig {
         Self {
             estimate_hz: 50.0,
             status_hz: 5.0,
+            wind_hz: 1.0,
             component_id: 97,
         }
     }
 }
 
 /// Message ids we emit (HEARTBEAT, COMMAND_LONG for stream requests, GLOBAL_POSITION_INT_COV,
-/// ATTITUDE_QUATERNION_COV, LOCAL_POSITION_NED_COV, ESTIMATOR_STATUS, STATUSTEXT, ODOMETRY):
-/// frames from our own (system, component) with one of these are our echo and never fed back.
-pub const EMITTED_IDS: [u32; 8] = [0, 76, 63, 61, 64, 230, 253, 331];
+/// ATTITUDE_QUATERNION_COV, LOCAL_POSITION_NED_COV, ESTIMATOR_STATUS, WIND_COV, STATUSTEXT,
+/// ODOMETRY): frames from our own (system, component) with one of these are our echo and never
+/// fed back.
+pub const EMITTED_IDS: [u32; 9] = [0, 76, 63, 61, 64, 230, 231, 253, 331];
 
 /// Is `msg_id` one we emit.
 pub fn is_own_message(msg_id: u32) -> bool {
@@ -103,8 +108,10 @@ pub fn message_is_finite(msg: &MavMessage) -> bool {
 pub struct OutputStream {
     estimate_period_us: u64,
     status_period_us: u64,
+    wind_period_us: u64,
     next_estimate_us: u64,
     next_status_us: u64,
+    next_wind_us: u64,
     next_heartbeat_us: u64,
     statustext_id: u16,
     /// Emit HEARTBEAT on the autopilot clock (off in the daemon, which sends its own on the wall clock).
@@ -151,8 +158,10 @@ impl OutputStream {
         Self {
             estimate_period_us: period(cfg.estimate_hz),
             status_period_us: period(cfg.status_hz),
+            wind_period_us: period(cfg.wind_hz),
             next_estimate_us: 0,
             next_status_us: 0,
+            next_wind_us: 0,
             next_heartbeat_us: 0,
             statustext_id: 0,
             heartbeat: true,
@@ -201,6 +210,12 @@ impl OutputStream {
             out.push(MavMessage::ESTIMATOR_STATUS(encode::estimator_status(est)));
             self.next_status_us = next_slot(t, self.status_period_us);
         }
+        if t >= self.next_wind_us {
+            if let Some(w) = encode::wind_cov(est) {
+                out.push(MavMessage::WIND_COV(w));
+                self.next_wind_us = next_slot(t, self.wind_period_us);
+            }
+        }
     }
 
     /// STATUSTEXT chunks for an estimator event.
@@ -214,6 +229,6 @@ impl OutputStream {
 
     /// The fastest rate any estimate-driven message needs, Hz (the pipeline's output rate).
     pub fn pipeline_rate_hz(cfg: &OutputConfig) -> f64 {
-        cfg.estimate_hz.max(cfg.status_hz).max(1.0)
+        cfg.estimate_hz.max(cfg.status_hz).max(cfg.wind_hz).max(1.0)
     }
 }

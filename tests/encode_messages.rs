@@ -7,14 +7,14 @@ mod pymavlink;
 
 use std::collections::HashMap;
 
-use mavins::estimate::{AidKind, AidStatus, Estimate, GeoOrigin, Health, NavCovariance};
+use mavins::estimate::{AidKind, AidStatus, Estimate, GeoOrigin, Health, NavCovariance, Wind};
 use mavins::ins::rotation::quat_from_rotvec;
 use mavins::link::covariance::unpack_upper;
 use mavins::link::encode;
 use mavins::link::TlogWriter;
 use mavlink::dialects::ardupilotmega::{MavMessage, MavSeverity};
 use mavlink::{MavHeader, Message};
-use nalgebra::{DMatrix, Matrix3, SMatrix, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, Matrix3, SMatrix, UnitQuaternion, Vector2, Vector3};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -72,12 +72,19 @@ fn estimate() -> Estimate {
             vertical_ok: true,
         },
         aid,
+        wind: Some(Wind {
+            ne_mps: Vector2::new(-4.25, 1.5),
+            var_ne: Vector2::new(0.09, 0.16),
+        }),
     }
 }
 
 fn all_messages(est: &Estimate) -> Vec<MavMessage> {
     let mut msgs = encode::estimate_messages(est);
     msgs.push(MavMessage::ESTIMATOR_STATUS(encode::estimator_status(est)));
+    msgs.push(MavMessage::WIND_COV(
+        encode::wind_cov(est).expect("the estimate carries wind"),
+    ));
     msgs.push(MavMessage::HEARTBEAT(encode::heartbeat(&est.health)));
     let long = "mavins: GPS position rejected for 5.0 s, test ratio 3.2 (gate 1.0); dead reckoning";
     for t in encode::statustext(MavSeverity::MAV_SEVERITY_WARNING, long, 9) {
@@ -302,6 +309,19 @@ fn pymavlink_decodes_the_same_fields() {
         py_f64(&py, "ESTIMATOR_STATUS", "flags"),
         [(1 + 2 + 4 + 8 + 16 + 32 + 256 + 512) as f64]
     );
+
+    // WIND_COV: north/east as set, horiz_accuracy = √(0.09 + 0.16) = 0.5 m/s (1-σ), no vertical
+    // wind state (NaN), the estimate's altitude.
+    assert_eq!(py_f64(&py, "WIND_COV", "wind_x"), [-4.25]);
+    assert_eq!(py_f64(&py, "WIND_COV", "wind_y"), [1.5]);
+    assert_eq!(py_f64(&py, "WIND_COV", "horiz_accuracy"), [0.5]);
+    assert!(py_f64(&py, "WIND_COV", "wind_z")[0].is_nan());
+    same(
+        &py_f64(&py, "WIND_COV", "wind_alt"),
+        &[604.09_f32],
+        "wind altitude",
+    );
+    assert_eq!(py_f64(&py, "WIND_COV", "time_usec"), [T_US as f64]);
 
     // HEARTBEAT: MAV_TYPE_ONBOARD_CONTROLLER 18, MAV_AUTOPILOT_INVALID 8, MAV_STATE_ACTIVE 4.
     assert_eq!(py_f64(&py, "HEARTBEAT", "type"), [18.0]);

@@ -109,6 +109,8 @@ pub(crate) struct FilterCore {
     last_repair_event_us: Option<u64>,
     /// The vehicle class, from the autopilot's HEARTBEAT (vehicle.rs).
     vehicle: VehicleClass,
+    /// An air-data aid (drag) has fused into the wind states since alignment.
+    wind_aided: bool,
 }
 
 impl FilterCore {
@@ -161,6 +163,7 @@ impl FilterCore {
             imu_clip: Default::default(),
             last_repair_event_us: None,
             vehicle: VehicleClass::Unknown,
+            wind_aided: false,
         }
     }
 
@@ -180,6 +183,16 @@ impl FilterCore {
 
     pub(crate) fn set_vehicle(&mut self, v: VehicleClass) {
         self.vehicle = v;
+    }
+
+    /// Whether an air-data aid has fused into the wind states since alignment.
+    pub(crate) fn wind_aided(&self) -> bool {
+        self.wind_aided
+    }
+
+    /// An air-data aid fused into the wind states.
+    pub(crate) fn mark_wind_aided(&mut self) {
+        self.wind_aided = true;
     }
 
     pub(crate) fn is_aligned(&self) -> bool {
@@ -449,6 +462,7 @@ impl FilterCore {
     pub(crate) fn unalign(&mut self, t_us: u64, why: &str) {
         self.counters.realignments += 1;
         self.aligned = false;
+        self.wind_aided = false;
         self.first_imu_us = Some(t_us);
         self.history.clear();
         self.imu_clip = Default::default();

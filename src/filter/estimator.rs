@@ -203,7 +203,7 @@ impl Estimator {
             accel_bias_sd_mps2: sd(BA),
             health,
             aid,
-            wind: Some(Wind {
+            wind: core.wind_aided().then(|| Wind {
                 ne_mps: nominal.wind_ne_mps,
                 var_ne: nalgebra::Vector2::new(
                     p[(WIND, WIND)].max(0.0),

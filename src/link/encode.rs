@@ -6,6 +6,7 @@
 //! | LOCAL_POSITION_NED_COV (64) | NED position/velocity about the origin, 9 × 9 pos/vel/acc covariance (upper triangle; acceleration unknown → NaN) |
 //! | GLOBAL_POSITION_INT_COV (63) | lat/lon degE7, alt mm MSL, NED velocity, 6 × 6 covariance (full, row-major; lat/lon/alt in m², alt up) — only once an origin exists |
 //! | ODOMETRY (331) | pose in MAV_FRAME_LOCAL_NED, velocity in MAV_FRAME_BODY_FRD, both 6 × 6 covariances (upper triangle) |
+//! | WIND_COV (231) | horizontal wind NED (m/s), its 1-σ accuracy √(σ_N² + σ_E²); no vertical wind state (NaN), variability not computed (NaN) — only once the wind is aided |
 //! | ESTIMATOR_STATUS (230) | flags from [`Health`], test ratios from [`AidStatus`], accuracies from the covariance |
 //! | HEARTBEAT (0) | MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, system_status from [`Health`] |
 //! | STATUSTEXT (253) | severity + text, chunked to 50 bytes (id/chunk_seq extension fields) |
@@ -36,7 +37,7 @@ use mavlink::dialects::ardupilotmega::{
     EstimatorStatusFlags, MavAutopilot, MavEstimatorType, MavFrame, MavMessage, MavModeFlag,
     MavSeverity, MavState, MavType, ATTITUDE_QUATERNION_COV_DATA, ESTIMATOR_STATUS_DATA,
     GLOBAL_POSITION_INT_COV_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_COV_DATA, ODOMETRY_DATA,
-    STATUSTEXT_DATA,
+    STATUSTEXT_DATA, WIND_COV_DATA,
 };
 use nalgebra::{DMatrix, Matrix3, SMatrix, Vector3};
 
@@ -342,6 +343,26 @@ pub fn statustext(severity: MavSeverity, text: &str, id: u16) -> Vec<STATUSTEXT_
         out.push(make("", id, out.len() as u8));
     }
     out
+}
+
+/// WIND_COV (common.xml): wind_x/wind_y the wind north/east (NED, m/s, the direction it blows
+/// towards); horiz_accuracy "horizontal speed 1-STD accuracy" = √(σ_N² + σ_E²) from the wind
+/// states' variances; wind_z, var_horiz, var_vert NaN ("NAN if unknown": no vertical wind state, no
+/// 1 Hz variability computed), vert_accuracy 0 ("0 if unknown"); wind_alt the altitude, m MSL.
+/// `None` when the estimate carries no wind.
+pub fn wind_cov(est: &Estimate) -> Option<WIND_COV_DATA> {
+    let w = est.wind?;
+    Some(WIND_COV_DATA {
+        time_usec: est.t_us,
+        wind_x: w.ne_mps.x as f32,
+        wind_y: w.ne_mps.y as f32,
+        wind_z: f32::NAN,
+        var_horiz: f32::NAN,
+        var_vert: f32::NAN,
+        wind_alt: est.alt_msl_m as f32,
+        horiz_accuracy: (w.var_ne.x + w.var_ne.y).max(0.0).sqrt() as f32,
+        vert_accuracy: 0.0,
+    })
 }
 
 /// The state messages of one output cycle, in send order: ATTITUDE_QUATERNION_COV,

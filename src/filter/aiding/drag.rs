@@ -171,7 +171,12 @@ impl DragSource {
         }
         let r = Matrix2::identity() * self.cfg.noise_mps2.powi(2);
         let innov = f_mean - Vector2::new(f[0], f[1]);
-        core.fuse(&mut self.status, t1, &f_mean, &innov, &h, &r, self.gate);
+        if core
+            .fuse(&mut self.status, t1, &f_mean, &innov, &h, &r, self.gate)
+            .fused()
+        {
+            core.mark_wind_aided();
+        }
     }
 }
 
