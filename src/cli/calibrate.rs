@@ -13,9 +13,14 @@ use mavins::link::tlog::TlogReader;
 use mavins::report::plot::{Figure, Mark, Series};
 
 #[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct Args {
+    /// `drag FLIGHT.tlog`: fit the multirotor drag model instead (see `calibrate drag --help`).
+    #[command(subcommand)]
+    pub what: Option<Kind>,
     /// A .tlog, or a .csv with columns t_s,gx,gy,gz,ax,ay,az[,temp_c] (s, rad/s, m/s², °C).
-    pub input: PathBuf,
+    #[arg(required = true)]
+    pub input: Option<PathBuf>,
     /// IMU instance (0 = the primary stream; 1/2 = SCALED_IMU2/3).
     #[arg(long, default_value_t = 0)]
     pub imu: u8,
@@ -48,18 +53,25 @@ pub struct Args {
     pub out: PathBuf,
 }
 
-fn load(a: &Args) -> anyhow::Result<ImuSeries> {
-    let is_csv = a
-        .input
+/// What else `mavins calibrate` fits.
+#[derive(clap::Subcommand)]
+pub enum Kind {
+    /// The multirotor drag model ([drag] bcoef_x, bcoef_y, mcoef, noise_mps2) and the mean wind
+    /// from a flight with GPS.
+    Drag(super::calibrate_drag::Args),
+}
+
+fn load(a: &Args, input: &Path) -> anyhow::Result<ImuSeries> {
+    let is_csv = input
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
     if is_csv {
-        let f = std::fs::File::open(&a.input)
-            .with_context(|| format!("opening {}", a.input.display()))?;
+        let f =
+            std::fs::File::open(input).with_context(|| format!("opening {}", input.display()))?;
         return ImuSeries::from_csv(std::io::BufReader::new(f))
-            .with_context(|| format!("reading {}", a.input.display()));
+            .with_context(|| format!("reading {}", input.display()));
     }
-    let mut reader = TlogReader::open(&a.input)?;
+    let mut reader = TlogReader::open(input)?;
     let mut decoder = Decoder::new(DecodeConfig {
         primary_imu: a.stream,
         emit_secondary_imus: a.imu != 0,
@@ -75,7 +87,7 @@ fn load(a: &Args) -> anyhow::Result<ImuSeries> {
         }));
     }
     if let Some(e) = reader.io_error() {
-        anyhow::bail!("reading {}: {e}", a.input.display());
+        anyhow::bail!("reading {}: {e}", input.display());
     }
     let st = reader.stats();
     if st.skipped_bytes > 0 {
@@ -225,11 +237,16 @@ fn write_plot(fig: Figure, path: &Path) {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let all = load(&a)?;
+    if let Some(Kind::Drag(d)) = a.what {
+        return super::calibrate_drag::run(d);
+    }
+    let input = a.input.clone().context("an input file is needed")?;
+    let input = input.as_path();
+    let all = load(&a, input)?;
     anyhow::ensure!(
         all.len() >= 3,
         "{}: only {} IMU samples of instance {}",
-        a.input.display(),
+        input.display(),
         all.len(),
         a.imu
     );
@@ -242,7 +259,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let cal = ImuCalibration::compute(&stretch).context("calibrating")?;
     println!(
         "mavins calibrate {} (IMU {}, stream {:?})",
-        a.input.display(),
+        input.display(),
         a.imu,
         a.stream
     );
@@ -268,7 +285,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     print_sensor("gyro", "rad/s", &cal.gyro);
     print_sensor("accel", "m/s²", &cal.accel);
     let noise = cal.filter_noise();
-    let toml = noise.to_toml(&a.input.display().to_string());
+    let toml = noise.to_toml(&input.display().to_string());
     println!();
     print!("{toml}");
     for (name, unit, axes) in [("gyro", "rad/s²", &cal.gyro), ("accel", "m/s³", &cal.accel)] {

@@ -1,5 +1,6 @@
 //! Subcommand bodies: argument structs (clap) and the glue from the library to the terminal.
 pub mod calibrate;
+pub mod calibrate_drag;
 pub mod config;
 pub mod demo;
 pub mod inspect;
