@@ -1,0 +1,141 @@
+//! Wind and multirotor drag, end to end through the CLI on the built-in simulated vehicle (whose
+//! wind and drag are its truth: used for scoring only).
+//!
+//! 1. `mavins calibrate drag` on a windy flight recovers the simulator's drag coefficients
+//!    (ArduPilot SITL's quad, 17.209 kg/m², 0.209 1/s: mavins-sitl air.rs) and its wind.
+//! 2. `mavins sim --scenario box --wind 5 --gps-loss 60,80 --tlog …` with those fitted
+//!    coefficients in `[drag]`: the largest horizontal error during the outage ≤ 8 m and inside
+//!    the filter's 3σ, lower than with drag fusion off (the shipped default, both printed); the
+//!    wind's RMS error after the first 60 s < 0.5 m/s.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mavins-wind-drag-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir.join(name)
+}
+
+fn mavins(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_mavins"))
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .output()
+        .expect("mavins runs");
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "mavins {args:?} failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
+/// The number after `key` in `text` (first occurrence).
+fn number_after(text: &str, key: &str) -> f64 {
+    let at = text
+        .find(key)
+        .unwrap_or_else(|| panic!("no '{key}' in:\n{text}"));
+    let rest = text[at + key.len()..].trim_start();
+    let end = rest
+        .find(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+        .unwrap_or(rest.len());
+    rest[..end]
+        .parse()
+        .unwrap_or_else(|_| panic!("'{key}' not followed by a number in:\n{text}"))
+}
+
+/// Fly the box with 5 m/s wind and the 60–80 s GPS loss; (largest error m, its 3σ m, wind RMS).
+fn box_with_loss(config: Option<&Path>, seed: &str) -> (f64, f64, Option<f64>, String) {
+    let tlog = tmp(&format!("box-{seed}.tlog"));
+    let mut args = vec![
+        "sim",
+        "--scenario",
+        "box",
+        "--wind",
+        "5",
+        "--gps-loss",
+        "60,80",
+        "--seed",
+        seed,
+        "--tlog",
+        tlog.to_str().expect("utf-8"),
+    ];
+    if let Some(c) = config {
+        args.push("--config");
+        args.push(c.to_str().expect("utf-8"));
+    }
+    let out = mavins(&args);
+    let err = number_after(&out, "largest horizontal error");
+    let sd3 = number_after(&out, "3σ then");
+    let wind = out
+        .contains("wind: RMS error")
+        .then(|| number_after(&out, "wind: RMS error"));
+    (err, sd3, wind, out)
+}
+
+#[test]
+fn calibrated_drag_bounds_the_gps_loss_and_learns_the_wind() {
+    // 1. Calibrate on another flight (wind from 30°, another seed).
+    let cal_tlog = tmp("cal.tlog");
+    mavins(&[
+        "sim",
+        "--scenario",
+        "box",
+        "--wind",
+        "5,30",
+        "--seed",
+        "7",
+        "--tlog",
+        cal_tlog.to_str().expect("utf-8"),
+    ]);
+    let cfg = tmp("drag.toml");
+    let cal = mavins(&[
+        "calibrate",
+        "drag",
+        cal_tlog.to_str().expect("utf-8"),
+        "--config-out",
+        cfg.to_str().expect("utf-8"),
+    ]);
+    println!("{cal}");
+    let bx = number_after(&cal, "bcoef_x =");
+    let by = number_after(&cal, "bcoef_y =");
+    let m = number_after(&cal, "mcoef =");
+    // The simulator's coefficients (mavins-sitl air.rs DragModel::default) within 12 %.
+    for (got, want) in [(bx, 17.209), (by, 17.209), (m, 0.209)] {
+        assert!(
+            (got / want - 1.0).abs() < 0.12,
+            "fitted {got} against the simulator's {want}:\n{cal}"
+        );
+    }
+    // Wind 5 m/s from 30°: blowing towards (−4.33, −2.50) m/s.
+    let (wn, we) = (number_after(&cal, "mean wind N"), number_after(&cal, " E "));
+    assert!(
+        (wn + 4.33).hypot(we + 2.5) < 0.5,
+        "wind {wn} {we} against (−4.33, −2.50):\n{cal}"
+    );
+
+    // 2. The outage, with and without drag fusion.
+    let (off_err, off_3sd, off_wind, _) = box_with_loss(None, "1");
+    let (on_err, on_3sd, on_wind, out) = box_with_loss(Some(&cfg), "1");
+    println!("{out}");
+    println!(
+        "GPS loss 60–80 s, largest horizontal error: drag fusion on {on_err:.2} m (3σ {on_3sd:.2} m), off {off_err:.2} m (3σ {off_3sd:.2} m)"
+    );
+    assert!(on_err <= 8.0, "drag on: {on_err} m > 8 m");
+    assert!(
+        on_err <= on_3sd,
+        "drag on: {on_err} m outside 3σ {on_3sd} m"
+    );
+    assert!(
+        on_err < off_err,
+        "drag fusion did not help: {on_err} m against {off_err} m"
+    );
+    // Without an air-data aid the wind is not estimated (and not reported).
+    assert!(off_wind.is_none(), "wind reported without drag fusion");
+    let wind = on_wind.expect("wind scored with drag fusion");
+    println!("wind RMS error after 60 s: {wind:.2} m/s");
+    assert!(wind < 0.5, "wind RMS error {wind} m/s");
+    let _ = std::fs::remove_dir_all(cfg.parent().expect("temp dir"));
+}
