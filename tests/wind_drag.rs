@@ -7,6 +7,8 @@
 //!    coefficients in `[drag]`: the largest horizontal error during the outage ≤ 8 m and inside
 //!    the filter's 3σ, lower than with drag fusion off (the shipped default, both printed); the
 //!    wind's RMS error after the first 60 s < 0.5 m/s.
+//! 3. The plane (realistic noise, seeds 1–5): airborne yaw RMSE lower with synthetic sideslip
+//!    fusion (the default) than with `[filter] use_sideslip = false`, attitude inside 3σ.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -138,4 +140,63 @@ fn calibrated_drag_bounds_the_gps_loss_and_learns_the_wind() {
     println!("wind RMS error after 60 s: {wind:.2} m/s");
     assert!(wind < 0.5, "wind RMS error {wind} m/s");
     let _ = std::fs::remove_dir_all(cfg.parent().expect("temp dir"));
+}
+
+/// Airborne yaw RMSE (deg) and the share of attitude truth inside 3σ of one plane flight.
+fn plane_yaw(seed: &str, config: Option<&Path>) -> (f64, f64) {
+    let tlog = tmp(&format!("plane-{seed}.tlog"));
+    let mut args = vec![
+        "sim",
+        "--scenario",
+        "plane",
+        "--noise",
+        "realistic",
+        "--seed",
+        seed,
+        "--tlog",
+        tlog.to_str().expect("utf-8"),
+    ];
+    if let Some(c) = config {
+        args.push("--config");
+        args.push(c.to_str().expect("utf-8"));
+    }
+    let out = mavins(&args);
+    // "airborne  roll pitch yaw …": the third number of the airborne row.
+    let row = out
+        .lines()
+        .find(|l| l.starts_with("airborne "))
+        .unwrap_or_else(|| panic!("no airborne row in:\n{out}"));
+    let yaw: f64 = row
+        .split_whitespace()
+        .nth(3)
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no yaw in '{row}'"));
+    (yaw, number_after(&out, "%, attitude"))
+}
+
+#[test]
+fn sideslip_fusion_lowers_the_plane_yaw_error() {
+    let off = tmp("sideslip-off.toml");
+    std::fs::write(&off, "[filter]\nuse_sideslip = false\n").expect("write config");
+    let (mut sum_on, mut sum_off) = (0.0, 0.0);
+    for seed in ["1", "2", "3", "4", "5"] {
+        let (on, inside) = plane_yaw(seed, None);
+        let (without, _) = plane_yaw(seed, Some(&off));
+        println!("plane seed {seed}: yaw RMSE {on:.3}° with sideslip fusion, {without:.3}° without; attitude inside 3σ {inside:.1} %");
+        assert!(inside >= 95.0, "seed {seed}: attitude inside 3σ {inside} %");
+        sum_on += on;
+        sum_off += without;
+    }
+    let gain = 1.0 - sum_on / sum_off;
+    println!(
+        "mean yaw RMSE {:.3}° with, {:.3}° without: {:.0} % lower",
+        sum_on / 5.0,
+        sum_off / 5.0,
+        100.0 * gain
+    );
+    assert!(
+        gain > 0.05,
+        "sideslip fusion lowers yaw RMSE by only {:.1} %",
+        100.0 * gain
+    );
 }

@@ -31,8 +31,8 @@ pub struct Args {
 
 /// Averaging windows per second (the filter's drag source averages over 0.1 s too).
 const WINDOW_HZ: f64 = 10.0;
-/// Height above the lowest height of the flight from which it counts as airborne, m (as
-/// filter/aiding/drag.rs).
+/// Height above the lowest height of the flight from which it counts as airborne, m (as the
+/// filter's air-data aids, filter/aiding/airborne.rs).
 const AIRBORNE_M: f64 = 2.0;
 
 /// The IMU sums of one window: Σ body x/y specific force and the count.

@@ -141,6 +141,12 @@ pub struct FilterConfig {
     /// Chi-square gate probability for magnetometer heading.
     pub mag_gate_prob: f64,
 
+    /// Fuse synthetic zero sideslip on fixed-wing aircraft (from HEARTBEAT.type): on, as
+    /// ArduPilot EKF3 always does for planes (PX4 EKF2 has it behind EKF2_FUSE_BETA).
+    pub use_sideslip: bool,
+    /// 1-σ of the synthetic sideslip, rad: ArduPilot EKF3's R_BETA = 0.03 rad² in FuseSideslip
+    /// (√0.03 ≈ 0.17 rad, ~10°; PX4's EKF2_BETA_NOISE is 0.3 rad).
+    pub sideslip_sd_rad: f64,
     /// Fuse the autopilot's own ATTITUDE as a measurement (off: keeps the comparison independent).
     pub use_attitude: bool,
     /// 1-σ of the autopilot attitude when fused, deg.
@@ -221,6 +227,8 @@ impl Default for FilterConfig {
             mag_check_incl_deg: 20.0,
             wmm_year: 2026.5,
             mag_gate_prob: 0.9999,
+            use_sideslip: true,
+            sideslip_sd_rad: 0.17,
             use_attitude: false,
             attitude_sd_deg: 1.0,
             use_aux_aiding: true,

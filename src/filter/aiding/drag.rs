@@ -17,21 +17,19 @@
 //! window's middle; R = σ² I with σ = `[drag] noise_mps2` (EK3_DRAG_M_NSE). Like EKF3, the
 //! accelerometer bias gets no Jacobian (the drag model's error would leak into it).
 //!
-//! Fused only on a multirotor (vehicle.rs) that is airborne: more than `LIFT_OFF_M` above the
-//! lowest height since alignment, until it is back within `TOUCH_DOWN_M` (on the ground the
-//! skids, not the air, hold it; the heights are where the skids and ground effect are left
-//! behind, as the simulator's air model, mavins-sitl air.rs, ramps it over the first 2 m).
+//! Fused only on a multirotor (vehicle.rs) that is airborne (airborne.rs).
 
+use super::airborne::Airborne;
 use super::body_velocity;
 use super::source::AidingSource;
 use crate::estimate::AidStatus;
 use crate::filter::core::FilterCore;
-use crate::filter::state::{Hmat, WIND};
+use crate::filter::state::Hmat;
 use crate::filter::vehicle::VehicleClass;
 use crate::filter::FilterKind;
 use crate::kalman::chi2;
 use crate::sample::SampleData;
-use nalgebra::{Matrix2, Vector2, Vector3};
+use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
 /// The `[drag]` table: the multirotor drag model and its measurement noise.
@@ -100,10 +98,6 @@ pub fn isa_density(h_m: f64) -> f64 {
 
 /// Averaging window of the specific force, µs (10 Hz fusion, as EKF3 limits drag fusion to).
 const INTERVAL_US: u64 = 100_000;
-/// Height above the lowest height since alignment from which the vehicle is airborne, m.
-const LIFT_OFF_M: f64 = 2.0;
-/// Height under which it is on the ground again, m.
-const TOUCH_DOWN_M: f64 = 1.0;
 
 #[derive(Debug, Clone)]
 pub(crate) struct DragSource {
@@ -113,9 +107,7 @@ pub(crate) struct DragSource {
     gate: f64,
     /// Window start, µs, and the sum and count of bias-corrected body specific force in it.
     window: Option<(u64, Vector2<f64>, u32)>,
-    /// Lowest height since alignment (MSL, m), and whether the vehicle is airborne.
-    ground_h_m: Option<f64>,
-    airborne: bool,
+    airborne: Airborne,
 }
 
 impl DragSource {
@@ -125,49 +117,21 @@ impl DragSource {
             status: AidStatus::default(),
             gate: chi2::quantile(cfg.aux_gate_prob, 2.0),
             window: None,
-            ground_h_m: None,
-            airborne: false,
+            airborne: Airborne::default(),
         }
-    }
-
-    /// Whether the vehicle is airborne at height `h_m` (MSL, m); tracks the ground height.
-    fn update_airborne(&mut self, h_m: f64) -> bool {
-        let ground = self.ground_h_m.get_or_insert(h_m);
-        if !self.airborne {
-            *ground = ground.min(h_m);
-        }
-        let above = h_m - *ground;
-        self.airborne = if self.airborne {
-            above > TOUCH_DOWN_M
-        } else {
-            above > LIFT_OFF_M
-        };
-        self.airborne
     }
 
     fn fuse_window(&mut self, core: &mut FilterCore, t0: u64, t1: u64, f_mean: Vector2<f64>) {
         let Some(nav) = core.state_for_update(t0 + (t1 - t0) / 2) else {
             return;
         };
-        let w = core.nominal().wind_ne_mps;
-        let wind_n = Vector3::new(w.x, w.y, 0.0);
-        let c_bn = nav.q_nb.inverse().to_rotation_matrix().into_inner();
-        let v_r = c_bn * (nav.v_ned - wind_n);
+        let (v_r, hv) = body_velocity::air_relative(&nav, &core.nominal().wind_ne_mps);
         let rho = isa_density(nav.h_m);
         let (f, d) = self.cfg.force_and_slope(v_r.x, v_r.y, rho);
-        // Jacobian of v_r (body) in δv, δθ and δw: the body-velocity model at v̂_r,n.
-        let air = crate::ins::mechanization::NavState {
-            v_ned: nav.v_ned - wind_n,
-            ..nav
-        };
-        let hv = body_velocity::jacobian(&air);
+        // H_i = D_i · (row i of v_r's Jacobian in δv, δθ, δw).
         let mut h = Hmat::<2>::zeros();
         for i in 0..2 {
-            let mut row = hv.row(i) * d[i];
-            for k in 0..2 {
-                row[WIND + k] = -c_bn[(i, k)] * d[i];
-            }
-            h.row_mut(i).copy_from(&row);
+            h.row_mut(i).copy_from(&(hv.row(i) * d[i]));
         }
         let r = Matrix2::identity() * self.cfg.noise_mps2.powi(2);
         let innov = f_mean - Vector2::new(f[0], f[1]);
@@ -189,7 +153,7 @@ impl AidingSource for DragSource {
         if !self.cfg.enabled()
             || core.vehicle() != VehicleClass::Multirotor
             || core.kind() != FilterKind::Eskf
-            || !self.update_airborne(core.nominal().nav.h_m)
+            || !self.airborne.update(core.nominal().nav.h_m)
         {
             self.window = None;
             return;
@@ -209,8 +173,7 @@ impl AidingSource for DragSource {
 
     fn on_unaligned(&mut self) {
         self.window = None;
-        self.ground_h_m = None;
-        self.airborne = false;
+        self.airborne.reset();
     }
 }
 

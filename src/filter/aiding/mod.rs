@@ -19,9 +19,12 @@
 //! - `vision`, `odometry`, `wheels`, `range`, `flow`: auxiliary aiding.
 //! - `drag`: multirotor drag, the body x/y specific force as a measure of the velocity relative
 //!   to the air (the wind states' aid; `[drag]`, off until a coefficient is set).
+//! - `sideslip`: synthetic zero sideslip for planes (heading to the air-relative velocity).
+//! - `airborne`: lift-off and touch-down from the height, for the air-data aids.
 //! - `body_velocity`: the body-frame velocity model odometry, wheels and drag share.
 //! - `source`: the `AidingSource` trait, the interface between a source and the estimator.
 
+pub mod airborne;
 pub mod attitude;
 pub mod baro;
 pub mod body_velocity;
@@ -32,6 +35,7 @@ pub mod mag;
 pub mod mag_anomaly;
 pub mod odometry;
 pub mod range;
+pub mod sideslip;
 pub mod source;
 pub mod vision;
 pub mod wheels;
@@ -53,5 +57,6 @@ pub(crate) fn all(cfg: &FilterConfig) -> Vec<Box<dyn AidingSource>> {
         Box::new(range::RangeSource::new(cfg)),
         Box::new(flow::FlowSource::new(cfg)),
         Box::new(drag::DragSource::new(cfg)),
+        Box::new(sideslip::SideslipSource::new(cfg)),
     ]
 }
