@@ -43,6 +43,8 @@ pub enum SampleData {
     Range(Range),
     Odometry(Odometry),
     WheelSpeed(WheelSpeed),
+    /// A pitot's measured differential pressure (SCALED_PRESSURE.press_diff).
+    Airspeed(Airspeed),
     /// Simulator truth (SIM_STATE, SIMSTATE, HIL_STATE_QUATERNION): scoring only, never fused.
     Truth(Truth),
 }
@@ -167,6 +169,13 @@ pub struct Odometry {
 pub struct WheelSpeed {
     pub speed_mps: f64,
     pub sigma_mps: f64,
+}
+
+/// A pitot-static sensor's measured differential (dynamic) pressure, Pa: ½ ρ V² for true
+/// airspeed V in air of density ρ (incompressible Bernoulli).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Airspeed {
+    pub diff_pressure_pa: f64,
 }
 
 /// Simulator truth. Scoring only: the estimator never reads it.

@@ -147,6 +147,13 @@ pub struct FilterConfig {
     /// 1-σ of the synthetic sideslip, rad: ArduPilot EKF3's R_BETA = 0.03 rad² in FuseSideslip
     /// (√0.03 ≈ 0.17 rad, ~10°; PX4's EKF2_BETA_NOISE is 0.3 rad).
     pub sideslip_sd_rad: f64,
+    /// Fuse the true airspeed from a pitot's measured differential pressure
+    /// (SCALED_PRESSURE.press_diff), when the autopilot sends one. Off: it needs the pitot's
+    /// ratio calibrated (ArduPilot's ARSPD_RATIO); with the simulated plane's pitot scale error
+    /// it doubled the wind error (0.21 → 0.44 m/s) and raised yaw RMSE 0.42 → 0.62° (seed 1).
+    pub use_airspeed: bool,
+    /// 1-σ of the true airspeed, m/s: EKF3's EK3_EAS_M_NSE and PX4's EKF2_EAS_NOISE default.
+    pub airspeed_sd_mps: f64,
     /// Fuse the autopilot's own ATTITUDE as a measurement (off: keeps the comparison independent).
     pub use_attitude: bool,
     /// 1-σ of the autopilot attitude when fused, deg.
@@ -229,6 +236,8 @@ impl Default for FilterConfig {
             mag_gate_prob: 0.9999,
             use_sideslip: true,
             sideslip_sd_rad: 0.17,
+            use_airspeed: false,
+            airspeed_sd_mps: 1.4,
             use_attitude: false,
             attitude_sd_deg: 1.0,
             use_aux_aiding: true,

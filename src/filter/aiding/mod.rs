@@ -20,11 +20,13 @@
 //! - `drag`: multirotor drag, the body x/y specific force as a measure of the velocity relative
 //!   to the air (the wind states' aid; `[drag]`, off until a coefficient is set).
 //! - `sideslip`: synthetic zero sideslip for planes (heading to the air-relative velocity).
+//! - `airspeed`: true airspeed from a pitot's measured differential pressure.
 //! - `airborne`: lift-off and touch-down from the height, for the air-data aids.
 //! - `body_velocity`: the body-frame velocity model odometry, wheels and drag share.
 //! - `source`: the `AidingSource` trait, the interface between a source and the estimator.
 
 pub mod airborne;
+pub mod airspeed;
 pub mod attitude;
 pub mod baro;
 pub mod body_velocity;
@@ -58,5 +60,6 @@ pub(crate) fn all(cfg: &FilterConfig) -> Vec<Box<dyn AidingSource>> {
         Box::new(flow::FlowSource::new(cfg)),
         Box::new(drag::DragSource::new(cfg)),
         Box::new(sideslip::SideslipSource::new(cfg)),
+        Box::new(airspeed::AirspeedSource::new(cfg)),
     ]
 }

@@ -4,6 +4,7 @@
 //! | message | fields | conversion |
 //! |---|---|---|
 //! | SCALED_PRESSURE (29) | press_abs hPa, temperature cdegC, `time_boot_ms` | × 100 → Pa, × 0.01 → °C; age per sender (`[delays] baro_*_ms`) |
+//! | SCALED_PRESSURE (29) | press_diff hPa: the pitot's measured differential pressure (ArduPlane `GCS_MAVLINK::send_scaled_pressure_instance`; PX4's differential_pressure) | × 100 → Pa `Airspeed`; exactly 0 = no sensor (ArduCopter), not emitted |
 //! | RAW_IMU / SCALED_IMU* mag | mGauss (all three 0: no compass yet) | × 1e-3 → gauss (`raw_imu_mag_scale` for RAW_IMU) |
 //! | HIGHRES_IMU mag | gauss (PX4); mGauss × 1000 (ArduPilot, tests/data/README.md) | × 1 / × `highres_mag_scale_ardupilot` |
 //!
@@ -15,7 +16,7 @@ use super::ctx::Ctx;
 use super::units::v3;
 use super::{AutopilotKind, DecodeConfig};
 use crate::filter::timing::Delays;
-use crate::sample::{Baro, Mag, SampleData};
+use crate::sample::{Airspeed, Baro, Mag, SampleData};
 
 /// HIGHRES_IMU `fields_updated` bits of the magnetometer (XMAG | YMAG | ZMAG).
 const HIGHRES_MAG_BITS: u16 = 0x1C0;
@@ -31,6 +32,14 @@ pub fn scaled_pressure(ctx: &mut Ctx, d: &SCALED_PRESSURE_DATA) {
         age_us: baro_age_us(ctx.cfg(), ctx.kind()),
     };
     ctx.push(t, 0, SampleData::Baro(b));
+    // The pitot's measured value (VFR_HUD.airspeed is the autopilot's estimate, synthetic when
+    // no sensor is fitted, and never used). A sender without a sensor sends exactly 0.
+    if d.press_diff != 0.0 {
+        let a = Airspeed {
+            diff_pressure_pa: f64::from(d.press_diff) * 100.0,
+        };
+        ctx.push(t, 0, SampleData::Airspeed(a));
+    }
 }
 
 /// Age of SCALED_PRESSURE's height at its stamp, µs, per sender (`[delays] baro_*_ms`).
@@ -105,6 +114,22 @@ mod tests {
             panic!("not baro")
         };
         assert_eq!(b.age_us, 60_000);
+    }
+
+    #[test]
+    fn press_diff_is_the_pitots_pressure_and_zero_means_no_sensor() {
+        let mut ap = ardupilot_decoder();
+        let MavMessage::SCALED_PRESSURE(mut m) = baro_msg() else {
+            unreachable!()
+        };
+        m.press_diff = 2.45;
+        let s = from_autopilot(&mut ap, 0, MavMessage::SCALED_PRESSURE(m));
+        assert_eq!(s.len(), 2, "baro and airspeed");
+        let SampleData::Airspeed(a) = s[1].data else {
+            panic!("not airspeed")
+        };
+        // 2.45 hPa = 245 Pa: ½ ρ₀ V² at 20 m/s in sea-level air.
+        assert!((a.diff_pressure_pa - 245.0).abs() < 1e-3);
     }
 
     #[test]

@@ -55,6 +55,7 @@ pub fn sample_is_finite(data: &SampleData) -> bool {
         SampleData::Range(r) => r.range_m.is_finite() && r.sigma_m.is_finite(),
         SampleData::Odometry(o) => finite3(&o.vel_body_mps) && o.sigma_mps.is_finite(),
         SampleData::WheelSpeed(w) => w.speed_mps.is_finite() && w.sigma_mps.is_finite(),
+        SampleData::Airspeed(a) => a.diff_pressure_pa.is_finite(),
         SampleData::Truth(t) => t.lat_rad.is_finite() && t.lon_rad.is_finite() && finite_q(&t.q_nb),
     }
 }

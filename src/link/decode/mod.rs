@@ -7,7 +7,7 @@
 //! | `mod.rs` (this) | HEARTBEAT; the dispatch by message | [`Decoder`], [`DecodeConfig`], [`DecodeStats`], who may send what |
 //! | `imu.rs` | RAW_IMU, SCALED_IMU/2/3, HIGHRES_IMU | `Imu` (+ `Mag` from the same message) |
 //! | `gnss.rs` | GPS_RAW_INT, GPS_INPUT | `Gps` |
-//! | `air_data.rs` | SCALED_PRESSURE; the magnetometer fields of the IMU messages | `Baro`, `Mag` |
+//! | `air_data.rs` | SCALED_PRESSURE; the magnetometer fields of the IMU messages | `Baro`, `Airspeed`, `Mag` |
 //! | `aiding.rs` | VISION_POSITION_ESTIMATE, ODOMETRY, OPTICAL_FLOW_RAD, DISTANCE_SENSOR, WHEEL_DISTANCE | `Vision`, `Odometry`, `Flow`, `Range`, `WheelSpeed` |
 //! | `autopilot.rs` | ATTITUDE, GLOBAL_POSITION_INT (the autopilot's own estimate) | `Attitude`, `AutopilotPosition` |
 //! | `truth.rs` | SIM_STATE, SIMSTATE, HIL_STATE_QUATERNION (simulators; scoring only) | `Truth` |
@@ -171,6 +171,8 @@ pub struct DecodeStats {
     pub range: u64,
     pub odometry: u64,
     pub wheel_speed: u64,
+    /// Pitot differential pressures (SCALED_PRESSURE.press_diff ≠ 0).
+    pub airspeed: u64,
     pub truth: u64,
     /// GPS_RAW_INT repeats of an already emitted fix (same `time_usec`).
     pub gps_duplicates: u64,
@@ -205,6 +207,7 @@ impl DecodeStats {
             SampleData::Range(_) => &mut self.range,
             SampleData::Odometry(_) => &mut self.odometry,
             SampleData::WheelSpeed(_) => &mut self.wheel_speed,
+            SampleData::Airspeed(_) => &mut self.airspeed,
             SampleData::Truth(_) => &mut self.truth,
         };
         *c += 1;
@@ -458,6 +461,7 @@ pub fn kind_name(data: &SampleData) -> &'static str {
         SampleData::Range(_) => "range",
         SampleData::Odometry(_) => "odometry",
         SampleData::WheelSpeed(_) => "wheel_speed",
+        SampleData::Airspeed(_) => "airspeed",
         SampleData::Truth(_) => "truth",
     }
 }
