@@ -130,8 +130,8 @@ impl DragSource {
         let (f, d) = self.cfg.force_and_slope(v_r.x, v_r.y, rho);
         // H_i = D_i · (row i of v_r's Jacobian in δv, δθ, δw).
         let mut h = Hmat::<2>::zeros();
-        for i in 0..2 {
-            h.row_mut(i).copy_from(&(hv.row(i) * d[i]));
+        for (i, di) in d.iter().enumerate() {
+            h.row_mut(i).copy_from(&(hv.row(i) * *di));
         }
         let r = Matrix2::identity() * self.cfg.noise_mps2.powi(2);
         let innov = f_mean - Vector2::new(f[0], f[1]);
