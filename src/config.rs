@@ -3,13 +3,13 @@
 //! commented default (`config_default.toml`, checked against these defaults by a test).
 //!
 //! Each table's type lives with the part it configures (`filter::FilterConfig`,
-//! `filter::aiding::drag::DragConfig`, `link::decode::DecodeConfig`, `output::OutputConfig`), except `[daemon]`'s, which lives here in
+//! `filter::config::DragConfig`, `link::decode::DecodeConfig`, `output::OutputConfig`), except `[daemon]`'s, which lives here in
 //! `config/daemon.rs`: the daemon consumes the whole [`Config`], so `config` must not import it.
 
 pub mod check;
 pub mod daemon;
 
-use crate::filter::aiding::drag::DragConfig;
+use crate::filter::config::DragConfig;
 use crate::filter::{Delays, FilterConfig};
 use crate::link::decode::DecodeConfig;
 use crate::output::OutputConfig;

@@ -48,11 +48,21 @@ fn number_after(text: &str, key: &str) -> f64 {
         .unwrap_or_else(|_| panic!("'{key}' not followed by a number in:\n{text}"))
 }
 
+/// `mavins sim ARGS --tlog TMP/NAME [--config CONFIG]` (fast mode): its output.
+fn sim(args: &[&str], name: &str, config: Option<&Path>) -> String {
+    let tlog = tmp(name);
+    let mut all: Vec<&str> = vec!["sim"];
+    all.extend_from_slice(args);
+    all.extend(["--tlog", tlog.to_str().expect("utf-8")]);
+    if let Some(c) = config {
+        all.extend(["--config", c.to_str().expect("utf-8")]);
+    }
+    mavins(&all)
+}
+
 /// Fly the box with 5 m/s wind and the 60–80 s GPS loss; (largest error m, its 3σ m, wind RMS).
 fn box_with_loss(config: Option<&Path>, seed: &str) -> (f64, f64, Option<f64>, String) {
-    let tlog = tmp(&format!("box-{seed}.tlog"));
-    let mut args = vec![
-        "sim",
+    let args = [
         "--scenario",
         "box",
         "--wind",
@@ -61,14 +71,8 @@ fn box_with_loss(config: Option<&Path>, seed: &str) -> (f64, f64, Option<f64>, S
         "60,80",
         "--seed",
         seed,
-        "--tlog",
-        tlog.to_str().expect("utf-8"),
     ];
-    if let Some(c) = config {
-        args.push("--config");
-        args.push(c.to_str().expect("utf-8"));
-    }
-    let out = mavins(&args);
+    let out = sim(&args, &format!("box-{seed}.tlog"), config);
     let err = number_after(&out, "largest horizontal error");
     let sd3 = number_after(&out, "3σ then");
     let wind = out
@@ -80,18 +84,12 @@ fn box_with_loss(config: Option<&Path>, seed: &str) -> (f64, f64, Option<f64>, S
 #[test]
 fn calibrated_drag_bounds_the_gps_loss_and_learns_the_wind() {
     // 1. Calibrate on another flight (wind from 30°, another seed).
+    sim(
+        &["--scenario", "box", "--wind", "5,30", "--seed", "7"],
+        "cal.tlog",
+        None,
+    );
     let cal_tlog = tmp("cal.tlog");
-    mavins(&[
-        "sim",
-        "--scenario",
-        "box",
-        "--wind",
-        "5,30",
-        "--seed",
-        "7",
-        "--tlog",
-        cal_tlog.to_str().expect("utf-8"),
-    ]);
     let cfg = tmp("drag.toml");
     let cal = mavins(&[
         "calibrate",
@@ -144,23 +142,15 @@ fn calibrated_drag_bounds_the_gps_loss_and_learns_the_wind() {
 
 /// Airborne yaw RMSE (deg) and the share of attitude truth inside 3σ of one plane flight.
 fn plane_yaw(seed: &str, config: Option<&Path>) -> (f64, f64) {
-    let tlog = tmp(&format!("plane-{seed}.tlog"));
-    let mut args = vec![
-        "sim",
+    let args = [
         "--scenario",
         "plane",
         "--noise",
         "realistic",
         "--seed",
         seed,
-        "--tlog",
-        tlog.to_str().expect("utf-8"),
     ];
-    if let Some(c) = config {
-        args.push("--config");
-        args.push(c.to_str().expect("utf-8"));
-    }
-    let out = mavins(&args);
+    let out = sim(&args, &format!("plane-{seed}.tlog"), config);
     // "airborne  roll pitch yaw …": the third number of the airborne row.
     let row = out
         .lines()

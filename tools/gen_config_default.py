@@ -7,7 +7,7 @@ import re
 SECTIONS = [
     ("src/filter/config.rs", "FilterConfig", "filter"),
     ("src/filter/timing.rs", "Delays", "delays"),
-    ("src/filter/aiding/drag.rs", "DragConfig", "drag"),
+    ("src/filter/config.rs", "DragConfig", "drag"),
     ("src/link/decode/mod.rs", "DecodeConfig", "decode"),
     ("src/output.rs", "OutputConfig", "output"),
     ("src/config/daemon.rs", "DaemonConfig", "daemon"),

@@ -180,7 +180,7 @@ pub fn fit(obs: &[DragObservation]) -> Result<DragFit, DragFitError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::filter::aiding::drag::DragConfig;
+    use crate::filter::config::DragConfig;
     use nalgebra::Rotation3;
     use rand::{Rng, SeedableRng};
 

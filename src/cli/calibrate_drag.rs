@@ -11,7 +11,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use mavins::calib::drag_fit::{fit, DragObservation};
-use mavins::filter::aiding::drag::{isa_density, DragConfig};
+use mavins::filter::aiding::drag::isa_density;
+use mavins::filter::config::DragConfig;
 use mavins::pipeline::Emitted;
 use mavins::replay::{replay_file_with, Hooks, ReplayOptions};
 use mavins::sample::SampleData;

@@ -1,9 +1,8 @@
 //! Filter settings: noise densities, aiding noise floors, gates (the sensor delays are in
-//! timing.rs, `[delays]`; the drag model in aiding/drag.rs, `[drag]`). Every field has a
+//! timing.rs, `[delays]`); also the `[drag]` table of the multirotor drag model (aiding/drag.rs). Every field has a
 //! default that works for ArduPilot and PX4 copters and planes without per-log tuning; the
 //! `[filter]` table of the TOML config overrides any of them.
 
-use super::aiding::drag::DragConfig;
 use super::timing::Delays;
 use serde::{Deserialize, Serialize};
 
@@ -252,5 +251,39 @@ impl Default for FilterConfig {
             delays: Delays::default(),
             drag: DragConfig::default(),
         }
+    }
+}
+
+/// The `[drag]` table: the multirotor drag model and its measurement noise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DragConfig {
+    /// Ballistic coefficient along body x, kg/m² (EK3_DRAG_BCOEF_X, PX4 EKF2_BCOEF_X); 0 leaves
+    /// the bluff-body term out. Default 0 = off, as EKF3 ships it (drag fusion runs when any
+    /// coefficient is > 0). `mavins calibrate drag FLIGHT.tlog` fits it.
+    pub bcoef_x: f64,
+    /// Ballistic coefficient along body y, kg/m² (EK3_DRAG_BCOEF_Y, PX4 EKF2_BCOEF_Y); default 0.
+    pub bcoef_y: f64,
+    /// Rotor momentum-drag coefficient, 1/s (EK3_DRAG_MCOEF, PX4 EKF2_MCOEF); default 0 as EKF3's.
+    pub mcoef: f64,
+    /// 1-σ of the averaged specific-force measurement, m/s² (EK3_DRAG_M_NSE default).
+    pub noise_mps2: f64,
+}
+
+impl Default for DragConfig {
+    fn default() -> Self {
+        Self {
+            bcoef_x: 0.0,
+            bcoef_y: 0.0,
+            mcoef: 0.0,
+            noise_mps2: 0.5,
+        }
+    }
+}
+
+impl DragConfig {
+    /// Drag fusion runs when a coefficient is set (EKF3: EK3_DRAG_BCOEF_X/Y or MCOEF > 0).
+    pub fn enabled(&self) -> bool {
+        self.bcoef_x > 0.0 || self.bcoef_y > 0.0 || self.mcoef > 0.0
     }
 }

@@ -23,48 +23,15 @@ use super::airborne::Airborne;
 use super::body_velocity;
 use super::source::AidingSource;
 use crate::estimate::AidStatus;
+use crate::filter::config::{DragConfig, FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;
 use crate::filter::state::Hmat;
 use crate::filter::vehicle::VehicleClass;
-use crate::filter::FilterKind;
 use crate::kalman::chi2;
 use crate::sample::SampleData;
 use nalgebra::{Matrix2, Vector2};
-use serde::{Deserialize, Serialize};
-
-/// The `[drag]` table: the multirotor drag model and its measurement noise.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct DragConfig {
-    /// Ballistic coefficient along body x, kg/m² (EK3_DRAG_BCOEF_X, PX4 EKF2_BCOEF_X); 0 leaves
-    /// the bluff-body term out. Default 0 = off, as EKF3 ships it (drag fusion runs when any
-    /// coefficient is > 0). `mavins calibrate drag FLIGHT.tlog` fits it.
-    pub bcoef_x: f64,
-    /// Ballistic coefficient along body y, kg/m² (EK3_DRAG_BCOEF_Y, PX4 EKF2_BCOEF_Y); default 0.
-    pub bcoef_y: f64,
-    /// Rotor momentum-drag coefficient, 1/s (EK3_DRAG_MCOEF, PX4 EKF2_MCOEF); default 0 as EKF3's.
-    pub mcoef: f64,
-    /// 1-σ of the averaged specific-force measurement, m/s² (EK3_DRAG_M_NSE default).
-    pub noise_mps2: f64,
-}
-
-impl Default for DragConfig {
-    fn default() -> Self {
-        Self {
-            bcoef_x: 0.0,
-            bcoef_y: 0.0,
-            mcoef: 0.0,
-            noise_mps2: 0.5,
-        }
-    }
-}
 
 impl DragConfig {
-    /// Drag fusion runs when a coefficient is set (EKF3: EK3_DRAG_BCOEF_X/Y or MCOEF > 0).
-    pub fn enabled(&self) -> bool {
-        self.bcoef_x > 0.0 || self.bcoef_y > 0.0 || self.mcoef > 0.0
-    }
-
     /// Drag specific force along body x and y (m/s²) at air-relative body velocity `vx`, `vy`
     /// (m/s) in air of density `rho` (kg/m³), and its slope ∂f_i/∂v_i (1/s). Formula in the
     /// module comment.
@@ -111,7 +78,7 @@ pub(crate) struct DragSource {
 }
 
 impl DragSource {
-    pub(crate) fn new(cfg: &crate::filter::FilterConfig) -> Self {
+    pub(crate) fn new(cfg: &FilterConfig) -> Self {
         Self {
             cfg: cfg.drag.clone(),
             status: AidStatus::default(),
