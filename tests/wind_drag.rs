@@ -137,7 +137,10 @@ fn calibrated_drag_bounds_the_gps_loss_and_learns_the_wind() {
     let wind = on_wind.expect("wind scored with drag fusion");
     println!("wind RMS error after 60 s: {wind:.2} m/s");
     assert!(wind < 0.5, "wind RMS error {wind} m/s");
-    let _ = std::fs::remove_dir_all(cfg.parent().expect("temp dir"));
+    // Only this test's files: the other test runs in the same directory at the same time.
+    for f in ["cal.tlog", "drag.toml", "box-1.tlog"] {
+        let _ = std::fs::remove_file(tmp(f));
+    }
 }
 
 /// Airborne yaw RMSE (deg) and the share of attitude truth inside 3σ of one plane flight.
