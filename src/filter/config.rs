@@ -1,5 +1,5 @@
 //! Filter settings: noise densities, aiding noise floors, gates (the sensor delays are in
-//! timing.rs, `[delays]`). Every field has a
+//! timing.rs, `[delays]`); also the `[drag]` table of the multirotor drag model (aiding/drag.rs). Every field has a
 //! default that works for ArduPilot and PX4 copters and planes without per-log tuning; the
 //! `[filter]` table of the TOML config overrides any of them.
 
@@ -151,6 +151,14 @@ pub struct FilterConfig {
     pub mag_bias_init_sd_gauss: f64,
     /// Random walk of the hard-iron offset, gauss/√s: EKF3's EK3_MAGB_P_NSE default 1e-4.
     pub mag_bias_rw_gauss: f64,
+    /// Initial 1-σ of each horizontal wind component (NED north/east), m/s: a breeze of up to
+    /// 10 m/s (Beaufort 5, about the limit small multirotors fly in) at 2σ. The wind states learn
+    /// only from an air-data aid (multirotor drag, `[drag]`); without one their variance only grows.
+    pub wind_init_sd_mps: f64,
+    /// Horizontal wind random walk, m/s²/√Hz: ArduPilot EKF3's EK3_WIND_P_NSE default (0.2; PX4
+    /// EKF2's EKF2_WIND_NSE is 0.05). The simulator's box with drag fusion and 1.5 m/s gusts
+    /// keeps its GPS-loss error lowest here (tests/wind_drag.rs).
+    pub wind_rw_mps2: f64,
     /// Compass fusion: "auto" (heading on the ground, the 3-axis field once 2.5 m above the
     /// alignment height: EKF3's EK3_MAG_CAL = 3 and EKF3_MAG_FINAL_RESET_ALT), "heading"
     /// (EK3_MAG_CAL = 2) or "field" (3-axis from alignment, EK3_MAG_CAL = 4).
@@ -180,6 +188,19 @@ pub struct FilterConfig {
     /// Chi-square gate probability for magnetometer heading.
     pub mag_gate_prob: f64,
 
+    /// Fuse synthetic zero sideslip on fixed-wing aircraft (from HEARTBEAT.type): on, as
+    /// ArduPilot EKF3 always does for planes (PX4 EKF2 has it behind EKF2_FUSE_BETA).
+    pub use_sideslip: bool,
+    /// 1-σ of the synthetic sideslip, rad: ArduPilot EKF3's R_BETA = 0.03 rad² in FuseSideslip
+    /// (√0.03 ≈ 0.17 rad, ~10°; PX4's EKF2_BETA_NOISE is 0.3 rad).
+    pub sideslip_sd_rad: f64,
+    /// Fuse the true airspeed from a pitot's measured differential pressure
+    /// (SCALED_PRESSURE.press_diff), when the autopilot sends one. Off: it needs the pitot's
+    /// ratio calibrated (ArduPilot's ARSPD_RATIO); with the simulated plane's pitot scale error
+    /// it doubled the wind error (0.21 → 0.44 m/s) and raised yaw RMSE 0.42 → 0.62° (seed 1).
+    pub use_airspeed: bool,
+    /// 1-σ of the true airspeed, m/s: EKF3's EK3_EAS_M_NSE and PX4's EKF2_EAS_NOISE default.
+    pub airspeed_sd_mps: f64,
     /// Fuse the autopilot's own ATTITUDE as a measurement (off: keeps the comparison independent).
     pub use_attitude: bool,
     /// 1-σ of the autopilot attitude when fused, deg.
@@ -206,6 +227,9 @@ pub struct FilterConfig {
     /// Sensor delays (`[delays]`, not part of this table; the pipeline copies them in).
     #[serde(skip)]
     pub delays: Delays,
+    /// Multirotor drag model (`[drag]`, not part of this table; the pipeline copies it in).
+    #[serde(skip)]
+    pub drag: DragConfig,
 }
 
 impl Default for FilterConfig {
@@ -255,10 +279,16 @@ impl Default for FilterConfig {
             mag_field_sd_gauss: 0.015,
             mag_earth_init_sd_gauss: 0.02,
             mag_earth_rw_gauss: 1e-4,
+            wind_init_sd_mps: 5.0,
+            wind_rw_mps2: 0.2,
             mag_check_strength_gauss: 0.2,
             mag_check_incl_deg: 20.0,
             wmm_year: 2026.5,
             mag_gate_prob: 0.9999,
+            use_sideslip: true,
+            sideslip_sd_rad: 0.17,
+            use_airspeed: false,
+            airspeed_sd_mps: 1.4,
             use_attitude: false,
             attitude_sd_deg: 1.0,
             use_aux_aiding: true,
@@ -271,6 +301,41 @@ impl Default for FilterConfig {
             static_gyro_sd_rps: 0.02,
             align_timeout_s: 10.0,
             delays: Delays::default(),
+            drag: DragConfig::default(),
         }
+    }
+}
+
+/// The `[drag]` table: the multirotor drag model and its measurement noise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DragConfig {
+    /// Ballistic coefficient along body x, kg/m² (EK3_DRAG_BCOEF_X, PX4 EKF2_BCOEF_X); 0 leaves
+    /// the bluff-body term out. Default 0 = off, as EKF3 ships it (drag fusion runs when any
+    /// coefficient is > 0). `mavins calibrate drag FLIGHT.tlog` fits it.
+    pub bcoef_x: f64,
+    /// Ballistic coefficient along body y, kg/m² (EK3_DRAG_BCOEF_Y, PX4 EKF2_BCOEF_Y); default 0.
+    pub bcoef_y: f64,
+    /// Rotor momentum-drag coefficient, 1/s (EK3_DRAG_MCOEF, PX4 EKF2_MCOEF); default 0 as EKF3's.
+    pub mcoef: f64,
+    /// 1-σ of the averaged specific-force measurement, m/s² (EK3_DRAG_M_NSE default).
+    pub noise_mps2: f64,
+}
+
+impl Default for DragConfig {
+    fn default() -> Self {
+        Self {
+            bcoef_x: 0.0,
+            bcoef_y: 0.0,
+            mcoef: 0.0,
+            noise_mps2: 0.5,
+        }
+    }
+}
+
+impl DragConfig {
+    /// Drag fusion runs when a coefficient is set (EKF3: EK3_DRAG_BCOEF_X/Y or MCOEF > 0).
+    pub fn enabled(&self) -> bool {
+        self.bcoef_x > 0.0 || self.bcoef_y > 0.0 || self.mcoef > 0.0
     }
 }

@@ -20,7 +20,10 @@ use super::fuse::record_status;
 use super::history::History;
 use super::nominal::Nominal;
 use super::predict::{propagate_cov, ProcessNoise};
-use super::state::{Cov, ErrVec, Hmat, ATT, BA, BARO, BG, DECL, GND, GPSB, MAGB, MAGE, POS, VEL};
+use super::state::{
+    Cov, ErrVec, Hmat, ATT, BA, BARO, BG, DECL, GND, GPSB, MAGB, MAGE, POS, VEL, WIND,
+};
+use super::vehicle::VehicleClass;
 use crate::estimate::{AidStatus, GeoOrigin, Health};
 use crate::ins::mechanization::{increments, propagate, MechanizationOptions, NavState};
 use crate::kalman::update::{gated_update, UpdateResult};
@@ -104,6 +107,10 @@ pub(crate) struct FilterCore {
     imu_clip: super::guard::imu_clip::ClipRun,
     /// Hook (guard/cov_health.rs): time of the last covariance-repair event (rate limit).
     last_repair_event_us: Option<u64>,
+    /// The vehicle class, from the autopilot's HEARTBEAT (vehicle.rs).
+    vehicle: VehicleClass,
+    /// An air-data aid (drag) has fused into the wind states since alignment.
+    wind_aided: bool,
 }
 
 impl FilterCore {
@@ -139,6 +146,7 @@ impl FilterCore {
                 mag_bias_gauss: Vector3::zeros(),
                 mag_earth_gauss: Vector3::zeros(),
                 ground_d_m: None,
+                wind_ne_mps: nalgebra::Vector2::zeros(),
             },
             p: Cov::identity(),
             origin: None,
@@ -155,6 +163,8 @@ impl FilterCore {
             events: Vec::new(),
             imu_clip: Default::default(),
             last_repair_event_us: None,
+            vehicle: VehicleClass::Unknown,
+            wind_aided: false,
         }
     }
 
@@ -166,6 +176,24 @@ impl FilterCore {
 
     pub(crate) fn kind(&self) -> FilterKind {
         self.cfg.kind
+    }
+
+    pub(crate) fn vehicle(&self) -> VehicleClass {
+        self.vehicle
+    }
+
+    pub(crate) fn set_vehicle(&mut self, v: VehicleClass) {
+        self.vehicle = v;
+    }
+
+    /// Whether an air-data aid has fused into the wind states since alignment.
+    pub(crate) fn wind_aided(&self) -> bool {
+        self.wind_aided
+    }
+
+    /// An air-data aid fused into the wind states.
+    pub(crate) fn mark_wind_aided(&mut self) {
+        self.wind_aided = true;
     }
 
     pub(crate) fn is_aligned(&self) -> bool {
@@ -418,6 +446,8 @@ impl FilterCore {
             bgps.x,
             bgps.y,
             bgps.z,
+            n.wind_ne_mps.x,
+            n.wind_ne_mps.y,
         ]
         .iter()
         .fold(0.0, |acc, x| acc + x * 0.0)
@@ -459,6 +489,7 @@ impl FilterCore {
     pub(crate) fn unalign(&mut self, t_us: u64, why: &str) {
         self.counters.realignments += 1;
         self.aligned = false;
+        self.wind_aided = false;
         self.first_imu_us = Some(t_us);
         self.history.clear();
         self.imu_clip = Default::default();
@@ -472,6 +503,7 @@ impl FilterCore {
             self.nominal.baro_bias_m = 0.0;
             self.nominal.gps_bias_m = Vector3::zeros();
             self.nominal.declination_rad = 0.0;
+            self.nominal.wind_ne_mps = nalgebra::Vector2::zeros();
         }
         self.event(
             t_us,
@@ -733,6 +765,9 @@ impl FilterCore {
         // The ground is not known until a downward range sets it (`set_ground_d`), nor after a
         // new alignment: the vertical position's prior.
         p[(GND, GND)] = alt_sd * alt_sd;
+        for i in 0..2 {
+            p[(WIND + i, WIND + i)] = c.wind_init_sd_mps.powi(2);
+        }
         self.p = p;
     }
 }

@@ -1,11 +1,11 @@
 //! The nominal (whole) state that the error state corrects: navigation state plus the
 //! sensor-error states, and the injection of an estimated error δx into it.
 
-use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, GND, GPSB, MAGB, MAGE, POS, VEL};
+use super::state::{ErrVec, ATT, BA, BARO, BG, DECL, GND, GPSB, MAGB, MAGE, POS, VEL, WIND};
 use crate::ins::earth;
 use crate::ins::mechanization::NavState;
 use crate::ins::rotation::quat_from_rotvec;
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Nominal {
@@ -28,6 +28,8 @@ pub struct Nominal {
     /// Down coordinate of the flat ground under a downward rangefinder (local NED, m), once a
     /// range has set it.
     pub ground_d_m: Option<f64>,
+    /// Horizontal wind (the air's velocity over the ground), NED north/east, m/s.
+    pub wind_ne_mps: Vector2<f64>,
 }
 
 /// Correct a navigation state by the position, velocity and attitude parts of δx, where
@@ -57,5 +59,6 @@ impl Nominal {
         if let Some(g) = &mut self.ground_d_m {
             *g += dx[GND];
         }
+        self.wind_ne_mps += dx.fixed_rows::<2>(WIND);
     }
 }

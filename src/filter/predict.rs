@@ -10,12 +10,13 @@
 //!   heading-dependent residual as a random walk in the heading turned through (below);
 //!   δḃ_mag = white noise (gauss/√s; EKF3's EK3_MAGB_P_NSE, PX4's EKF2_MAG_B_NOISE)
 //!   δṁ_e = white noise (earth field, NED, gauss/√s; EKF3's EK3_MAGE_P_NSE, PX4's EKF2_MAG_E_NOISE)
+//!   δẇ = white noise (horizontal wind, NED, m/s²/√Hz; EKF3's EK3_WIND_P_NSE, PX4's EKF2_WIND_NSE)
 //! Discretised over T as Φ = I + F T and P ← Φ P Φᵀ + Q T with
 //! Q = diag(0, σ_a² I, σ_g² I, σ_bg² I, σ_ba² I, σ_baro², σ_D²) (noise densities squared).
 //! Φ P Φᵀ = P + T (F P + (F P)ᵀ) + T² F P Fᵀ is computed block-sparse: F has four 3×3 blocks.
 
 use super::config::FilterConfig;
-use super::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, MAGB, MAGE, N, POS, VEL};
+use super::state::{Cov, ATT, BA, BARO, BG, DECL, GPSB, MAGB, MAGE, N, POS, VEL, WIND};
 use crate::ins::rotation::skew;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
@@ -38,6 +39,8 @@ pub struct ProcessNoise {
     pub mag_bias: f64,
     /// Earth magnetic field random walk, gauss²/s.
     pub mag_earth: f64,
+    /// Horizontal wind random walk, (m/s)²/s.
+    pub wind: f64,
 }
 
 impl ProcessNoise {
@@ -58,6 +61,7 @@ impl ProcessNoise {
             gps_bias_tau_s: c.gps_bias_tau_s.max(1e-3),
             mag_bias: c.mag_bias_rw_gauss.powi(2),
             mag_earth: c.mag_earth_rw_gauss.powi(2),
+            wind: c.wind_rw_mps2.powi(2),
         }
     }
 
@@ -78,6 +82,9 @@ impl ProcessNoise {
             rw[BA + i] = self.accel_bias;
             rw[MAGB + i] = self.mag_bias;
             rw[MAGE + i] = self.mag_earth;
+        }
+        for i in 0..2 {
+            rw[WIND + i] = self.wind;
         }
         rw[BARO] = self.baro_bias;
         rw[DECL] = self.declination;
@@ -262,6 +269,7 @@ mod tests {
             gps_bias_tau_s: 1e12,
             mag_bias: 0.0,
             mag_earth: 0.0,
+            wind: 0.0,
         };
         let mut p = p0;
         propagate_cov(&mut p, &c, &f, dt, 0.3, &zero);

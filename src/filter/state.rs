@@ -8,12 +8,14 @@
 //! body magnetic field states 19–21 / PX4 EKF2's mag_B) | δm_e (NED, gauss: the earth's field at
 //! the vehicle, EKF3's earth magnetic field states 16–18 / PX4 EKF2's mag_I; used by the 3-axis
 //! compass fusion in flight, aiding/mag_field.rs) | δg (m: the down coordinate of the flat
-//! ground under a downward rangefinder, PX4 EKF2's terrain vertical position)].
+//! ground under a downward rangefinder, PX4 EKF2's terrain vertical position) |
+//! δw (horizontal wind, NED north/east, m/s: the air's velocity over the ground, a random walk;
+//! EKF3's wind states 22–23 / PX4 EKF2's wind_vel)].
 
 use nalgebra::{SMatrix, SVector};
 
 /// Number of error states.
-pub const N: usize = 27;
+pub const N: usize = 29;
 /// Position error, NED, m.
 pub const POS: usize = 0;
 /// Velocity error, NED, m/s.
@@ -36,6 +38,8 @@ pub const MAGB: usize = 20;
 pub const MAGE: usize = 23;
 /// Ground down coordinate error (local NED), m.
 pub const GND: usize = 26;
+/// Horizontal wind error, NED north/east, m/s.
+pub const WIND: usize = 27;
 
 pub type ErrVec = SVector<f64, N>;
 pub type Cov = SMatrix<f64, N, N>;
@@ -46,5 +50,5 @@ pub type Hmat<const M: usize> = SMatrix<f64, M, N>;
 pub const NAMES: [&str; N] = [
     "dpn", "dpe", "dpd", "dvn", "dve", "dvd", "dthn", "dthe", "dthd", "dbgx", "dbgy", "dbgz",
     "dbax", "dbay", "dbaz", "dbaro", "ddecl", "dgpsbn", "dgpsbe", "dgpsbd", "dmagbx", "dmagby",
-    "dmagbz", "dmagen", "dmagee", "dmaged", "dgnd",
+    "dmagbz", "dmagen", "dmagee", "dmaged", "dgnd", "dwindn", "dwinde",
 ];

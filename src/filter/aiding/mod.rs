@@ -19,12 +19,20 @@
 //! - `baro`: barometric height with the baro-bias state.
 //! - `attitude`: the autopilot's own attitude (off by default).
 //! - `vision`, `odometry`, `wheels`, `range`, `flow`: auxiliary aiding.
-//! - `body_velocity`: the body-frame velocity model odometry and wheels share.
+//! - `drag`: multirotor drag, the body x/y specific force as a measure of the velocity relative
+//!   to the air (the wind states' aid; `[drag]`, off until a coefficient is set).
+//! - `sideslip`: synthetic zero sideslip for planes (heading to the air-relative velocity).
+//! - `airspeed`: true airspeed from a pitot's measured differential pressure.
+//! - `airborne`: lift-off and touch-down from the height, for the air-data aids.
+//! - `body_velocity`: the body-frame velocity model odometry, wheels and drag share.
 //! - `source`: the `AidingSource` trait, the interface between a source and the estimator.
 
+pub mod airborne;
+pub mod airspeed;
 pub mod attitude;
 pub mod baro;
 pub mod body_velocity;
+pub mod drag;
 pub mod flow;
 pub mod gps;
 pub mod mag;
@@ -32,6 +40,7 @@ pub mod mag_anomaly;
 pub mod mag_field;
 pub mod odometry;
 pub mod range;
+pub mod sideslip;
 pub mod source;
 pub mod vision;
 pub mod wheels;
@@ -52,5 +61,8 @@ pub(crate) fn all(cfg: &FilterConfig) -> Vec<Box<dyn AidingSource>> {
         Box::new(wheels::WheelSource::new(cfg)),
         Box::new(range::RangeSource::new(cfg)),
         Box::new(flow::FlowSource::new(cfg)),
+        Box::new(drag::DragSource::new(cfg)),
+        Box::new(sideslip::SideslipSource::new(cfg)),
+        Box::new(airspeed::AirspeedSource::new(cfg)),
     ]
 }

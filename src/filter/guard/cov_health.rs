@@ -6,7 +6,7 @@
 //! is left bit for bit as it was.
 
 use crate::filter::state::{
-    Cov, ATT, BA, BARO, BG, DECL, GND, GPSB, MAGB, MAGE, N, NAMES, POS, VEL,
+    Cov, ATT, BA, BARO, BG, DECL, GND, GPSB, MAGB, MAGE, N, NAMES, POS, VEL, WIND,
 };
 
 /// The error-state blocks: (first index, length, prior variance on reset, largest variance).
@@ -15,8 +15,9 @@ use crate::filter::state::{
 /// the alignment priors of config_default.toml, the compass offset 100 mG (gauss²), the earth field
 /// 100 mG (a fifth of the earth's field). Caps: 10 000 km, 1 km/s, π rad, 10× the priors; the compass
 /// offset 1.8 G (ArduPilot's COMPASS_OFS_MAX, 1800 mG); the earth field 1 G (twice the strongest
-/// earth field, 0.66 G near the poles); the ground under a rangefinder as the position.
-pub const BLOCKS: [(usize, usize, f64, f64); 11] = [
+/// earth field, 0.66 G near the poles); the ground under a rangefinder as the position;
+/// the wind: prior 10 m/s, cap 100 m/s (no vehicle flies in more).
+pub const BLOCKS: [(usize, usize, f64, f64); 12] = [
     (POS, 3, 1e6, 1e14),
     (VEL, 3, 1e2, 1e6),
     (ATT, 3, 0.274, 9.87),
@@ -28,6 +29,7 @@ pub const BLOCKS: [(usize, usize, f64, f64); 11] = [
     (MAGB, 3, 1e-2, 3.24),
     (MAGE, 3, 1e-2, 1.0),
     (GND, 1, 1e6, 1e14),
+    (WIND, 2, 1e2, 1e4),
 ];
 
 /// Relative asymmetry above which the matrix is symmetrised.
