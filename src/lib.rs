@@ -13,7 +13,8 @@
 //!   import each other without circles).
 //! - [`output`]: the outgoing MAVLink stream (estimate messages, status, heartbeat, STATUSTEXT).
 //! - [`pipeline`]: decode → estimator → output schedule, the one path live and replay share.
-//! - [`replay`] (tlog → core → CSV/tlog; [`replay_samples`] the same from DataFlash/ULog logs), [`daemon`] (live links: UDP, TCP, serial; stream
+//! - [`replay`] (tlog → core → CSV/tlog; [`replay_samples`] the same from DataFlash/ULog logs;
+//!   `replay_offload` the file replay's CSV-and-scoring thread beside the estimator's), [`daemon`] (live links: UDP, TCP, serial; stream
 //!   requests), [`report`] (truth scoring, NEES, plots), [`calib`] (static fit, Allan deviation),
 //!   [`config`] (the TOML settings, one table per part; `[daemon]`'s type lives in `config/daemon.rs`).
 //! - `simrun` (cargo feature `sim`, on by default): the built-in simulated vehicle (`mavins-sitl`)
@@ -34,6 +35,7 @@ pub mod link;
 pub mod output;
 pub mod pipeline;
 pub mod replay;
+mod replay_offload;
 pub mod replay_samples;
 pub mod report;
 pub mod sample;

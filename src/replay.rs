@@ -10,9 +10,12 @@
 //!   event as it is emitted (e.g. to build a report's decimated time series).
 //!
 //! Memory does not grow with the log: records are lent from the reader's buffer, and a file
-//! replay scores with [`ScoreStream`] after a first, decode-only pass that fits the clock line
-//! (the scoring needs it before the first estimate). Without an output tlog the reader steps
-//! over frames no sample needs without checking them ([`TlogReader::only`]).
+//! replay scores with [`crate::report::score::ScoreStream`] once a decode-only pass has fitted the clock line (the
+//! scoring needs it before the first estimate). A file replay runs on three threads
+//! ([`crate::replay_offload`]): this one reads, decodes and runs the estimator; the fit pass runs
+//! beside it from the start; a third writes the CSV and scores, in the same order as one thread
+//! would, so every output byte is the same. Without an output tlog the readers step over frames
+//! no sample needs without checking them ([`TlogReader::only`]).
 
 use crate::config::Config;
 use crate::estimate::AidStatus;
@@ -23,10 +26,11 @@ use crate::link::tlog::{ReadStats, TlogError, TlogReader, TlogWriter};
 use crate::link::wanted::{decoder_wants, imu_clock_wants};
 use crate::output::OutputStream;
 use crate::pipeline::{Emitted, Pipeline};
+use crate::replay_offload::Offload;
 use crate::report::clock::{ClockLine, ClockSums};
 use crate::report::csv::CsvWriter;
-use crate::report::score::ScoreStream;
-use crate::report::track::{EstRow, ScoredSample, Track};
+use crate::report::score::Score;
+use crate::report::track::Track;
 use crate::sample::SampleData;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::MavHeader;
@@ -67,6 +71,10 @@ pub enum ReplayError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error("cannot start a replay thread: {0}")]
+    Thread(std::io::Error),
+    #[error("the replay's CSV and scoring thread panicked")]
+    Panicked,
 }
 
 /// Everything a replay produced besides its files.
@@ -122,11 +130,14 @@ pub fn replay_file_with(
             r.only(decoder_wants)
         })
     };
-    let scoring = match fit_clock(open()?, cfg) {
-        Some(line) => Scoring::Stream(Box::new(ScoreStream::new(line))),
-        None => Scoring::Off,
-    };
-    run(open()?, size, cfg, opts, scoring, hooks)
+    // The fit pass on its own thread, from the start; the scoring waits for its line.
+    let fit_reader = open()?;
+    let fit_cfg = cfg.clone();
+    let fit = std::thread::Builder::new()
+        .name("replay-clock-fit".into())
+        .spawn(move || fit_clock(fit_reader, &fit_cfg))
+        .map_err(ReplayError::Thread)?;
+    run(open()?, size, cfg, opts, Scoring::Offload(fit), hooks)
 }
 
 /// Replay from any tlog byte source in one pass (`size` only drives the progress log). The
@@ -182,8 +193,9 @@ pub(crate) enum Scoring {
     Off,
     /// Keep everything, score at the end.
     Collect(Box<Track>),
-    /// Score on the fly.
-    Stream(Box<ScoreStream>),
+    /// Score on the fly, on the sink thread (CSV included), once the clock-fit pass running on
+    /// this thread is done ([`crate::replay_offload`]).
+    Offload(std::thread::JoinHandle<Option<ClockLine>>),
 }
 
 /// The output tlog, its message schedule, and the messages due after the current input.
@@ -197,6 +209,8 @@ struct OutTlog {
 /// What takes the pipeline's output: files, scoring, events, the observer.
 pub struct Sinks<'a> {
     csv: Option<(CsvWriter<BufWriter<File>>, PathBuf)>,
+    /// The sink thread taking the CSV and the scoring, and the CSV's path (for its errors).
+    offload: Option<(Offload, Option<PathBuf>)>,
     csv_period_us: u64,
     next_csv_us: u64,
     out: Option<OutTlog>,
@@ -217,13 +231,21 @@ impl<'a> Sinks<'a> {
         scoring: Scoring,
         observer: Option<&'a mut dyn FnMut(&Emitted<'_>)>,
     ) -> Result<Self, ReplayError> {
-        let csv = match &opts.csv {
+        let mut csv = match &opts.csv {
             Some(p) => Some((
                 CsvWriter::new(BufWriter::new(File::create(p).map_err(write_err(p))?))
                     .map_err(write_err(p))?,
                 p.clone(),
             )),
             None => None,
+        };
+        let (scoring, offload) = match scoring {
+            Scoring::Offload(fit) => {
+                let (writer, path) = csv.take().unzip();
+                let o = Offload::start(writer, fit).map_err(ReplayError::Thread)?;
+                (Scoring::Off, Some((o, path)))
+            }
+            other => (other, None),
         };
         let out = match &opts.out_tlog {
             Some(p) => Some(OutTlog {
@@ -236,6 +258,7 @@ impl<'a> Sinks<'a> {
         };
         Ok(Self {
             csv,
+            offload,
             csv_period_us: if opts.csv_rate_hz > 0.0 {
                 (1e6 / opts.csv_rate_hz).round() as u64
             } else {
@@ -269,15 +292,10 @@ impl<'a> Sinks<'a> {
             f(&em);
         }
         match em {
-            Emitted::Sample(s) => match &mut self.scoring {
-                Scoring::Off => {}
-                Scoring::Collect(track) => track.add_sample(s),
-                Scoring::Stream(st) => {
-                    st.advance(s.rx_us);
-                    if let Some(x) = ScoredSample::of(s) {
-                        st.add(x);
-                    }
-                }
+            Emitted::Sample(s) => match (&mut self.scoring, &mut self.offload) {
+                (_, Some((o, _))) => o.sample(s),
+                (Scoring::Collect(track), None) => track.add_sample(s),
+                _ => {}
             },
             Emitted::Event(ev) => {
                 self.events_total += 1;
@@ -290,10 +308,11 @@ impl<'a> Sinks<'a> {
             }
             Emitted::Estimate(est) => {
                 if est.t_us >= self.next_csv_us {
-                    match &mut self.scoring {
-                        Scoring::Off => {}
-                        Scoring::Collect(track) => track.add_estimate(est),
-                        Scoring::Stream(st) => st.estimate(EstRow::of(est)),
+                    if let Some((o, _)) = self.offload.as_mut() {
+                        o.estimate(est);
+                    }
+                    if let Scoring::Collect(track) = &mut self.scoring {
+                        track.add_estimate(est);
                     }
                     if let Some((c, p)) = self.csv.as_mut() {
                         if let Err(e) = c.write(est) {
@@ -333,6 +352,10 @@ impl<'a> Sinks<'a> {
             }
             o.msgs.clear();
         }
+        if self.offload.as_ref().is_some_and(|(o, _)| o.stopped()) {
+            // The sink thread hit a CSV write error: stop here with it.
+            self.finish_offload()?;
+        }
         match self.io_err.take() {
             Some((path, source)) => Err(ReplayError::Write { path, source }),
             None => Ok(()),
@@ -362,19 +385,34 @@ impl<'a> Sinks<'a> {
         })
     }
 
+    /// Wait for the sink thread: its score, or its CSV error.
+    fn finish_offload(&mut self) -> Result<Option<Score>, ReplayError> {
+        let Some((o, path)) = self.offload.take() else {
+            return Ok(None);
+        };
+        match o.finish() {
+            None => Err(ReplayError::Panicked),
+            Some((_, Some(source))) => Err(ReplayError::Write {
+                path: path.unwrap_or_default(),
+                source,
+            }),
+            Some((score, None)) => Ok(score),
+        }
+    }
+
     /// Flush the files; the track (or the streamed score) and the counts.
     fn finish(mut self) -> Result<(Track, Vec<Event>, u64, u64, u64), ReplayError> {
         if let Some((c, p)) = self.csv.as_mut() {
             c.flush().map_err(write_err(p))?;
         }
+        let streamed = self.finish_offload()?;
         if let Some(o) = self.out.as_mut() {
             o.writer.flush().map_err(write_err(&o.path))?;
         }
         let track = match self.scoring {
-            Scoring::Off => Track::default(),
             Scoring::Collect(t) => *t,
-            Scoring::Stream(st) => Track {
-                streamed: st.finish(),
+            _ => Track {
+                streamed,
                 ..Track::default()
             },
         };
