@@ -14,7 +14,8 @@
 //! - [`output`]: the outgoing MAVLink stream (estimate messages, status, heartbeat, STATUSTEXT).
 //! - [`pipeline`]: decode → estimator → output schedule, the one path live and replay share.
 //! - [`replay`] (tlog → core → CSV/tlog; [`replay_samples`] the same from DataFlash/ULog logs;
-//!   `replay_offload` the file replay's CSV-and-scoring thread beside the estimator's), [`daemon`] (live links: UDP, TCP, serial; stream
+//!   `replay_decode` and `replay_offload` the file replay's reading-and-decoding and
+//!   CSV-and-scoring threads beside the estimator's), [`daemon`] (live links: UDP, TCP, serial; stream
 //!   requests), [`report`] (truth scoring, NEES, plots), [`calib`] (static fit, Allan deviation),
 //!   [`config`] (the TOML settings, one table per part; `[daemon]`'s type lives in `config/daemon.rs`).
 //! - `simrun` (cargo feature `sim`, on by default): the built-in simulated vehicle (`mavins-sitl`)
@@ -35,6 +36,7 @@ pub mod link;
 pub mod output;
 pub mod pipeline;
 pub mod replay;
+mod replay_decode;
 mod replay_offload;
 pub mod replay_samples;
 pub mod report;

@@ -101,20 +101,45 @@ impl Pipeline {
         msg: &MavMessage,
         sink: &mut dyn FnMut(Emitted<'_>),
     ) {
+        let new_epoch = self.decode_epoch(rx_us, header, msg).0;
+        let samples = std::mem::take(&mut self.samples);
+        self.push_decoded(new_epoch, &samples, sink);
+        self.samples = samples;
+    }
+
+    /// [`Self::decode`], and whether the message began a new epoch of the autopilot's clock (a
+    /// reboot): the decoding half of [`Self::push`], for a replay that decodes on another thread
+    /// and hands the samples to [`Self::push_decoded`] of a second pipeline.
+    pub fn decode_epoch(
+        &mut self,
+        rx_us: u64,
+        header: &MavHeader,
+        msg: &MavMessage,
+    ) -> (bool, &[Sample]) {
         self.decode(rx_us, header, msg);
-        // A new epoch of the autopilot's clock (reboot): the estimator re-derives its state.
         let reboots = self.decoder.stats().reboots;
-        if reboots != self.reboots_seen {
-            self.reboots_seen = reboots;
-            if let Some(t) = self.samples.first().map(|s| s.t_us) {
+        let new_epoch = reboots != self.reboots_seen;
+        self.reboots_seen = reboots;
+        (new_epoch, &self.samples)
+    }
+
+    /// The estimating half of [`Self::push`]: the samples of one message, as
+    /// [`Self::decode_epoch`] gave them.
+    pub fn push_decoded(
+        &mut self,
+        new_epoch: bool,
+        samples: &[Sample],
+        sink: &mut dyn FnMut(Emitted<'_>),
+    ) {
+        // A new epoch of the autopilot's clock (reboot): the estimator re-derives its state.
+        if new_epoch {
+            if let Some(t) = samples.first().map(|s| s.t_us) {
                 self.estimator.on_new_epoch(t);
             }
         }
-        let samples = std::mem::take(&mut self.samples);
-        for s in &samples {
+        for s in samples {
             self.push_sample(s, sink);
         }
-        self.samples = samples;
     }
 
     /// Feed one already decoded sample: the entry point of an input that yields samples rather

@@ -11,10 +11,11 @@
 //!
 //! Memory does not grow with the log: records are lent from the reader's buffer, and a file
 //! replay scores with [`crate::report::score::ScoreStream`] once a decode-only pass has fitted the clock line (the
-//! scoring needs it before the first estimate). A file replay runs on three threads
-//! ([`crate::replay_offload`]): this one reads, decodes and runs the estimator; the fit pass runs
-//! beside it from the start; a third writes the CSV and scores, in the same order as one thread
-//! would, so every output byte is the same. Without an output tlog the readers step over frames
+//! scoring needs it before the first estimate). A file replay runs on several threads, each fed
+//! in the order one thread would see things, so every output byte is the same: the fit pass from
+//! the start; reading and decoding (`replay_decode`, unless an output tlog is written: then
+//! that happens on the estimator's thread); the estimator and the event and tlog sinks (this
+//! one); the CSV and the scoring (`replay_offload`). Without an output tlog the readers step over frames
 //! no sample needs without checking them ([`TlogReader::only`]).
 
 use crate::config::Config;
@@ -73,7 +74,7 @@ pub enum ReplayError {
     },
     #[error("cannot start a replay thread: {0}")]
     Thread(std::io::Error),
-    #[error("the replay's CSV and scoring thread panicked")]
+    #[error("a replay thread panicked")]
     Panicked,
 }
 
@@ -137,7 +138,65 @@ pub fn replay_file_with(
         .name("replay-clock-fit".into())
         .spawn(move || fit_clock(fit_reader, &fit_cfg))
         .map_err(ReplayError::Thread)?;
-    run(open()?, size, cfg, opts, Scoring::Offload(fit), hooks)
+    let scoring = Scoring::Offload(fit);
+    if opts.out_tlog.is_some() {
+        // The output tlog interleaves input frames and our messages: one reading thread.
+        run(open()?, size, cfg, opts, scoring, hooks)
+    } else {
+        run_decoding_apart(open()?, size, cfg, opts, scoring, hooks)
+    }
+}
+
+/// The replay loop with reading and decoding on their own thread ([`crate::replay_decode`]):
+/// this one runs the estimator and the sinks.
+fn run_decoding_apart<R: Read + Send>(
+    reader: TlogReader<R>,
+    size: u64,
+    cfg: &Config,
+    opts: &ReplayOptions,
+    scoring: Scoring,
+    hooks: Hooks<'_>,
+) -> Result<ReplayResult, ReplayError> {
+    let mut pipeline = Pipeline::new(cfg, estimate_rate_hz(cfg, opts));
+    let mut sinks = Sinks::new(cfg, opts, scoring, hooks.observer)?;
+    let (channels, ends) = crate::replay_decode::channels();
+    let bytes_read = hooks.bytes_read;
+    let (read, decode) = std::thread::scope(|scope| -> Result<_, ReplayError> {
+        let decoding = std::thread::Builder::new()
+            .name("replay-decode".into())
+            .spawn_scoped(scope, move || {
+                crate::replay_decode::decode_all(reader, cfg, size, bytes_read, ends)
+            })
+            .map_err(ReplayError::Thread)?;
+        let mut result = Ok(());
+        while let Ok(mut batch) = channels.rx.recv() {
+            for (new_epoch, samples) in batch.messages() {
+                pipeline.push_decoded(new_epoch, samples, &mut |em| sinks.emitted(em));
+            }
+            result = sinks.after_input(0, None);
+            if result.is_err() {
+                break;
+            }
+            batch.samples.clear();
+            batch.messages.clear();
+            let _ = channels.back.try_send(batch);
+        }
+        // Hanging up stops the decoding thread early after an error.
+        drop(channels);
+        let stats = decoding.join().map_err(|_| ReplayError::Panicked)?;
+        result.map(|()| stats)
+    })?;
+    sinks.into_result(read, decode, &pipeline)
+}
+
+/// The pipeline's estimate rate for the CSV rate asked (0 = every IMU step).
+fn estimate_rate_hz(cfg: &Config, opts: &ReplayOptions) -> f64 {
+    if opts.csv_rate_hz > 0.0 {
+        opts.csv_rate_hz
+            .max(crate::output::OutputStream::pipeline_rate_hz(&cfg.output))
+    } else {
+        0.0
+    }
 }
 
 /// Replay from any tlog byte source in one pass (`size` only drives the progress log). The
@@ -435,13 +494,7 @@ fn run<R: Read>(
     scoring: Scoring,
     hooks: Hooks<'_>,
 ) -> Result<ReplayResult, ReplayError> {
-    let rate = if opts.csv_rate_hz > 0.0 {
-        opts.csv_rate_hz
-            .max(crate::output::OutputStream::pipeline_rate_hz(&cfg.output))
-    } else {
-        0.0
-    };
-    let mut pipeline = Pipeline::new(cfg, rate);
+    let mut pipeline = Pipeline::new(cfg, estimate_rate_hz(cfg, opts));
     let mut sinks = Sinks::new(cfg, opts, scoring, hooks.observer)?;
     let mut progress = Progress::new(size, hooks.bytes_read);
     while let Some(rec) = reader.next_record() {

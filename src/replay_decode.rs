@@ -1,0 +1,101 @@
+//! The reading and decoding thread of a file replay without an output tlog: tlog records →
+//! samples, handed in batches over a bounded channel to the estimator's thread
+//! ([`crate::pipeline::Pipeline::push_decoded`]), emptied batches coming back for reuse.
+//!
+//! The decoder is the same one, fed the same records in the same order, as on one thread
+//! ([`crate::pipeline::Pipeline::decode_epoch`]); the estimator gets each message's samples and
+//! its new-epoch flag in order, so the replay's results are identical. The batch counter of
+//! bytes read is advanced from here.
+
+use crate::config::Config;
+use crate::link::decode::DecodeStats;
+use crate::link::tlog::{ReadStats, TlogReader};
+use crate::pipeline::Pipeline;
+use crate::replay::Progress;
+use crate::sample::Sample;
+use std::io::Read;
+use std::sync::atomic::AtomicU64;
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+
+/// Samples per batch (a sample is ~200 bytes).
+const BATCH_SAMPLES: usize = 1024;
+/// Batches in flight: at most ~2 MB queued.
+const IN_FLIGHT: usize = 8;
+
+/// The samples of consecutive messages.
+#[derive(Default)]
+pub(crate) struct Batch {
+    pub(crate) samples: Vec<Sample>,
+    /// Per message with samples: where its samples end in `samples`, and whether it began a new
+    /// epoch of the autopilot's clock.
+    pub(crate) messages: Vec<(usize, bool)>,
+}
+
+impl Batch {
+    /// Each message's samples and new-epoch flag, in order.
+    pub(crate) fn messages(&self) -> impl Iterator<Item = (bool, &[Sample])> {
+        let starts = std::iter::once(0).chain(self.messages.iter().map(|m| m.0));
+        self.messages
+            .iter()
+            .zip(starts)
+            .filter_map(|(&(end, epoch), start)| Some((epoch, self.samples.get(start..end)?)))
+    }
+
+    fn clear(&mut self) {
+        self.samples.clear();
+        self.messages.clear();
+    }
+}
+
+/// The channels between the threads: decoded batches one way, empties back.
+pub(crate) struct Channels {
+    pub(crate) rx: Receiver<Batch>,
+    pub(crate) back: SyncSender<Batch>,
+}
+
+/// The decoding thread's ends of the channels.
+pub(crate) struct DecodeEnds {
+    tx: SyncSender<Batch>,
+    empties: Receiver<Batch>,
+}
+
+pub(crate) fn channels() -> (Channels, DecodeEnds) {
+    let (tx, rx) = sync_channel(IN_FLIGHT);
+    let (back, empties) = sync_channel(IN_FLIGHT + 2);
+    (Channels { rx, back }, DecodeEnds { tx, empties })
+}
+
+/// The thread's body: read and decode the whole log (or until the estimator's end hangs up),
+/// then return what was read and decoded. `size` and `bytes_read` drive the progress.
+pub(crate) fn decode_all<R: Read>(
+    mut reader: TlogReader<R>,
+    cfg: &Config,
+    size: u64,
+    bytes_read: Option<&AtomicU64>,
+    ends: DecodeEnds,
+) -> (ReadStats, DecodeStats) {
+    // The decoding half of a pipeline (its estimator stays idle).
+    let mut pipeline = Pipeline::new(cfg, 0.0);
+    let mut progress = Progress::new(size, bytes_read);
+    let mut batch = Batch::default();
+    while let Some(rec) = reader.next_record() {
+        let (epoch, samples) = pipeline.decode_epoch(rec.rx_us, &rec.header, rec.msg);
+        if !samples.is_empty() {
+            batch.samples.extend_from_slice(samples);
+            batch.messages.push((batch.samples.len(), epoch));
+        }
+        if batch.samples.len() >= BATCH_SAMPLES {
+            let next = ends.empties.try_recv().unwrap_or_default();
+            if ends.tx.send(std::mem::replace(&mut batch, next)).is_err() {
+                // The estimator's thread stopped (an error there): it reports why.
+                break;
+            }
+            batch.clear();
+        }
+        progress.update(reader.stats().bytes);
+    }
+    if !batch.messages.is_empty() {
+        let _ = ends.tx.send(batch);
+    }
+    (reader.stats().clone(), pipeline.decoder().stats().clone())
+}
