@@ -190,7 +190,7 @@ fn run_decoding_apart<R: Read + Send>(
 }
 
 /// The pipeline's estimate rate for the CSV rate asked (0 = every IMU step).
-fn estimate_rate_hz(cfg: &Config, opts: &ReplayOptions) -> f64 {
+pub(crate) fn estimate_rate_hz(cfg: &Config, opts: &ReplayOptions) -> f64 {
     if opts.csv_rate_hz > 0.0 {
         opts.csv_rate_hz
             .max(crate::output::OutputStream::pipeline_rate_hz(&cfg.output))

@@ -12,9 +12,10 @@ use crate::config::Config;
 use crate::link::dataflash::DfImu;
 use crate::link::flight_file::{FileStats, FlightFileError, FlightFormat, SampleFile};
 use crate::link::tlog::ReadStats;
-use crate::output::OutputStream;
 use crate::pipeline::Pipeline;
-use crate::replay::{Hooks, Progress, ReplayError, ReplayOptions, ReplayResult, Scoring, Sinks};
+use crate::replay::{
+    estimate_rate_hz, Hooks, Progress, ReplayError, ReplayOptions, ReplayResult, Scoring, Sinks,
+};
 
 /// 2000-01-01T00:00:00Z in µs since the Unix epoch: the output tlog's time zero.
 pub const OUT_TLOG_EPOCH_US: u64 = 946_684_800_000_000;
@@ -86,13 +87,7 @@ pub fn replay_log_file_with(
         ..cfg.decode.clone()
     };
     let mut src = SampleFile::open(path, format, &decode)?;
-    let rate = if opts.csv_rate_hz > 0.0 {
-        opts.csv_rate_hz
-            .max(OutputStream::pipeline_rate_hz(&cfg.output))
-    } else {
-        0.0
-    };
-    let mut pipeline = Pipeline::new(cfg, rate);
+    let mut pipeline = Pipeline::new(cfg, estimate_rate_hz(cfg, opts));
     let scoring = Scoring::Collect(Box::default());
     let mut sinks = Sinks::new(cfg, opts, scoring, hooks.observer)?;
     let mut samples = Vec::new();

@@ -21,18 +21,42 @@ const MAX_SCALED: f64 = (1u64 << 40) as f64;
 /// Distance from a tie (fraction .5) below which std decides; well above the 1.2e-4 error.
 const TIE_GUARD: f64 = 1e-3;
 
-/// `x` rounded to the nearest integer if `x`'s fraction is clearly away from .5.
+/// Below 2^53 every f64 is exact as an integer part: `x as u64` is `x.floor()` for 0 ≤ x < 2^53.
+const EXACT_INT: f64 = (1u64 << 53) as f64;
+
+/// `x` (≥ 0) rounded to the nearest integer if `x`'s fraction is clearly away from .5. The
+/// integer part by truncation and the rounding by the fraction (no tie gets here), which is
+/// `x.floor()` and `x.round()` without the libm calls.
 fn round_clear(x: f64) -> Option<u64> {
-    let frac = x - x.floor();
-    ((frac - 0.5).abs() > TIE_GUARD).then(|| x.round() as u64)
+    if !(0.0..EXACT_INT).contains(&x) {
+        return None;
+    }
+    let int = x as u64;
+    let frac = x - int as f64;
+    ((frac - 0.5).abs() > TIE_GUARD).then_some(int + u64::from(frac > 0.5))
 }
 
-/// Append the `width` lowest decimal digits of `n`, zero-padded.
+/// "00" to "99": two decimal digits per table look-up.
+const DIGIT_PAIRS: &[u8; 200] = b"\
+    0001020304050607080910111213141516171819\
+    2021222324252627282930313233343536373839\
+    4041424344454647484950515253545556575859\
+    6061626364656667686970717273747576777879\
+    8081828384858687888990919293949596979899";
+
+/// Append the `width` (≤ 20) lowest decimal digits of `n`, zero-padded.
 fn push_digits(out: &mut Vec<u8>, mut n: u64, width: usize) {
     let mut d = [b'0'; 20];
-    for slot in d[..width].iter_mut().rev() {
-        *slot = b'0' + (n % 10) as u8;
-        n /= 10;
+    let width = width.min(d.len());
+    let mut end = width;
+    while end >= 2 {
+        let pair = 2 * (n % 100) as usize;
+        n /= 100;
+        d[end - 2..end].copy_from_slice(&DIGIT_PAIRS[pair..pair + 2]);
+        end -= 2;
+    }
+    if end == 1 {
+        d[0] = b'0' + (n % 10) as u8;
     }
     out.extend_from_slice(&d[..width]);
 }
