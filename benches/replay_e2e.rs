@@ -117,19 +117,30 @@ fn main() {
         .map(|n| data.join(n).to_string_lossy().into_owned())
         .collect();
     let mut per_jobs = Vec::new();
-    for jobs in (1..=cores).filter(|&j| j == 1 || j == cores) {
+    let mut batch_steps = 0;
+    for jobs in 1..=cores {
         let j = jobs.to_string();
         let mut args = vec!["replay"];
         args.extend(logs.iter().map(String::as_str));
         args.extend(["--jobs", j.as_str()]);
-        let walls: Vec<f64> = (0..REPS).map(|_| run(&new, &args).0).collect();
+        let walls: Vec<f64> = (0..REPS)
+            .map(|_| {
+                let (w, _, s) = run(&new, &args);
+                batch_steps = s;
+                w
+            })
+            .collect();
         per_jobs.push((jobs, median(walls)));
     }
-    println!("batch of {} logs (--jobs):", logs.len());
+    println!(
+        "batch of {} logs, {batch_steps} IMU steps (--jobs, {cores} cores; each replay also runs its own decode and sink threads):",
+        logs.len()
+    );
     let one = per_jobs[0].1;
     for (jobs, wall) in &per_jobs {
         println!(
-            "  --jobs {jobs}: {wall:.3} s wall, {:.2}x the speed of --jobs 1",
+            "  --jobs {jobs}: {wall:.3} s wall, {:>9.0} steps/s, {:.2}x the speed of --jobs 1",
+            batch_steps as f64 / wall,
             one / wall
         );
     }

@@ -173,7 +173,7 @@ fn run_batch(a: &Args, cfg: &Config) -> anyhow::Result<()> {
     let done = AtomicUsize::new(0);
     let failed = AtomicUsize::new(0);
     let steps = AtomicU64::new(0);
-    // Each file is read twice (a clock-fit pass, then the replay).
+    // Bytes the replays have read (the clock-fit pass beside each is not counted).
     let bytes = AtomicU64::new(0);
     let started = Instant::now();
     std::thread::scope(|scope| -> anyhow::Result<()> {
@@ -226,7 +226,7 @@ fn run_batch(a: &Args, cfg: &Config) -> anyhow::Result<()> {
                     "batch: {}/{} logs done, {:.0} % of bytes read",
                     done.load(Ordering::Relaxed),
                     a.tlog.len(),
-                    100.0 * bytes.load(Ordering::Relaxed) as f64 / (2 * total_bytes).max(1) as f64
+                    100.0 * bytes.load(Ordering::Relaxed) as f64 / total_bytes.max(1) as f64
                 );
             }
         }
