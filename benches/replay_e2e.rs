@@ -1,6 +1,7 @@
 //! Whole-process replay: `mavins replay LOG [--csv]` as a child process on box.tlog, fig8.tlog
-//! and a one-hour simulated flight (made here), reporting IMU steps per second of wall time and
-//! the child's peak RSS (wait4), medians of `REPS` runs. With `MAVINS_BASELINE=/path/to/mavins`
+//! and a one-hour simulated flight (made here), reporting IMU steps per second of wall time, the
+//! child's CPU time (user + system, all threads) per IMU step and its peak RSS (wait4), medians
+//! of `REPS` runs. With `MAVINS_BASELINE=/path/to/mavins`
 //! (another build, e.g. of `main`) the two binaries alternate run by run and the ratios come from
 //! the same command. Then the batch scaling: the logs replayed with `--jobs 1` and `--jobs N`.
 //! `cargo bench --bench replay_e2e`; it prints figures, nothing is asserted.
@@ -17,8 +18,8 @@ use std::time::Instant;
 
 const REPS: usize = 5;
 
-/// One timed run: (wall s, peak RSS KiB, IMU steps).
-fn run(exe: &Path, args: &[&str]) -> (f64, u64, u64) {
+/// One timed run: (wall s, peak RSS KiB, IMU steps, CPU s).
+fn run(exe: &Path, args: &[&str]) -> (f64, u64, u64, f64) {
     let t0 = Instant::now();
     let out = peak_rss::run_with_peak_rss(Command::new(exe).args(args).env("RUST_LOG", "warn"));
     let wall = t0.elapsed().as_secs_f64();
@@ -43,7 +44,7 @@ fn run(exe: &Path, args: &[&str]) -> (f64, u64, u64) {
         })
         .next_back()
         .unwrap_or(0);
-    (wall, out.peak_rss_kib, steps)
+    (wall, out.peak_rss_kib, steps, out.cpu_s)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -81,30 +82,36 @@ fn main() {
                 args.extend(["--csv", csv.as_str()]);
             }
             let mut walls = vec![Vec::new(); exes.len()];
+            let mut cpus = vec![Vec::new(); exes.len()];
             let mut rss = vec![0; exes.len()];
             let mut steps = 0;
             for _ in 0..REPS {
                 for (i, (_, exe)) in exes.iter().enumerate() {
-                    let (w, r, s) = run(exe, &args);
+                    let (w, r, s, c) = run(exe, &args);
                     walls[i].push(w);
+                    cpus[i].push(c);
                     rss[i] = rss[i].max(r);
                     steps = s;
                 }
             }
             let med: Vec<f64> = walls.into_iter().map(median).collect();
+            let cpu: Vec<f64> = cpus.into_iter().map(median).collect();
             let mode = if with_csv { "--csv" } else { "no csv" };
             for (i, (label, _)) in exes.iter().enumerate() {
                 println!(
-                    "  {name:<10} {mode:<7} {label:<9} {steps} IMU steps in {:.3} s: {:>9.0} steps/s, peak RSS {:.1} MiB",
+                    "  {name:<10} {mode:<7} {label:<9} {steps} IMU steps in {:.3} s: {:>9.0} steps/s, CPU {:.3} s ({:.2} us/step), peak RSS {:.1} MiB",
                     med[i],
                     steps as f64 / med[i],
+                    cpu[i],
+                    cpu[i] * 1e6 / steps.max(1) as f64,
                     rss[i] as f64 / 1024.0
                 );
             }
             if exes.len() == 2 {
                 println!(
-                    "  {name:<10} {mode:<7} new is {:.2}x the baseline's speed, {:.2}x its peak RSS",
+                    "  {name:<10} {mode:<7} new is {:.2}x the baseline's speed, {:.2}x its CPU time, {:.2}x its peak RSS",
                     med[1] / med[0],
+                    cpu[0] / cpu[1],
                     rss[0] as f64 / rss[1] as f64
                 );
             }
@@ -125,7 +132,7 @@ fn main() {
         args.extend(["--jobs", j.as_str()]);
         let walls: Vec<f64> = (0..REPS)
             .map(|_| {
-                let (w, _, s) = run(&new, &args);
+                let (w, _, s, _) = run(&new, &args);
                 batch_steps = s;
                 w
             })

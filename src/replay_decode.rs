@@ -17,10 +17,11 @@ use std::io::Read;
 use std::sync::atomic::AtomicU64;
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 
-/// Samples per batch (a sample is ~200 bytes).
-const BATCH_SAMPLES: usize = 1024;
-/// Batches in flight: at most ~2 MB queued.
-const IN_FLIGHT: usize = 8;
+/// Samples per batch (a sample is ~200 bytes): ~100 µs of the estimator's work, so one hand-over
+/// per batch costs next to nothing.
+const BATCH_SAMPLES: usize = 512;
+/// Batches in flight: at most ~0.5 MB queued.
+const IN_FLIGHT: usize = 4;
 
 /// The samples of consecutive messages.
 #[derive(Default)]

@@ -1,5 +1,6 @@
 //! Run a command to completion and read its peak resident set size from the kernel
-//! (`wait4`'s `rusage.ru_maxrss`, KiB on Linux: getrusage(2)).
+//! (`wait4`'s `rusage.ru_maxrss`, KiB on Linux: getrusage(2)) and the CPU time it used (user +
+//! system, all its threads).
 
 use std::process::Command;
 
@@ -11,6 +12,8 @@ pub struct Finished {
     pub stderr: Vec<u8>,
     /// Peak resident set size, KiB.
     pub peak_rss_kib: u64,
+    /// User + system CPU time, s.
+    pub cpu_s: f64,
 }
 
 /// Run `cmd` to completion.
@@ -50,5 +53,10 @@ pub fn run_with_peak_rss(cmd: &mut Command) -> Finished {
         stdout,
         stderr,
         peak_rss_kib: usage.ru_maxrss as u64,
+        cpu_s: seconds(usage.ru_utime) + seconds(usage.ru_stime),
     }
+}
+
+fn seconds(t: libc::timeval) -> f64 {
+    t.tv_sec as f64 + t.tv_usec as f64 * 1e-6
 }
