@@ -143,24 +143,24 @@ pub fn replay_file_with(
         // The output tlog interleaves input frames and our messages: one reading thread.
         run(open()?, size, cfg, opts, scoring, hooks)
     } else {
-        run_decoding_apart(open()?, size, cfg, opts, scoring, hooks)
+        let pipeline = Pipeline::new(cfg, estimate_rate_hz(cfg, opts));
+        let sinks = Sinks::new(cfg, opts, scoring, hooks.observer)?;
+        run_decoding_apart(open()?, (size, hooks.bytes_read), cfg, pipeline, sinks)
     }
 }
 
 /// The replay loop with reading and decoding on their own thread ([`crate::replay_decode`]):
-/// this one runs the estimator and the sinks.
+/// this one runs the estimator and the sinks. `progress`: the file's size and the batch's
+/// counter of bytes read.
 fn run_decoding_apart<R: Read + Send>(
     reader: TlogReader<R>,
-    size: u64,
+    progress: (u64, Option<&AtomicU64>),
     cfg: &Config,
-    opts: &ReplayOptions,
-    scoring: Scoring,
-    hooks: Hooks<'_>,
+    mut pipeline: Pipeline,
+    mut sinks: Sinks<'_>,
 ) -> Result<ReplayResult, ReplayError> {
-    let mut pipeline = Pipeline::new(cfg, estimate_rate_hz(cfg, opts));
-    let mut sinks = Sinks::new(cfg, opts, scoring, hooks.observer)?;
+    let (size, bytes_read) = progress;
     let (channels, ends) = crate::replay_decode::channels();
-    let bytes_read = hooks.bytes_read;
     let (read, decode) = std::thread::scope(|scope| -> Result<_, ReplayError> {
         let decoding = std::thread::Builder::new()
             .name("replay-decode".into())

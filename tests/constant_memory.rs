@@ -23,8 +23,8 @@ fn make_log(dir: &Path, name: &str, duration_s: f64) -> PathBuf {
     path
 }
 
-/// Replay `log` with a CSV as a child process: (stdout, peak RSS KiB).
-fn replay(log: &Path, csv: &Path) -> (String, u64) {
+/// Replay `log` with a CSV as a child process: (stdout, peak RSS KiB, CPU s).
+fn replay(log: &Path, csv: &Path) -> (String, u64, f64) {
     let out = peak_rss::run_with_peak_rss(
         Command::new(env!("CARGO_BIN_EXE_mavins"))
             .arg("replay")
@@ -39,7 +39,7 @@ fn replay(log: &Path, csv: &Path) -> (String, u64) {
         "replay failed: {stdout}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    (stdout, out.peak_rss_kib)
+    (stdout, out.peak_rss_kib, out.cpu_s)
 }
 
 #[test]
@@ -48,8 +48,8 @@ fn an_hour_long_log_replays_in_constant_memory() {
     std::fs::create_dir_all(&dir).expect("temp dir");
     let short = make_log(&dir, "six-minutes.tlog", 360.0);
     let hour = make_log(&dir, "hour.tlog", 3600.0);
-    let (short_out, short_rss) = replay(&short, &dir.join("short.csv"));
-    let (hour_out, hour_rss) = replay(&hour, &dir.join("hour.csv"));
+    let (short_out, short_rss, _) = replay(&short, &dir.join("short.csv"));
+    let (hour_out, hour_rss, hour_cpu) = replay(&hour, &dir.join("hour.csv"));
     let rows = |p: &str| {
         std::fs::read_to_string(dir.join(p))
             .expect("csv")
@@ -61,7 +61,9 @@ fn an_hour_long_log_replays_in_constant_memory() {
     for out in [&short_out, &hour_out] {
         assert!(out.contains("mavins airborne"), "no accuracy table:\n{out}");
     }
-    eprintln!("peak RSS: six minutes {short_rss} KiB, one hour {hour_rss} KiB");
+    eprintln!(
+        "peak RSS: six minutes {short_rss} KiB, one hour {hour_rss} KiB (its CPU time {hour_cpu:.2} s)"
+    );
     assert!(hour_rss <= 16 * 1024, "one hour: {hour_rss} KiB");
     assert!(
         hour_rss <= short_rss + 2 * 1024,
