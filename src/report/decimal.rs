@@ -44,32 +44,38 @@ const DIGIT_PAIRS: &[u8; 200] = b"\
     6061626364656667686970717273747576777879\
     8081828384858687888990919293949596979899";
 
-/// Append the `width` (≤ 20) lowest decimal digits of `n`, zero-padded.
-fn push_digits(out: &mut Vec<u8>, mut n: u64, width: usize) {
-    let mut d = [b'0'; 20];
-    let width = width.min(d.len());
-    let mut end = width;
+/// Fill `slot` with the lowest `slot.len()` decimal digits of `n`, zero-padded, two digits per
+/// look-up from the right.
+fn write_digits(slot: &mut [u8], mut n: u64) {
+    let mut end = slot.len();
     while end >= 2 {
         let pair = 2 * (n % 100) as usize;
         n /= 100;
-        d[end - 2..end].copy_from_slice(&DIGIT_PAIRS[pair..pair + 2]);
+        slot[end - 2..end].copy_from_slice(&DIGIT_PAIRS[pair..pair + 2]);
         end -= 2;
     }
     if end == 1 {
-        d[0] = b'0' + (n % 10) as u8;
+        slot[0] = b'0' + (n % 10) as u8;
     }
-    out.extend_from_slice(&d[..width]);
 }
 
-/// Append `n` in decimal.
-fn push_uint(out: &mut Vec<u8>, n: u64) {
+/// Number of decimal digits of `n` (1 for 0).
+fn decimal_width(n: u64) -> usize {
     let mut width = 1;
     let mut m = n / 10;
     while m > 0 {
         width += 1;
         m /= 10;
     }
-    push_digits(out, n, width);
+    width
+}
+
+/// Append `n` in decimal.
+fn push_uint(out: &mut Vec<u8>, n: u64) {
+    let mut d = [0_u8; 20];
+    let width = decimal_width(n);
+    write_digits(&mut d[..width], n);
+    out.extend_from_slice(&d[..width]);
 }
 
 /// Append `v` as `format!("{v:.prec$}")` would (prec ≤ 12).
@@ -90,17 +96,28 @@ pub fn push_fixed(out: &mut Vec<u8>, v: f64, prec: usize) {
     }
 }
 
-/// Append the sign, then `n` / 10^prec with `prec` decimals.
+/// Append the sign, then `n` / 10^prec with `prec` (≤ 12) decimals: built right to left in one
+/// buffer (decimals, point, integer part, sign) and appended at once.
 fn push_scaled(out: &mut Vec<u8>, negative: bool, n: u64, prec: usize) {
-    if negative {
-        out.push(b'-');
-    }
+    // 12 decimals + point + 20 integer digits + sign.
+    let mut buf = [0_u8; 34];
+    let prec = prec.min(12);
     let unit = POW10[prec] as u64;
-    push_uint(out, n / unit);
+    let mut at = buf.len();
     if prec > 0 {
-        out.push(b'.');
-        push_digits(out, n % unit, prec);
+        write_digits(&mut buf[at - prec..at], n % unit);
+        at -= prec + 1;
+        buf[at] = b'.';
     }
+    let int = n / unit;
+    let width = decimal_width(int);
+    write_digits(&mut buf[at - width..at], int);
+    at -= width;
+    if negative {
+        at -= 1;
+        buf[at] = b'-';
+    }
+    out.extend_from_slice(&buf[at..]);
 }
 
 /// Append `v` as `format!("{v:.prec$e}")` would (prec ≤ 12).
