@@ -27,6 +27,7 @@ use crate::link::tlog::{ReadStats, TlogError, TlogReader, TlogWriter};
 use crate::link::wanted::{decoder_wants, imu_clock_wants};
 use crate::output::OutputStream;
 use crate::pipeline::{Emitted, Pipeline};
+pub(crate) use crate::replay_decode::Progress;
 use crate::replay_offload::Offload;
 use crate::report::clock::{ClockLine, ClockSums};
 use crate::report::csv::CsvWriter;
@@ -38,7 +39,7 @@ use mavlink::MavHeader;
 use std::fs::File;
 use std::io::{BufWriter, Read};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::AtomicU64;
 
 /// Events kept in [`ReplayResult::events`]; later ones are only counted (a long glitchy log
 /// must not grow memory without bound).
@@ -506,39 +507,4 @@ fn run<R: Read>(
     }
     let decode = pipeline.decoder().stats().clone();
     sinks.into_result(reader.stats().clone(), decode, &pipeline)
-}
-
-/// Progress of a file replay: bytes read go to the batch counter, and a log line at every
-/// quarter of the file.
-pub(crate) struct Progress<'a> {
-    size: u64,
-    next: f64,
-    seen: u64,
-    bytes_read: Option<&'a AtomicU64>,
-}
-
-impl<'a> Progress<'a> {
-    pub(crate) fn new(size: u64, bytes_read: Option<&'a AtomicU64>) -> Self {
-        Self {
-            size,
-            next: 0.25,
-            seen: 0,
-            bytes_read,
-        }
-    }
-
-    /// `bytes` of the file read so far.
-    pub(crate) fn update(&mut self, bytes: u64) {
-        if bytes == self.seen {
-            return;
-        }
-        if let Some(b) = self.bytes_read {
-            b.fetch_add(bytes - self.seen, Ordering::Relaxed);
-        }
-        self.seen = bytes;
-        if self.size > 0 && bytes as f64 >= self.next * self.size as f64 {
-            tracing::info!("replay {:.0} %", self.next * 100.0);
-            self.next += 0.25;
-        }
-    }
 }

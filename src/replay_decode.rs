@@ -5,16 +5,15 @@
 //! The decoder is the same one, fed the same records in the same order, as on one thread
 //! ([`crate::pipeline::Pipeline::decode_epoch`]); the estimator gets each message's samples and
 //! its new-epoch flag in order, so the replay's results are identical. The batch counter of
-//! bytes read is advanced from here.
+//! bytes read is advanced from here ([`Progress`], which the one-thread replays share).
 
 use crate::config::Config;
 use crate::link::decode::DecodeStats;
 use crate::link::tlog::{ReadStats, TlogReader};
 use crate::pipeline::Pipeline;
-use crate::replay::Progress;
 use crate::sample::Sample;
 use std::io::Read;
-use std::sync::atomic::AtomicU64;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 
 /// Samples per batch (a sample is ~200 bytes): ~100 µs of the estimator's work, so one hand-over
@@ -99,4 +98,39 @@ pub(crate) fn decode_all<R: Read>(
         let _ = ends.tx.send(batch);
     }
     (reader.stats().clone(), pipeline.decoder().stats().clone())
+}
+
+/// Progress of a file replay: bytes read go to the batch counter, and a log line at every
+/// quarter of the file.
+pub(crate) struct Progress<'a> {
+    size: u64,
+    next: f64,
+    seen: u64,
+    bytes_read: Option<&'a AtomicU64>,
+}
+
+impl<'a> Progress<'a> {
+    pub(crate) fn new(size: u64, bytes_read: Option<&'a AtomicU64>) -> Self {
+        Self {
+            size,
+            next: 0.25,
+            seen: 0,
+            bytes_read,
+        }
+    }
+
+    /// `bytes` of the file read so far.
+    pub(crate) fn update(&mut self, bytes: u64) {
+        if bytes == self.seen {
+            return;
+        }
+        if let Some(b) = self.bytes_read {
+            b.fetch_add(bytes - self.seen, Ordering::Relaxed);
+        }
+        self.seen = bytes;
+        if self.size > 0 && bytes as f64 >= self.next * self.size as f64 {
+            tracing::info!("replay {:.0} %", self.next * 100.0);
+            self.next += 0.25;
+        }
+    }
 }
