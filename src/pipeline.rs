@@ -10,6 +10,16 @@ use crate::sample::Sample;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::MavHeader;
 
+/// What the estimator hears of the decoder besides a message's samples (passed on with them when
+/// decoding and estimating run on different threads).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MessageFacts {
+    /// The message began a new epoch of the autopilot's clock (a reboot).
+    pub new_epoch: bool,
+    /// The autopilot's HEARTBEAT.type (MAV_TYPE), once heard.
+    pub vehicle_type: Option<u8>,
+}
+
 /// What the pipeline hands to its caller for each message.
 pub enum Emitted<'a> {
     /// A decoded input sample (replay keeps truth and the autopilot's own estimate for scoring).
@@ -105,29 +115,56 @@ impl Pipeline {
         msg: &MavMessage,
         sink: &mut dyn FnMut(Emitted<'_>),
     ) {
+        let facts = self.decode_epoch(rx_us, header, msg).0;
+        let samples = std::mem::take(&mut self.samples);
+        self.push_decoded(facts, &samples, sink);
+        self.samples = samples;
+    }
+
+    /// [`Self::decode`], and what the estimator must hear of the decoder's state besides the
+    /// samples: the decoding half of [`Self::push`], for a replay that decodes on another thread
+    /// and hands the samples to [`Self::push_decoded`] of a second pipeline.
+    pub fn decode_epoch(
+        &mut self,
+        rx_us: u64,
+        header: &MavHeader,
+        msg: &MavMessage,
+    ) -> (MessageFacts, &[Sample]) {
         self.decode(rx_us, header, msg);
+        let reboots = self.decoder.stats().reboots;
+        let facts = MessageFacts {
+            new_epoch: reboots != self.reboots_seen,
+            vehicle_type: self.decoder.autopilot().and_then(|a| a.vehicle_type),
+        };
+        self.reboots_seen = reboots;
+        (facts, &self.samples)
+    }
+
+    /// The estimating half of [`Self::push`]: the samples of one message, as
+    /// [`Self::decode_epoch`] gave them.
+    pub fn push_decoded(
+        &mut self,
+        facts: MessageFacts,
+        samples: &[Sample],
+        sink: &mut dyn FnMut(Emitted<'_>),
+    ) {
         // The vehicle class (which air-data aids apply) from the autopilot's HEARTBEAT.type.
-        let vt = self.decoder.autopilot().and_then(|a| a.vehicle_type);
-        if vt != self.vehicle_type_seen {
-            self.vehicle_type_seen = vt;
-            if let Some(t) = vt {
+        if facts.vehicle_type != self.vehicle_type_seen {
+            self.vehicle_type_seen = facts.vehicle_type;
+            if let Some(t) = facts.vehicle_type {
                 self.estimator
                     .set_vehicle(crate::filter::VehicleClass::from_mav_type(t));
             }
         }
         // A new epoch of the autopilot's clock (reboot): the estimator re-derives its state.
-        let reboots = self.decoder.stats().reboots;
-        if reboots != self.reboots_seen {
-            self.reboots_seen = reboots;
-            if let Some(t) = self.samples.first().map(|s| s.t_us) {
+        if facts.new_epoch {
+            if let Some(t) = samples.first().map(|s| s.t_us) {
                 self.estimator.on_new_epoch(t);
             }
         }
-        let samples = std::mem::take(&mut self.samples);
-        for s in &samples {
+        for s in samples {
             self.push_sample(s, sink);
         }
-        self.samples = samples;
     }
 
     /// Feed one already decoded sample: the entry point of an input that yields samples rather

@@ -10,9 +10,13 @@
 //!   event as it is emitted (e.g. to build a report's decimated time series).
 //!
 //! Memory does not grow with the log: records are lent from the reader's buffer, and a file
-//! replay scores with [`ScoreStream`] after a first, decode-only pass that fits the clock line
-//! (the scoring needs it before the first estimate). Without an output tlog the reader steps
-//! over frames no sample needs without checking them ([`TlogReader::only`]).
+//! replay scores with [`crate::report::score::ScoreStream`] once a decode-only pass has fitted the clock line (the
+//! scoring needs it before the first estimate). A file replay runs on several threads, each fed
+//! in the order one thread would see things, so every output byte is the same: the fit pass from
+//! the start; reading and decoding (`replay_decode`, unless an output tlog is written: then
+//! that happens on the estimator's thread); the estimator and the event and tlog sinks (this
+//! one); the CSV and the scoring (`replay_offload`). Without an output tlog the readers step over frames
+//! no sample needs without checking them ([`TlogReader::only`]).
 
 use crate::config::Config;
 use crate::estimate::AidStatus;
@@ -23,17 +27,19 @@ use crate::link::tlog::{ReadStats, TlogError, TlogReader, TlogWriter};
 use crate::link::wanted::{decoder_wants, imu_clock_wants};
 use crate::output::OutputStream;
 use crate::pipeline::{Emitted, Pipeline};
+pub(crate) use crate::replay_decode::Progress;
+use crate::replay_offload::Offload;
 use crate::report::clock::{ClockLine, ClockSums};
 use crate::report::csv::CsvWriter;
-use crate::report::score::ScoreStream;
-use crate::report::track::{EstRow, ScoredSample, Track};
+use crate::report::score::Score;
+use crate::report::track::Track;
 use crate::sample::SampleData;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::MavHeader;
 use std::fs::File;
 use std::io::{BufWriter, Read};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::AtomicU64;
 
 /// Events kept in [`ReplayResult::events`]; later ones are only counted (a long glitchy log
 /// must not grow memory without bound).
@@ -67,6 +73,10 @@ pub enum ReplayError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error("cannot start a replay thread: {0}")]
+    Thread(std::io::Error),
+    #[error("a replay thread panicked")]
+    Panicked,
 }
 
 /// Everything a replay produced besides its files.
@@ -124,11 +134,72 @@ pub fn replay_file_with(
             r.only(decoder_wants)
         })
     };
-    let scoring = match fit_clock(open()?, cfg) {
-        Some(line) => Scoring::Stream(Box::new(ScoreStream::new(line))),
-        None => Scoring::Off,
-    };
-    run(open()?, size, cfg, opts, scoring, hooks)
+    // The fit pass on its own thread, from the start; the scoring waits for its line.
+    let fit_reader = open()?;
+    let fit_cfg = cfg.clone();
+    let fit = std::thread::Builder::new()
+        .name("replay-clock-fit".into())
+        .spawn(move || fit_clock(fit_reader, &fit_cfg))
+        .map_err(ReplayError::Thread)?;
+    let scoring = Scoring::Offload(fit);
+    if opts.out_tlog.is_some() {
+        // The output tlog interleaves input frames and our messages: one reading thread.
+        run(open()?, size, cfg, opts, scoring, hooks)
+    } else {
+        let pipeline = Pipeline::new(cfg, estimate_rate_hz(cfg, opts));
+        let sinks = Sinks::new(cfg, opts, scoring, hooks.observer)?;
+        run_decoding_apart(open()?, (size, hooks.bytes_read), cfg, pipeline, sinks)
+    }
+}
+
+/// The replay loop with reading and decoding on their own thread ([`crate::replay_decode`]):
+/// this one runs the estimator and the sinks. `progress`: the file's size and the batch's
+/// counter of bytes read.
+fn run_decoding_apart<R: Read + Send>(
+    reader: TlogReader<R>,
+    progress: (u64, Option<&AtomicU64>),
+    cfg: &Config,
+    mut pipeline: Pipeline,
+    mut sinks: Sinks<'_>,
+) -> Result<ReplayResult, ReplayError> {
+    let (size, bytes_read) = progress;
+    let (channels, ends) = crate::replay_decode::channels();
+    let (read, decode) = std::thread::scope(|scope| -> Result<_, ReplayError> {
+        let decoding = std::thread::Builder::new()
+            .name("replay-decode".into())
+            .spawn_scoped(scope, move || {
+                crate::replay_decode::decode_all(reader, cfg, size, bytes_read, ends)
+            })
+            .map_err(ReplayError::Thread)?;
+        let mut result = Ok(());
+        while let Ok(mut batch) = channels.rx.recv() {
+            for (facts, samples) in batch.messages() {
+                pipeline.push_decoded(facts, samples, &mut |em| sinks.emitted(em));
+            }
+            result = sinks.after_input(0, None);
+            if result.is_err() {
+                break;
+            }
+            batch.samples.clear();
+            batch.messages.clear();
+            let _ = channels.back.try_send(batch);
+        }
+        // Hanging up stops the decoding thread early after an error.
+        drop(channels);
+        let stats = decoding.join().map_err(|_| ReplayError::Panicked)?;
+        result.map(|()| stats)
+    })?;
+    sinks.into_result(read, decode, &pipeline)
+}
+
+/// The pipeline's estimate rate for the CSV rate asked (0 = every IMU step).
+pub(crate) fn estimate_rate_hz(cfg: &Config, opts: &ReplayOptions) -> f64 {
+    if opts.csv_rate_hz > 0.0 {
+        opts.csv_rate_hz
+            .max(crate::output::OutputStream::pipeline_rate_hz(&cfg.output))
+    } else {
+        0.0
+    }
 }
 
 /// Replay from any tlog byte source in one pass (`size` only drives the progress log). The
@@ -184,8 +255,9 @@ pub(crate) enum Scoring {
     Off,
     /// Keep everything, score at the end.
     Collect(Box<Track>),
-    /// Score on the fly.
-    Stream(Box<ScoreStream>),
+    /// Score on the fly, on the sink thread (CSV included), once the clock-fit pass running on
+    /// this thread is done ([`crate::replay_offload`]).
+    Offload(std::thread::JoinHandle<Option<ClockLine>>),
 }
 
 /// The output tlog, its message schedule, and the messages due after the current input.
@@ -199,6 +271,8 @@ struct OutTlog {
 /// What takes the pipeline's output: files, scoring, events, the observer.
 pub struct Sinks<'a> {
     csv: Option<(CsvWriter<BufWriter<File>>, PathBuf)>,
+    /// The sink thread taking the CSV and the scoring, and the CSV's path (for its errors).
+    offload: Option<(Offload, Option<PathBuf>)>,
     csv_period_us: u64,
     next_csv_us: u64,
     out: Option<OutTlog>,
@@ -219,13 +293,21 @@ impl<'a> Sinks<'a> {
         scoring: Scoring,
         observer: Option<&'a mut dyn FnMut(&Emitted<'_>)>,
     ) -> Result<Self, ReplayError> {
-        let csv = match &opts.csv {
+        let mut csv = match &opts.csv {
             Some(p) => Some((
                 CsvWriter::new(BufWriter::new(File::create(p).map_err(write_err(p))?))
                     .map_err(write_err(p))?,
                 p.clone(),
             )),
             None => None,
+        };
+        let (scoring, offload) = match scoring {
+            Scoring::Offload(fit) => {
+                let (writer, path) = csv.take().unzip();
+                let o = Offload::start(writer, fit).map_err(ReplayError::Thread)?;
+                (Scoring::Off, Some((o, path)))
+            }
+            other => (other, None),
         };
         let out = match &opts.out_tlog {
             Some(p) => Some(OutTlog {
@@ -238,6 +320,7 @@ impl<'a> Sinks<'a> {
         };
         Ok(Self {
             csv,
+            offload,
             csv_period_us: if opts.csv_rate_hz > 0.0 {
                 (1e6 / opts.csv_rate_hz).round() as u64
             } else {
@@ -271,15 +354,10 @@ impl<'a> Sinks<'a> {
             f(&em);
         }
         match em {
-            Emitted::Sample(s) => match &mut self.scoring {
-                Scoring::Off => {}
-                Scoring::Collect(track) => track.add_sample(s),
-                Scoring::Stream(st) => {
-                    st.advance(s.rx_us);
-                    if let Some(x) = ScoredSample::of(s) {
-                        st.add(x);
-                    }
-                }
+            Emitted::Sample(s) => match (&mut self.scoring, &mut self.offload) {
+                (_, Some((o, _))) => o.sample(s),
+                (Scoring::Collect(track), None) => track.add_sample(s),
+                _ => {}
             },
             Emitted::Event(ev) => {
                 self.events_total += 1;
@@ -292,10 +370,11 @@ impl<'a> Sinks<'a> {
             }
             Emitted::Estimate(est) => {
                 if est.t_us >= self.next_csv_us {
-                    match &mut self.scoring {
-                        Scoring::Off => {}
-                        Scoring::Collect(track) => track.add_estimate(est),
-                        Scoring::Stream(st) => st.estimate(EstRow::of(est)),
+                    if let Some((o, _)) = self.offload.as_mut() {
+                        o.estimate(est);
+                    }
+                    if let Scoring::Collect(track) = &mut self.scoring {
+                        track.add_estimate(est);
                     }
                     if let Some((c, p)) = self.csv.as_mut() {
                         if let Err(e) = c.write(est) {
@@ -335,6 +414,10 @@ impl<'a> Sinks<'a> {
             }
             o.msgs.clear();
         }
+        if self.offload.as_ref().is_some_and(|(o, _)| o.stopped()) {
+            // The sink thread hit a CSV write error: stop here with it.
+            self.finish_offload()?;
+        }
         match self.io_err.take() {
             Some((path, source)) => Err(ReplayError::Write { path, source }),
             None => Ok(()),
@@ -365,19 +448,34 @@ impl<'a> Sinks<'a> {
         })
     }
 
+    /// Wait for the sink thread: its score, or its CSV error.
+    fn finish_offload(&mut self) -> Result<Option<Score>, ReplayError> {
+        let Some((o, path)) = self.offload.take() else {
+            return Ok(None);
+        };
+        match o.finish() {
+            None => Err(ReplayError::Panicked),
+            Some((_, Some(source))) => Err(ReplayError::Write {
+                path: path.unwrap_or_default(),
+                source,
+            }),
+            Some((score, None)) => Ok(score),
+        }
+    }
+
     /// Flush the files; the track (or the streamed score) and the counts.
     fn finish(mut self) -> Result<(Track, Vec<Event>, u64, u64, u64), ReplayError> {
         if let Some((c, p)) = self.csv.as_mut() {
             c.flush().map_err(write_err(p))?;
         }
+        let streamed = self.finish_offload()?;
         if let Some(o) = self.out.as_mut() {
             o.writer.flush().map_err(write_err(&o.path))?;
         }
         let track = match self.scoring {
-            Scoring::Off => Track::default(),
             Scoring::Collect(t) => *t,
-            Scoring::Stream(st) => Track {
-                streamed: st.finish(),
+            _ => Track {
+                streamed,
                 ..Track::default()
             },
         };
@@ -400,13 +498,7 @@ fn run<R: Read>(
     scoring: Scoring,
     hooks: Hooks<'_>,
 ) -> Result<ReplayResult, ReplayError> {
-    let rate = if opts.csv_rate_hz > 0.0 {
-        opts.csv_rate_hz
-            .max(crate::output::OutputStream::pipeline_rate_hz(&cfg.output))
-    } else {
-        0.0
-    };
-    let mut pipeline = Pipeline::new(cfg, rate);
+    let mut pipeline = Pipeline::new(cfg, estimate_rate_hz(cfg, opts));
     let mut sinks = Sinks::new(cfg, opts, scoring, hooks.observer)?;
     let mut progress = Progress::new(size, hooks.bytes_read);
     while let Some(rec) = reader.next_record() {
@@ -418,39 +510,4 @@ fn run<R: Read>(
     }
     let decode = pipeline.decoder().stats().clone();
     sinks.into_result(reader.stats().clone(), decode, &pipeline)
-}
-
-/// Progress of a file replay: bytes read go to the batch counter, and a log line at every
-/// quarter of the file.
-pub(crate) struct Progress<'a> {
-    size: u64,
-    next: f64,
-    seen: u64,
-    bytes_read: Option<&'a AtomicU64>,
-}
-
-impl<'a> Progress<'a> {
-    pub(crate) fn new(size: u64, bytes_read: Option<&'a AtomicU64>) -> Self {
-        Self {
-            size,
-            next: 0.25,
-            seen: 0,
-            bytes_read,
-        }
-    }
-
-    /// `bytes` of the file read so far.
-    pub(crate) fn update(&mut self, bytes: u64) {
-        if bytes == self.seen {
-            return;
-        }
-        if let Some(b) = self.bytes_read {
-            b.fetch_add(bytes - self.seen, Ordering::Relaxed);
-        }
-        self.seen = bytes;
-        if self.size > 0 && bytes as f64 >= self.next * self.size as f64 {
-            tracing::info!("replay {:.0} %", self.next * 100.0);
-            self.next += 0.25;
-        }
-    }
 }
