@@ -41,7 +41,13 @@ fn every_thread_arrangement_gives_the_one_thread_bytes_at_every_imu_step() {
         .expect("run mavins sim");
     assert!(made.status.success(), "mavins sim: {made:?}");
     for name in ["gpsglitch.tlog", "px4-box.tlog", "plane.tlog"] {
-        let data = |n: &str| if n == "plane.tlog" { plane.clone() } else { data(n) };
+        let data = |n: &str| {
+            if n == "plane.tlog" {
+                plane.clone()
+            } else {
+                data(n)
+            }
+        };
         let apart_csv = dir.join(format!("{name}.apart.csv"));
         let with_out_csv = dir.join(format!("{name}.with-out.csv"));
         let one_csv = dir.join(format!("{name}.one.csv"));

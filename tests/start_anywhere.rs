@@ -161,8 +161,7 @@ fn check(name: &str, bytes: &[u8], t: Targets, failures: &mut Vec<String>) {
 
 #[test]
 fn every_shared_log_started_part_way_converges() {
-    println!("| log | cut | settle s | scored s | roll | pitch | yaw | horiz m | in 3σ pos / vel / att % |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    table_header();
     let mut failures = Vec::new();
     for name in LOGS {
         let bytes = std::fs::read(data(name)).expect("tests/data log");
@@ -172,22 +171,50 @@ fn every_shared_log_started_part_way_converges() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
+/// A tlog of the built-in simulator's `scenario` with realistic noise (what `mavins sim
+/// --scenario … --seed … --tlog F` writes).
+fn sim_tlog(scenario: mavins_sitl::Scenario, seed: u64) -> Vec<u8> {
+    use mavins_sitl::{NoiseProfile, SimConfig, Simulator};
+    let mut sim = Simulator::new(SimConfig::new(scenario, seed, NoiseProfile::Realistic))
+        .expect("valid config");
+    let mut bytes = Vec::new();
+    sim.write_tlog_to(&mut bytes).expect("tlog to memory");
+    bytes
+}
+
+fn table_header() {
+    println!("| log | cut | settle s | scored s | roll | pitch | yaw | horiz m | in 3σ pos / vel / att % |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+}
+
 /// The fixed-wing case: the built-in simulator's plane circuit (take-off roll, climb, two
 /// racetrack laps with 30° banked turns) started 25/50/75 % of the way through its flight.
 #[test]
 fn the_simulated_plane_started_in_the_air_converges() {
-    use mavins_sitl::{NoiseProfile, Scenario, SimConfig, Simulator};
-    let mut sim = Simulator::new(SimConfig::new(
-        Scenario::FixedWingCircuit,
-        3,
-        NoiseProfile::Realistic,
-    ))
-    .expect("valid config");
-    let mut bytes = Vec::new();
-    sim.write_tlog_to(&mut bytes).expect("tlog to memory");
-    println!("| log | cut | settle s | scored s | roll | pitch | yaw | horiz m | in 3σ pos / vel / att % |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    table_header();
     let mut failures = Vec::new();
+    let bytes = sim_tlog(mavins_sitl::Scenario::FixedWingCircuit, 3);
     check("sim plane", &bytes, STRICT, &mut failures);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The built-in simulator's copter box (100 m square at 7 m/s: yaw along track, sideways, then
+/// spinning 720°) and figure-eight, seeds 1-5, each started 25/50/75 % of the way through.
+#[test]
+fn the_simulated_copter_started_in_the_air_converges() {
+    use mavins_sitl::Scenario;
+    table_header();
+    let mut failures = Vec::new();
+    for (n, sc) in [("box", Scenario::Box), ("fig8", Scenario::FigureEight)] {
+        for seed in 1..=5u64 {
+            let bytes = sim_tlog(sc, seed);
+            check(
+                &format!("sim {n} seed {seed}"),
+                &bytes,
+                STRICT,
+                &mut failures,
+            );
+        }
+    }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
