@@ -13,11 +13,20 @@ pub struct Args {
     /// Check that FILE is a valid configuration (unknown keys and wrong types are errors).
     #[arg(long, value_name = "FILE")]
     pub check: Option<PathBuf>,
+    /// Print the MAVLink parameter names of the settings (as `mavins run` answers
+    /// PARAM_REQUEST_LIST) as a Markdown table.
+    #[arg(long)]
+    pub params: bool,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     if a.print_default {
         print!("{DEFAULT_TOML}");
+        return Ok(());
+    }
+    if a.params {
+        let table = mavins::daemon::params::ParamTable::new(&Config::default());
+        print!("{}", table.markdown());
         return Ok(());
     }
     if let Some(path) = a.check {

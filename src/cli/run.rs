@@ -28,6 +28,13 @@ pub struct Args {
     /// printed): what we send is signed, and only validly signed frames are accepted.
     #[arg(long, value_name = "FILE")]
     pub signing_key: Option<PathBuf>,
+    /// Forward between the autopilot and the ground stations, as mavlink-router does (sets
+    /// `[daemon] route`): a ground station then sees and commands the vehicle through us.
+    #[arg(long)]
+    pub route: bool,
+    /// Accept PARAM_SET for mavins' settings that can change live (sets `[daemon] allow_param_set`).
+    #[arg(long)]
+    pub allow_param_set: bool,
 }
 
 /// Resolves on SIGINT or SIGTERM.
@@ -55,7 +62,9 @@ async fn stop_signal() {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let cfg = super::replay::load_config(a.config.as_deref(), a.filter)?;
+    let mut cfg = super::replay::load_config(a.config.as_deref(), a.filter)?;
+    cfg.daemon.route |= a.route;
+    cfg.daemon.allow_param_set |= a.allow_param_set;
     let opts = RunOptions {
         autopilot: a.autopilot,
         gcs: a.gcs,

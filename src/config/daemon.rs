@@ -58,6 +58,26 @@ pub struct DaemonConfig {
     /// ("" = unsigned). A link with a key signs what it sends and accepts only validly signed
     /// frames. 32 raw bytes or 64 hex digits; `--signing-key` sets the autopilot link's.
     pub signing_key_files: Vec<String>,
+    /// Forward the autopilot's traffic to every ground-station link and theirs to the autopilot,
+    /// as mavlink-router does (by target when the message has one; never back where it came
+    /// from); `mavins run --route` turns it on. Off: ground stations see only mavins.
+    pub route: bool,
+    /// Ground-station links kept out of routing (1 = the first `--gcs`): they get mavins' own
+    /// stream only, and what they send goes nowhere but to mavins.
+    pub route_skip_gcs: Vec<u32>,
+    /// Frames forwarded per second from one ground-station link to the autopilot (the rest is
+    /// dropped and counted, so a flooding ground station cannot crowd the autopilot's link):
+    /// 500 = 10x QGroundControl's fastest joystick stream (MANUAL_CONTROL at 50 Hz), far above
+    /// what a ground station's commands, parameter and mission traffic need.
+    pub route_gcs_max_hz: f64,
+    /// A (system, component) heard on one link stays bound to it this long after its last frame;
+    /// the same identity heard on another link meanwhile is a loop or an impostor and is not
+    /// forwarded, s (5 missed HEARTBEATs at MAVLink's 1 Hz).
+    pub route_timeout_s: f64,
+    /// Accept PARAM_SET for the settings that can change live (docs/daemon.md, Parameters);
+    /// `mavins run --allow-param-set` turns it on. Off: every PARAM_SET is answered with the
+    /// current value.
+    pub allow_param_set: bool,
 }
 
 impl Default for DaemonConfig {
@@ -85,6 +105,11 @@ impl Default for DaemonConfig {
             max_decode_hz: 20_000.0,
             reboot_restream_s: 10.0,
             signing_key_files: Vec::new(),
+            route: false,
+            route_skip_gcs: Vec::new(),
+            route_gcs_max_hz: 500.0,
+            route_timeout_s: 5.0,
+            allow_param_set: false,
         }
     }
 }

@@ -15,6 +15,10 @@
 //!   [`DaemonConfig`]: `[daemon]` settings (defined in `config/daemon.rs`, beside the other
 //!   tables, so that `config` need not import the daemon); [`latency`]: receive-to-send latency
 //!   histogram.
+//! - [`route`]: `--route`, forwarding between the autopilot and the ground stations (by target,
+//!   never back where a frame came from, identities bound to their link against loops);
+//!   [`commands`]: our component's parameter and command protocols, over [`params`] (the
+//!   configuration as MAVLink parameters).
 //! - MAVLink 2 signing per link (`crate::link::signing`): keys from `[daemon] signing_key_files`
 //!   or `--signing-key` (the autopilot link).
 //!
@@ -23,13 +27,16 @@
 //! latest estimate; [`Daemon::run`] runs until the shutdown future resolves and returns the
 //! [`SessionSummary`]. [`run`] does both.
 
+pub mod commands;
 pub mod connection;
 pub mod forge;
 pub mod framing;
 pub mod latency;
 pub mod limits;
 pub mod log_limit;
+pub mod params;
 pub mod record;
+pub mod route;
 pub mod select;
 mod session;
 pub mod streams;

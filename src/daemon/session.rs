@@ -10,11 +10,13 @@ use mavlink::dialects::ardupilotmega::{MavMessage, MavSeverity};
 use mavlink::{MavHeader, Message};
 use tokio::sync::{mpsc, watch};
 
+use super::commands::{Action, Component};
 use super::connection::{Inbound, Link, SendOutcome, Source};
 use super::framing::{Framer, FramingStats};
 use super::latency::LatencyHistogram;
 use super::limits::{DecodeLimiter, EventRing, TextBudget};
 use super::record::Recorder;
+use super::route::{Addressing, Router};
 use super::select::{Held, Selector, Verdict};
 use super::streams::StreamRequester;
 use super::summary::{MessageCounts, SessionSummary};
@@ -129,6 +131,10 @@ pub(super) struct Session {
     next_heartbeat: Instant,
     next_status: Instant,
     status_window: (Instant, u64, u64, u64),
+    /// `[daemon] route`: forwarding between the autopilot and the ground stations.
+    router: Router,
+    /// Our component's parameters and commands.
+    component: Component,
 }
 
 fn unix_us() -> u64 {
@@ -169,7 +175,14 @@ impl Session {
         let streams = StreamRequester::new(&cfg.daemon, now);
         let framers = links.iter().map(|_| Framer::default()).collect();
         let status = period(1.0 / cfg.daemon.status_interval_s.max(0.0));
+        let routed = (0..links.len())
+            .map(|i| d.route && (i == 0 || !d.route_skip_gcs.contains(&(i as u32))))
+            .collect();
+        let router = Router::new(routed, d.route_gcs_max_hz, d.route_timeout_s, now);
+        let component = Component::new(&cfg);
         Self {
+            router,
+            component,
             links,
             framers,
             client_framers: HashMap::new(),
@@ -339,6 +352,7 @@ impl Session {
             self.gcs_peers[link] = Some(source);
             self.links[link].tx.set_peer(source);
         }
+        self.serve_and_route(link, source, raw, msg, header, now);
         let before = self.selector.locked();
         match self
             .selector
@@ -455,7 +469,11 @@ impl Session {
                 MavMessage::HEARTBEAT(_) if ap.kind.is_some() => {
                     self.on_autopilot_heartbeat(known_before)
                 }
-                MavMessage::COMMAND_ACK(ack) => {
+                // Only ACKs to us (or untargeted, MAVLink 1): others are routed to their GCS.
+                MavMessage::COMMAND_ACK(ack)
+                    if ack.target_component == 0
+                        || ack.target_component == self.cfg.output.component_id =>
+                {
                     let mut ev = Vec::new();
                     self.streams.on_ack(ack, &mut ev);
                     self.daemon_events(ev);
@@ -485,15 +503,7 @@ impl Session {
     /// recover by itself, so it is started afresh on the same autopilot (counted, reported).
     fn restart_estimator(&mut self) {
         self.non_finite_restarts += 1;
-        self.withheld_before += self.outputs.non_finite;
-        let known = self.pipeline.decoder().autopilot();
-        self.pipeline = Pipeline::new(&self.cfg, OutputStream::pipeline_rate_hz(&self.cfg.output));
-        self.outputs = OutputStream::new(&self.cfg.output).without_heartbeat();
-        self.live.reboots_seen = 0;
-        if known.is_some() {
-            // The fresh decoder learns the autopilot again from its next HEARTBEAT.
-            self.live.last_heartbeat = None;
-        }
+        self.fresh_estimator();
         self.announce(
             DaemonEvent::new(
                 Severity::Error,
@@ -504,6 +514,105 @@ impl Session {
             ),
             "",
         );
+    }
+
+    /// A new pipeline and output stream on the same autopilot (after a non-finite estimate, or
+    /// on command).
+    fn fresh_estimator(&mut self) {
+        self.withheld_before += self.outputs.non_finite;
+        let known = self.pipeline.decoder().autopilot();
+        self.pipeline = Pipeline::new(&self.cfg, OutputStream::pipeline_rate_hz(&self.cfg.output));
+        self.outputs = OutputStream::new(&self.cfg.output).without_heartbeat();
+        self.live.reboots_seen = 0;
+        if known.is_some() {
+            // The fresh decoder learns the autopilot again from its next HEARTBEAT.
+            self.live.last_heartbeat = None;
+        }
+    }
+
+    /// What is addressed to our component is answered (`commands`); the rest is routed
+    /// (`route`) as received, signature and all. Frames from our own identity never are.
+    fn serve_and_route(
+        &mut self,
+        link: usize,
+        source: Source,
+        raw: &[u8],
+        msg: &MavMessage,
+        header: &MavHeader,
+        now: Instant,
+    ) {
+        let Some(locked) = self.selector.locked() else {
+            return;
+        };
+        let our_comp = self.cfg.output.component_id;
+        let us = (locked.system, our_comp);
+        let from = (header.system_id.min(255) as u8, header.component_id);
+        let target = msg
+            .target_system_id()
+            .map(|s| (s, msg.target_component_id().unwrap_or(0)));
+        let (mut out, mut actions) = (Vec::new(), Vec::new());
+        // The estimate is built only for a command (MAV_CMD_REQUEST_MESSAGE may need it).
+        let estimate = matches!(msg, MavMessage::COMMAND_LONG(_) | MavMessage::COMMAND_INT(_))
+            .then(|| self.pipeline.estimator().estimate())
+            .flatten();
+        let served = self.component.handle(
+            us,
+            from,
+            msg,
+            &mut self.cfg,
+            estimate.as_ref(),
+            now,
+            &mut out,
+            &mut actions,
+        );
+        for m in &out {
+            self.send(m, Dest::Outputs);
+        }
+        for a in actions {
+            self.on_component_action(a);
+        }
+        if (served && target.is_some_and(|t| t.1 == our_comp)) || from.1 == our_comp {
+            return;
+        }
+        let mut dests = Vec::new();
+        let addressing = Addressing {
+            system: from.0,
+            component: from.1,
+            target,
+        };
+        let from_autopilot = locked.origin == Some((link, source));
+        self.router
+            .route(link, from_autopilot, addressing, now, &mut dests);
+        // A signing link takes only frames already signed (MAVLink 2, incompat flag 0x01): we
+        // never sign on behalf of another sender.
+        let signed = raw.first() == Some(&frame::MAGIC_V2) && raw.get(2).is_some_and(|f| f & 1 == 1);
+        for m in dests {
+            let ok = (signed || self.signing[m].is_none())
+                && self.links[m].tx.send(raw) == SendOutcome::Sent;
+            self.router.sent(m, ok);
+        }
+    }
+
+    fn on_component_action(&mut self, a: Action) {
+        match a {
+            Action::ResetEstimator { from } => {
+                self.fresh_estimator();
+                self.announce(
+                    DaemonEvent::new(
+                        Severity::Notice,
+                        format!("estimator reset by command from {}/{}", from.0, from.1),
+                    ),
+                    "",
+                );
+            }
+            Action::Applied { key, value } => {
+                if key == "daemon.route_gcs_max_hz" {
+                    self.router.set_max_gcs_hz(value);
+                }
+                tracing::info!("parameter {key} set to {value}");
+            }
+            Action::Refused { text } => self.announce(DaemonEvent::new(Severity::Notice, text), ""),
+        }
     }
 
     fn maybe_restream(&mut self, now: Instant) {
@@ -539,6 +648,11 @@ impl Session {
 
     fn on_tick(&mut self, now: Instant) {
         self.maybe_restream(now);
+        let mut params = Vec::new();
+        self.component.poll(&mut params);
+        for m in &params {
+            self.send(m, Dest::Outputs);
+        }
         let ap = self.pipeline.decoder().autopilot();
         if let Some(ap) = ap {
             if now >= self.next_heartbeat {
@@ -619,8 +733,20 @@ impl Session {
             (Some(_), Some(_)) => "autopilot LOST",
             (Some(_), None) => "autopilot ok",
         };
+        let routed = if self.router.active() {
+            let c = self.router.counters();
+            let sum = |f: fn(&super::route::RouteCounters) -> u64| c.iter().map(f).sum::<u64>();
+            format!(
+                "; routed {} in, {} out, {} dropped",
+                sum(|c| c.forwarded_in),
+                sum(|c| c.forwarded_out),
+                sum(|c| c.dropped + c.send_failed)
+            )
+        } else {
+            String::new()
+        };
         tracing::info!(
-            "in {:.0} frames/s, out {:.0} frames/s, {:.0} estimates/s; {ap}; {state}",
+            "in {:.0} frames/s, out {:.0} frames/s, {:.0} estimates/s; {ap}; {state}{routed}",
             (self.rx_counts.frames - rx0) as f64 / dt,
             (self.tx_counts.frames - tx0) as f64 / dt,
             (self.estimates_out - est0) as f64 / dt
@@ -750,6 +876,11 @@ impl Session {
                 .map(|s| s.as_ref().map(|s| s.verifier.stats().clone()))
                 .collect(),
             autopilot_losses: self.live.losses,
+            routes: self
+                .router
+                .active()
+                .then(|| self.router.counters().to_vec()),
+            component: self.component.counters.clone(),
             streams: self.streams.reports(),
             record: self.record.as_ref().map(|r| {
                 (

@@ -4,7 +4,9 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::PathBuf;
 
+use super::commands::ComponentCounters;
 use super::framing::FramingStats;
+use super::route::RouteCounters;
 use super::latency::LatencyFigures;
 use super::select::SelectStats;
 use super::streams::{RequestState, StreamReport};
@@ -63,6 +65,10 @@ pub struct SessionSummary {
     /// Per link (autopilot first): what signature checking accepted and refused.
     pub signing: Vec<Option<SigningStats>>,
     pub autopilot_losses: u64,
+    /// Routing counters per link (autopilot first), `None` when routing was off.
+    pub routes: Option<Vec<RouteCounters>>,
+    /// What our component answered (parameters, commands).
+    pub component: ComponentCounters,
     pub streams: Vec<StreamReport>,
     /// The recording: path, frames written, the error that stopped it.
     pub record: Option<(PathBuf, u64, Option<String>)>,
@@ -197,6 +203,22 @@ impl fmt::Display for SessionSummary {
                 )?;
             }
         }
+        if let Some(routes) = &self.routes {
+            for (i, r) in routes.iter().enumerate() {
+                writeln!(
+                    f,
+                    "routing on link {i}{}: {} forwarded in, {} forwarded out, {} dropped, {} not sendable",
+                    if i == 0 { " (autopilot)" } else { "" },
+                    r.forwarded_in, r.forwarded_out, r.dropped, r.send_failed
+                )?;
+            }
+        }
+        let c = &self.component;
+        writeln!(
+            f,
+            "our component: {} parameter lists, {} PARAM_VALUE sent, {} set, {} refused; {} commands ({} unsupported)",
+            c.param_lists, c.params_sent, c.params_set, c.params_refused, c.commands, c.commands_unsupported
+        )?;
         writeln!(
             f,
             "{} events:",
