@@ -19,33 +19,16 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+#[path = "support/sitl_bin.rs"]
+mod sitl_bin;
+use sitl_bin::{mavins, mavins_sitl};
+
 const SCRIPTS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/sitl/scripts");
 /// ODOMETRY (common.xml id 331): one of the estimate messages `mavins run` streams.
 const ODOMETRY: u32 = 331;
 /// ODOMETRY frames wanted on the ground-station port before the script is stopped (~2 s of
 /// estimates at the daemon's output rate in the sim test, ~30 Hz at speed-up 1).
 const WANT_ODOMETRY: usize = 40;
-
-fn mavins() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_mavins"))
-}
-
-/// `mavins-sitl` next to `mavins` (same target dir and profile); built once if missing.
-fn mavins_sitl() -> PathBuf {
-    let path = mavins().with_file_name("mavins-sitl");
-    if !path.exists() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let release = mavins().parent().is_some_and(|d| d.ends_with("release"));
-        let mut cmd = Command::new(cargo);
-        cmd.args(["build", "-p", "mavins-sitl", "--bin", "mavins-sitl"]);
-        if release {
-            cmd.arg("--release");
-        }
-        let ok = cmd.status().is_ok_and(|s| s.success());
-        assert!(ok && path.exists(), "cannot build {}", path.display());
-    }
-    path
-}
 
 fn free_udp_port() -> u16 {
     let s = UdpSocket::bind("127.0.0.1:0").expect("bind a free port");

@@ -2,7 +2,7 @@
 //! Pure and deterministic for a given [`SimConfig`]: no wall clock, no I/O (see `tlog` and `udp`
 //! for the two ways out).
 
-use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult};
 use mavlink::MavHeader;
 use rand::rngs::StdRng;
 use tracing::{debug, info};
@@ -251,14 +251,27 @@ impl Simulator {
     }
 
     /// Handle a message from a ground station or companion; replies go out on the next tick.
-    /// Only COMMAND_LONG MAV_CMD_SET_MESSAGE_INTERVAL addressed to us (or broadcast) is acted on.
+    /// Only COMMAND_LONG MAV_CMD_SET_MESSAGE_INTERVAL addressed to us (or broadcast) is acted on;
+    /// any other COMMAND_LONG to us is answered MAV_RESULT_UNSUPPORTED, as ArduPilot answers a
+    /// command it does not handle (GCS_MAVLINK::handle_command_long_packet's default).
     pub fn handle_message(&mut self, header: &MavHeader, msg: &MavMessage) {
         let MavMessage::COMMAND_LONG(cmd) = msg else {
             return;
         };
         let for_us = (cmd.target_system == 0 || cmd.target_system == self.cfg.system_id)
             && (cmd.target_component == 0 || cmd.target_component == self.cfg.component_id);
-        if !for_us || cmd.command != MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL {
+        if !for_us {
+            return;
+        }
+        let sender = header.system_id.min(u8::MAX as u32) as u8;
+        if cmd.command != MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL {
+            info!(command = ?cmd.command, "unsupported COMMAND_LONG");
+            self.pending.push(messages::command_ack(
+                cmd.command,
+                MavResult::MAV_RESULT_UNSUPPORTED,
+                sender,
+                header.component_id,
+            ));
             return;
         }
         let now_us = self.tick * TICK_US;
@@ -269,7 +282,6 @@ impl Simulator {
             ?result,
             "SET_MESSAGE_INTERVAL"
         );
-        let sender = header.system_id.min(u8::MAX as u32) as u8;
         self.pending.push(messages::command_ack(
             cmd.command,
             result,

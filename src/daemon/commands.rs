@@ -291,7 +291,11 @@ mod tests {
     const US: (u8, u8) = (1, 97);
     const GCS: (u8, u8) = (255, 190);
 
-    fn serve(c: &mut Component, cfg: &mut Config, msg: MavMessage) -> (bool, Vec<MavMessage>, Vec<Action>) {
+    fn serve(
+        c: &mut Component,
+        cfg: &mut Config,
+        msg: MavMessage,
+    ) -> (bool, Vec<MavMessage>, Vec<Action>) {
         let (mut out, mut act) = (Vec::new(), Vec::new());
         let handled = c.handle(US, GCS, &msg, cfg, None, Instant::now(), &mut out, &mut act);
         (handled, out, act)
@@ -385,11 +389,19 @@ mod tests {
         };
         let (_, out, _) = serve(&mut c, &mut cfg, long(US, MavCmd::MAV_CMD_USER_1, 0.0));
         assert_eq!(ack(&out), MavResult::MAV_RESULT_UNSUPPORTED);
-        let (_, out, _) = serve(&mut c, &mut cfg, long(US, MavCmd::MAV_CMD_REQUEST_MESSAGE, 0.0));
+        let (_, out, _) = serve(
+            &mut c,
+            &mut cfg,
+            long(US, MavCmd::MAV_CMD_REQUEST_MESSAGE, 0.0),
+        );
         assert_eq!(ack(&out), MavResult::MAV_RESULT_ACCEPTED);
         assert!(matches!(out.get(1), Some(MavMessage::HEARTBEAT(_))));
         // An estimate message before any estimate: not yet.
-        let (_, out, _) = serve(&mut c, &mut cfg, long(US, MavCmd::MAV_CMD_REQUEST_MESSAGE, 230.0));
+        let (_, out, _) = serve(
+            &mut c,
+            &mut cfg,
+            long(US, MavCmd::MAV_CMD_REQUEST_MESSAGE, 230.0),
+        );
         assert_eq!(ack(&out), MavResult::MAV_RESULT_TEMPORARILY_REJECTED);
         let (_, out, act) = serve(
             &mut c,

@@ -290,13 +290,25 @@ mod tests {
     fn set_applies_live_settings_only_and_checks_range() {
         let mut cfg = Config::default();
         let mut t = ParamTable::new(&cfg);
-        let hb = t.iter().position(|p| p.key == "daemon.heartbeat_hz").expect("hb");
+        let hb = t
+            .iter()
+            .position(|p| p.key == "daemon.heartbeat_hz")
+            .expect("hb");
         t.set(&mut cfg, hb, 2.0).expect("live");
         assert_eq!(cfg.daemon.heartbeat_hz, 2.0);
         assert_eq!(t.message(hb).map(|m| m.param_value), Some(2.0));
-        let gyro = t.iter().position(|p| p.key == "filter.gyro_noise_rps").expect("gyro");
-        assert!(matches!(t.set(&mut cfg, gyro, 1.0), Err(SetError::NotLive(_))));
-        assert_eq!(cfg.filter.gyro_noise_rps, Config::default().filter.gyro_noise_rps);
+        let gyro = t
+            .iter()
+            .position(|p| p.key == "filter.gyro_noise_rps")
+            .expect("gyro");
+        assert!(matches!(
+            t.set(&mut cfg, gyro, 1.0),
+            Err(SetError::NotLive(_))
+        ));
+        assert_eq!(
+            cfg.filter.gyro_noise_rps,
+            Config::default().filter.gyro_noise_rps
+        );
         assert!(t.set(&mut cfg, hb, f32::NAN).is_err());
         assert!(t.set(&mut cfg, hb, -1.0).is_err(), "negative rate accepted");
         assert_eq!(cfg.daemon.heartbeat_hz, 2.0);

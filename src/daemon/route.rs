@@ -138,7 +138,11 @@ impl Router {
             self.counters[link].dropped += 1;
             return;
         }
-        let candidates = if link == 0 { 1..self.routed.len() } else { 0..1 };
+        let candidates = if link == 0 {
+            1..self.routed.len()
+        } else {
+            0..1
+        };
         for m in candidates {
             if !self.routed[m] {
                 continue;
@@ -335,7 +339,13 @@ mod tests {
                     component: c,
                     target: None,
                 };
-                routed(&mut r, 1, false, a, t + Duration::from_micros(u64::from(s) * 8 + u64::from(c)));
+                routed(
+                    &mut r,
+                    1,
+                    false,
+                    a,
+                    t + Duration::from_micros(u64::from(s) * 8 + u64::from(c)),
+                );
             }
         }
         assert!(r.table.len() <= MAX_ENTRIES);

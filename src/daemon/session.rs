@@ -552,9 +552,12 @@ impl Session {
             .map(|s| (s, msg.target_component_id().unwrap_or(0)));
         let (mut out, mut actions) = (Vec::new(), Vec::new());
         // The estimate is built only for a command (MAV_CMD_REQUEST_MESSAGE may need it).
-        let estimate = matches!(msg, MavMessage::COMMAND_LONG(_) | MavMessage::COMMAND_INT(_))
-            .then(|| self.pipeline.estimator().estimate())
-            .flatten();
+        let estimate = matches!(
+            msg,
+            MavMessage::COMMAND_LONG(_) | MavMessage::COMMAND_INT(_)
+        )
+        .then(|| self.pipeline.estimator().estimate())
+        .flatten();
         let served = self.component.handle(
             us,
             from,
@@ -585,7 +588,8 @@ impl Session {
             .route(link, from_autopilot, addressing, now, &mut dests);
         // A signing link takes only frames already signed (MAVLink 2, incompat flag 0x01): we
         // never sign on behalf of another sender.
-        let signed = raw.first() == Some(&frame::MAGIC_V2) && raw.get(2).is_some_and(|f| f & 1 == 1);
+        let signed =
+            raw.first() == Some(&frame::MAGIC_V2) && raw.get(2).is_some_and(|f| f & 1 == 1);
         for m in dests {
             let ok = (signed || self.signing[m].is_none())
                 && self.links[m].tx.send(raw) == SendOutcome::Sent;

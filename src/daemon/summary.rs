@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 use super::commands::ComponentCounters;
 use super::framing::FramingStats;
-use super::route::RouteCounters;
 use super::latency::LatencyFigures;
+use super::route::RouteCounters;
 use super::select::SelectStats;
 use super::streams::{RequestState, StreamReport};
 use super::DaemonEvent;
