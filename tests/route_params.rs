@@ -11,7 +11,6 @@ use std::collections::HashMap;
 use std::net::UdpSocket;
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
-use std::time::Duration;
 
 #[path = "support/pymavlink.rs"]
 mod pymavlink;

@@ -282,8 +282,9 @@ mod tests {
     fn shorten_keeps_short_keys_and_fits_long_ones() {
         assert_eq!(shorten("imu_hz", 12), "IMU_HZ");
         assert_eq!(shorten("heartbeat_hz", 12), "HEARTBEAT_HZ");
-        let s = shorten("gyro_bias_instability_rps", 12);
-        assert!(s.len() <= 12 && s.starts_with("GYR_"), "{s}");
+        // Vowels out (GYR_BS_INSTBLTY_RPS, 19), then the longest word down to fit.
+        assert_eq!(shorten("gyro_bias_instability_rps", 12), "GY_BS_IN_RPS");
+        assert_eq!(shorten("heartbeat_hz", 11), "HRTBT_HZ");
     }
 
     #[test]
