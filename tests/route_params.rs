@@ -8,15 +8,13 @@
 //! Only 127.0.0.1, ports picked free at runtime, every wait bounded.
 
 use std::collections::HashMap;
-use std::net::UdpSocket;
-use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 
 #[path = "support/pymavlink.rs"]
 mod pymavlink;
 #[path = "support/sitl_bin.rs"]
 mod sitl_bin;
-use sitl_bin::{mavins, mavins_sitl};
+use sitl_bin::{free_udp_port, mavins, mavins_sitl, temp_dir};
 
 /// The two ground stations (255/190 on the first `--gcs`, 254/190 on the second) in one
 /// pymavlink process. argv: gcs1 port, gcs2 port, mode ("route" or "set").
@@ -136,18 +134,6 @@ print("b_acks_from_ap", len([x for x in acks["b"] if x[0] == (1, 1)]))
 print("done")
 "#;
 
-fn free_udp_port() -> u16 {
-    let s = UdpSocket::bind("127.0.0.1:0").expect("bind a free port");
-    s.local_addr().expect("local address").port()
-}
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mavins-route-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
-}
-
 struct Run {
     /// The ground stations' `key value…` lines.
     facts: HashMap<String, Vec<Vec<String>>>,
@@ -168,7 +154,7 @@ impl Run {
 /// The simulator into `mavins run --route` with two udpin ground-station links, the pymavlink
 /// stations in `mode`, then SIGINT and the summary.
 fn run(mode: &str, extra: &[&str]) -> Run {
-    let dir = temp_dir(mode);
+    let dir = temp_dir("route", mode);
     let (ap, g1, g2) = (free_udp_port(), free_udp_port(), free_udp_port());
     let log_path = dir.join("daemon.log");
     let config = dir.join("daemon.toml");

@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 
 #[path = "support/sitl_bin.rs"]
 mod sitl_bin;
-use sitl_bin::{mavins, mavins_sitl};
+use sitl_bin::{free_udp_port, mavins, mavins_sitl};
 
 const SCRIPTS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/sitl/scripts");
 /// ODOMETRY (common.xml id 331): one of the estimate messages `mavins run` streams.
@@ -30,17 +30,8 @@ const ODOMETRY: u32 = 331;
 /// estimates at the daemon's output rate in the sim test, ~30 Hz at speed-up 1).
 const WANT_ODOMETRY: usize = 40;
 
-fn free_udp_port() -> u16 {
-    let s = UdpSocket::bind("127.0.0.1:0").expect("bind a free port");
-    s.local_addr().expect("local address").port()
-}
-
 fn temp_dir(tag: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("mavins-sitl-scripts-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
+    sitl_bin::temp_dir("sitl-scripts", tag)
 }
 
 fn write_exe(path: &Path, text: &str) {
