@@ -14,7 +14,7 @@
 //! - [`output`]: the outgoing MAVLink stream (estimate messages, status, heartbeat, STATUSTEXT).
 //! - [`pipeline`]: decode → estimator → output schedule, the one path live and replay share.
 //! - [`replay`] (tlog → core → CSV/tlog; [`replay_samples`] the same from DataFlash/ULog logs), [`daemon`] (live links: UDP, TCP, serial; stream
-//!   requests), [`report`] (truth scoring, NEES, plots), [`calib`] (static fit, Allan deviation),
+//!   requests; `--route` forwarding; our component's parameters and commands), [`report`] (truth scoring, NEES, plots), [`calib`] (static fit, Allan deviation),
 //!   [`config`] (the TOML settings, one table per part; `[daemon]`'s type lives in `config/daemon.rs`).
 //! - `simrun` (cargo feature `sim`, on by default): the built-in simulated vehicle (`mavins-sitl`)
 //!   flown through the daemon or a replay and scored against exact truth (`mavins sim`). The flight
