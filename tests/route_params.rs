@@ -92,6 +92,21 @@ def param(name):
             return v[-1][1]
     return None
 if mode == "route":
+    a.mav.param_request_list_send(1, 97)
+    wait_for(lambda: param_count[0] is not None and len(params) >= param_count[0], 20)
+    pump(0.5)
+    print("param_count", param_count[0])
+    print("param_indices", len(params), sum(len(v) for v in params.values()), min(params) if params else -1, max(params) if params else -1)
+    for i in sorted(params):
+        print("param", i, params[i][0][0])
+    a.mav.param_set_send(1, 97, b"DMN_HEARTBEAT_HZ", 4.0, M.MAV_PARAM_TYPE_REAL32)
+    # The refusal's STATUSTEXT shares the text budget (2/s) with the estimator's texts: asked
+    # again once after the daemon's own 5 s limit on refusal texts if the first was crowded out.
+    if not wait_for(lambda: any("refused" in t for t in texts), 5.5):
+        a.mav.param_set_send(1, 97, b"DMN_HEARTBEAT_HZ", 4.0, M.MAV_PARAM_TYPE_REAL32)
+        wait_for(lambda: any("refused" in t for t in texts), 5)
+    print("set_answer", param("DMN_HEARTBEAT_HZ"))
+    print("refused_text", int(any("PARAM_SET DMN_HEARTBEAT_HZ refused" in t for t in texts)))
     a.mav.command_long_send(1, 1, M.MAV_CMD_USER_1, 0, 0, 0, 0, 0, 0, 0, 0)
     wait_for(lambda: ack_from((1, 1), M.MAV_CMD_USER_1), 5)
     for x in ack_from((1, 1), M.MAV_CMD_USER_1):
@@ -103,17 +118,6 @@ if mode == "route":
     for cmd in (M.MAV_CMD_USER_1, M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN):
         for x in ack_from((1, 97), cmd):
             print("our_ack", cmd, x[2])
-    a.mav.param_request_list_send(1, 97)
-    wait_for(lambda: param_count[0] is not None and len(params) >= param_count[0], 20)
-    pump(0.5)
-    print("param_count", param_count[0])
-    print("param_indices", len(params), sum(len(v) for v in params.values()), min(params) if params else -1, max(params) if params else -1)
-    for i in sorted(params):
-        print("param", i, params[i][0][0])
-    a.mav.param_set_send(1, 97, b"DMN_HEARTBEAT_HZ", 4.0, M.MAV_PARAM_TYPE_REAL32)
-    wait_for(lambda: any("refused" in t for t in texts), 5)
-    print("set_answer", param("DMN_HEARTBEAT_HZ"))
-    print("refused_text", int(any("PARAM_SET DMN_HEARTBEAT_HZ refused" in t for t in texts)))
     pump(1.0)
 else:
     a.mav.param_request_read_send(1, 97, b"DMN_HEARTBEAT_HZ", -1)
