@@ -2,7 +2,8 @@
 //! (`mavins-sitl`) as the autopilot: the ground stations see the autopilot's HEARTBEAT through
 //! mavins, a COMMAND_LONG to the autopilot comes back as the autopilot's COMMAND_ACK to the
 //! station that sent it only, nothing is delivered twice or loops between the two stations (an
-//! impostor of the autopilot on the second one is not relayed), and our component (system 1,
+//! impostor of the autopilot on the second one is not relayed, a flood from it is limited and the
+//! autopilot's traffic keeps flowing), and our component (system 1,
 //! component 97) answers PARAM_REQUEST_LIST with the whole table, PARAM_SET (refused without
 //! `--allow-param-set`, applied with it for a live setting) and COMMAND_LONG with ACKs.
 //! Only 127.0.0.1, ports picked free at runtime, every wait bounded.
@@ -118,7 +119,13 @@ if mode == "route":
     for cmd in (M.MAV_CMD_USER_1, M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN):
         for x in ack_from((1, 97), cmd):
             print("our_ack", cmd, x[2])
-    pump(1.0)
+    # A flood from the second station: 5000 HEARTBEATs at once. The autopilot's traffic must
+    # keep reaching the first station while it lasts and after.
+    for _ in range(5000):
+        b.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    n_ap = seen["a"].get((1, 1), 0)
+    pump(1.5)
+    print("ap_frames_after_flood", seen["a"].get((1, 1), 0) - n_ap)
 else:
     a.mav.param_request_read_send(1, 97, b"DMN_HEARTBEAT_HZ", -1)
     wait_for(lambda: param("DMN_HEARTBEAT_HZ") is not None, 5)
@@ -306,13 +313,27 @@ fn routing_parameters_and_commands_with_two_ground_stations() {
     assert!(!r.facts.contains_key("impostor_relayed"), "{:?}", r.facts);
     // The counters: the autopilot's frames forwarded in and out to both stations; the
     // impostor's frames dropped on link 2.
+    for l in r
+        .summary
+        .lines()
+        .filter(|l| l.starts_with("routing on") || l.starts_with("our component"))
+    {
+        println!("{l}");
+    }
     let [ap_in, ..] = routing_line(&r.summary, 0);
     let [g1_in, g1_out, ..] = routing_line(&r.summary, 1);
     let [_, g2_out, g2_dropped, _] = routing_line(&r.summary, 2);
     assert!(ap_in > 300, "{}", r.summary);
     assert!(g1_out > 300 && g2_out > 300, "{}", r.summary);
     assert!(g1_in >= 2, "{}", r.summary);
-    assert!(g2_dropped >= 5, "{}", r.summary);
+    // The flood: at most a second's burst plus the rate (500/s over ≈ 1.5 s) forwarded, the rest
+    // dropped, and the autopilot's ≈ 340 frames/s still reach the first station.
+    assert!(g2_dropped >= 5000 - 2000, "{}", r.summary);
+    let after: u64 = r.one("ap_frames_after_flood")[0].parse().expect("count");
+    assert!(
+        after > 200,
+        "{after} autopilot frames in 1.5 s after the flood"
+    );
     assert!(
         r.log.contains("routed "),
         "status line without routing figures"

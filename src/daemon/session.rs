@@ -558,7 +558,7 @@ impl Session {
         )
         .then(|| self.pipeline.estimator().estimate())
         .flatten();
-        let served = self.component.handle(
+        self.component.handle(
             us,
             from,
             msg,
@@ -574,7 +574,9 @@ impl Session {
         for a in actions {
             self.on_component_action(a);
         }
-        if (served && target.is_some_and(|t| t.1 == our_comp)) || from.1 == our_comp {
+        // What is addressed to us exactly is ours, answered or not (e.g. the ACKs of our stream
+        // requests); a broadcast we answered (component 0) is routed on as well.
+        if target == Some(us) || from.1 == our_comp {
             return;
         }
         let mut dests = Vec::new();
