@@ -4,8 +4,10 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::PathBuf;
 
+use super::commands::ComponentCounters;
 use super::framing::FramingStats;
 use super::latency::LatencyFigures;
+use super::route::RouteCounters;
 use super::select::SelectStats;
 use super::streams::{RequestState, StreamReport};
 use super::DaemonEvent;
@@ -92,6 +94,12 @@ pub struct SessionSummary {
     /// Per link (autopilot first): what signature checking accepted and refused.
     pub signing: Vec<Option<SigningStats>>,
     pub autopilot_losses: u64,
+    /// Routing counters per link (autopilot links first), `None` when routing was off.
+    pub routes: Option<Vec<RouteCounters>>,
+    /// How many of the links are autopilot links (the first ones).
+    pub autopilot_links: usize,
+    /// What our component answered (parameters, commands).
+    pub component: ComponentCounters,
     pub streams: Vec<StreamReport>,
     /// The recording: path, frames written, the error that stopped it.
     pub record: Option<(PathBuf, u64, Option<String>)>,
@@ -281,6 +289,22 @@ impl fmt::Display for SessionSummary {
                 )?;
             }
         }
+        if let Some(routes) = &self.routes {
+            for (i, r) in routes.iter().enumerate() {
+                writeln!(
+                    f,
+                    "routing on link {i}{}: {} forwarded in, {} forwarded out, {} dropped, {} not sendable",
+                    if i < self.autopilot_links { " (autopilot)" } else { "" },
+                    r.forwarded_in, r.forwarded_out, r.dropped, r.send_failed
+                )?;
+            }
+        }
+        let c = &self.component;
+        writeln!(
+            f,
+            "our component: {} parameter lists, {} PARAM_VALUE sent, {} set, {} refused; {} commands ({} unsupported)",
+            c.param_lists, c.params_sent, c.params_set, c.params_refused, c.commands, c.commands_unsupported
+        )?;
         writeln!(
             f,
             "{} events:",
