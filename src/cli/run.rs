@@ -28,6 +28,11 @@ pub struct Args {
     /// printed): what we send is signed, and only validly signed frames are accepted.
     #[arg(long, value_name = "FILE")]
     pub signing_key: Option<PathBuf>,
+    /// Run the daemon's thread under SCHED_FIFO at this priority (1–99; 10 = ArduPilot's Linux
+    /// I/O threads, below its main loop) with its memory locked: a busy machine no longer delays
+    /// the estimates. Needs CAP_SYS_NICE or root; refused, the daemon warns and runs as usual.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=99))]
+    pub realtime_priority: Option<u32>,
 }
 
 /// Resolves on SIGINT or SIGTERM.
@@ -62,6 +67,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         record: a.record,
         signing_key: a.signing_key,
     };
+    // Before the runtime exists, on the thread that will run the session (the runtime starts no
+    // other thread on the data path), so the policy and the locked memory cover all of it.
+    if let Some(p) = a.realtime_priority {
+        match mavins::daemon::realtime::make_realtime(p) {
+            Ok(r) => tracing::info!(
+                "SCHED_FIFO priority {}{}",
+                r.priority,
+                if r.memory_locked {
+                    ", memory locked"
+                } else {
+                    " (memory not locked: RLIMIT_MEMLOCK)"
+                }
+            ),
+            Err(e) => tracing::warn!("{e}; running at the ordinary priority"),
+        }
+    }
     // One thread: the session is a single sequential loop, and this keeps latency low.
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()

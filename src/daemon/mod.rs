@@ -14,7 +14,8 @@
 //! - [`record`]: `--record` tlog of every frame in and out; [`summary`]: the end-of-session report;
 //!   [`DaemonConfig`]: `[daemon]` settings (defined in `config/daemon.rs`, beside the other
 //!   tables, so that `config` need not import the daemon); [`latency`]: receive-to-send latency
-//!   histogram.
+//!   histogram; [`realtime`]: `SCHED_FIFO` + locked memory for the daemon's thread
+//!   (`mavins run --realtime-priority`), which keeps the receive → send tail off a busy machine.
 //! - MAVLink 2 signing per link (`crate::link::signing`): keys from `[daemon] signing_key_files`
 //!   or `--signing-key` (the autopilot link).
 //!
@@ -29,6 +30,7 @@ pub mod framing;
 pub mod latency;
 pub mod limits;
 pub mod log_limit;
+pub mod realtime;
 pub mod record;
 pub mod select;
 mod session;
