@@ -22,8 +22,8 @@
 //!   busy-looping thread per core at the daemon's own priority.
 //! - real-time (when the kernel allows `SCHED_FIFO`): the daemon with `--realtime-priority 10`
 //!   (a baseline without that option under `chrt -f 10`), the bench's own sender and receiver at
-//!   the same priority; a short lock-step warm-up (lock, align), then the 200 Hz run beside the
-//!   same busy threads.
+//!   the same priority; a short lock-step warm-up (lock, align), then the 200 Hz run with no extra
+//!   load and beside the same busy threads.
 //!
 //! Every run ends with the daemon's own figure from its session summary (reader got the datagram
 //! → last output frame handed to the socket). With `MAVINS_BASELINE`, both binaries run in the
@@ -349,6 +349,7 @@ struct Results {
     lockstep: Figures,
     idle: Paced,
     busy: Paced,
+    rt_idle: Option<Paced>,
     rt_busy: Option<Paced>,
 }
 
@@ -453,23 +454,33 @@ fn measure(build: &Build, frames: &[Frame], config: &Path, rt_ok: bool) -> anyho
         // The probe (lock-step, receiver, and the sender it spawns) on a SCHED_FIFO thread of
         // its own, so that the bench is not what the busy threads delay.
         let run = std::thread::scope(|s| {
-            s.spawn(|| -> anyhow::Result<(Figures, Paced, String)> {
+            s.spawn(|| -> anyhow::Result<(Figures, Paced, Paced, String)> {
                 realtime::set_fifo(RT_PRIORITY)?;
                 let warm = lockstep(&rig, &part(frames, f64::NEG_INFINITY, WARMUP_S))?;
+                let idle = paced(&rig, part(frames, WARMUP_S, WARMUP_S + PACED_S))?;
                 load.go();
-                let p = paced(&rig, part(frames, WARMUP_S, WARMUP_S + PACED_S))?;
-                Ok((warm, p, daemon.stop()))
+                let busy = paced(
+                    &rig,
+                    part(frames, WARMUP_S + PACED_S, WARMUP_S + 2.0 * PACED_S),
+                )?;
+                Ok((warm, idle, busy, daemon.stop()))
             })
             .join()
         });
         drop(load);
-        let (warm, p, summary) = run.map_err(|_| anyhow::anyhow!("real-time run panicked"))??;
+        let (warm, idle, busy, summary) =
+            run.map_err(|_| anyhow::anyhow!("real-time run panicked"))??;
         println!("  SCHED_FIFO {RT_PRIORITY}: lock-step warm-up ({WARMUP_S} s): {warm}");
         print_paced(
-            &format!("beside {cores} busy threads, daemon and probe at SCHED_FIFO {RT_PRIORITY}"),
-            &p,
+            &format!("no extra load, daemon and probe at SCHED_FIFO {RT_PRIORITY}"),
+            &idle,
         );
-        r.rt_busy = Some(p);
+        print_paced(
+            &format!("beside {cores} busy threads, daemon and probe at SCHED_FIFO {RT_PRIORITY}"),
+            &busy,
+        );
+        r.rt_idle = Some(idle);
+        r.rt_busy = Some(busy);
         for l in own_lines(&summary) {
             println!("  daemon summary (SCHED_FIFO run): {l}");
         }
@@ -500,6 +511,9 @@ fn compare(base: &Results, new: &Results) {
     row("lock-step", &base.lockstep, &new.lockstep);
     row("200 Hz, no extra load", &base.idle.lat, &new.idle.lat);
     row("200 Hz, busy threads", &base.busy.lat, &new.busy.lat);
+    if let (Some(b), Some(n)) = (&base.rt_idle, &new.rt_idle) {
+        row("200 Hz, no extra load, SCHED_FIFO", &b.lat, &n.lat);
+    }
     if let (Some(b), Some(n)) = (&base.rt_busy, &new.rt_busy) {
         row("200 Hz, busy threads, SCHED_FIFO", &b.lat, &n.lat);
     }
@@ -522,7 +536,7 @@ fn main() -> anyhow::Result<()> {
         anyhow::ensure!(b.exists(), "MAVINS_BASELINE {} not found", b.display());
     }
     let mut cfg = SimConfig::new(Scenario::Box, 1, NoiseProfile::Realistic);
-    let total_s = LOCKSTEP_S + 2.0 * PACED_S;
+    let total_s = LOCKSTEP_S.max(WARMUP_S) + 2.0 * PACED_S;
     cfg.duration_s = Some(total_s + 1.0);
     let mut sim = Simulator::new(cfg)?;
     let frames: Vec<Frame> = sim

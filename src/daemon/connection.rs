@@ -14,9 +14,14 @@
 //!
 //! Every link has a reader task that hands the received bytes (one datagram, or what a stream read
 //! returned) with their receive time and [`Source`] to the session over one channel; frames are
-//! cut out there (`framing`). Sending never blocks the session: UDP sends are `try_send_to`, stream
-//! transports have a writer task behind a bounded queue; a full queue or socket drops the frame
-//! and counts it.
+//! cut out there (`framing`). Output frames are queued on the [`Link`] ([`Link::queue`]) and sent
+//! together when the session has handled what it received ([`Link::flush`]): one datagram (one
+//! stream write) per estimate cycle, at most [`MAX_BATCH`] bytes, as MAVLink routers and ArduPilot
+//! pack theirs. Every MAVLink parser reads several frames from one datagram, and one send instead
+//! of five per cycle means the receiver is woken once: each extra wake-up could preempt the daemon
+//! before its next send. Sending never blocks the session: UDP sends are `try_send_to`, stream
+//! transports have a writer task behind a bounded queue; a full queue or socket drops the batch
+//! and counts its frames.
 //!
 //! `tcpin` accepts every connection and reads each in its own task, so an idle client cannot
 //! stall another: a client that sends nothing for `tcp_idle_timeout_s` is closed, and at most
@@ -35,7 +40,11 @@ use tokio::sync::mpsc;
 
 /// Largest UDP datagram we read (MAVLink routers pack several frames per datagram).
 const MAX_DATAGRAM: usize = 65_536;
-/// Frames queued for a stream transport's writer before new ones are dropped.
+/// Largest batch of output frames sent as one datagram or stream write, bytes: the UDP payload of
+/// an Ethernet frame (1500 MTU − 20 IPv4 − 8 UDP), so that a batch is never IP-fragmented. Holds
+/// a whole estimate cycle (the four estimate messages + ESTIMATOR_STATUS ≈ 700 bytes).
+pub const MAX_BATCH: usize = 1472;
+/// Batches queued for a stream transport's writer before new ones are dropped.
 const WRITE_QUEUE: usize = 1024;
 /// Wait between reconnection attempts of `tcpout`, and after a serial error.
 const RECONNECT: Duration = Duration::from_secs(1);
@@ -305,6 +314,49 @@ pub struct Link {
     pub endpoint: Endpoint,
     pub local_addr: Option<SocketAddr>,
     pub tx: LinkTx,
+    /// Frames queued by [`Link::queue`] since the last [`Link::flush`], back to back.
+    batch: Vec<u8>,
+    batched: u64,
+}
+
+impl Link {
+    fn new(endpoint: &Endpoint, local_addr: Option<SocketAddr>, tx: LinkTx) -> Self {
+        Self {
+            endpoint: endpoint.clone(),
+            local_addr,
+            tx,
+            batch: Vec::with_capacity(MAX_BATCH),
+            batched: 0,
+        }
+    }
+
+    /// Add `frame` to the batch [`Link::flush`] sends; a full batch is sent first. Returns the
+    /// frames dropped by that send (socket buffer or writer queue full).
+    pub fn queue(&mut self, frame: &[u8]) -> u64 {
+        let dropped = if !self.batch.is_empty() && self.batch.len() + frame.len() > MAX_BATCH {
+            self.flush()
+        } else {
+            0
+        };
+        self.batch.extend_from_slice(frame);
+        self.batched += 1;
+        dropped
+    }
+
+    /// Send the queued frames as one datagram (one write on a stream); returns the frames dropped.
+    pub fn flush(&mut self) -> u64 {
+        if self.batch.is_empty() {
+            return 0;
+        }
+        let n = std::mem::take(&mut self.batched);
+        let outcome = self.tx.send(&self.batch);
+        self.batch.clear();
+        if outcome == SendOutcome::Dropped {
+            n
+        } else {
+            0
+        }
+    }
 }
 
 fn now_unix_us() -> u64 {
@@ -352,22 +404,14 @@ pub async fn open(
         Endpoint::TcpOut(addr) => {
             let (tx, rx) = mpsc::channel(WRITE_QUEUE);
             tokio::spawn(tcp_out(addr.clone(), link, sink, rx));
-            Ok(Link {
-                endpoint: endpoint.clone(),
-                local_addr: None,
-                tx: LinkTx::Stream(tx),
-            })
+            Ok(Link::new(endpoint, None, LinkTx::Stream(tx)))
         }
         Endpoint::TcpIn(bind) => {
             let listener = TcpListener::bind(bind).await.map_err(open_err)?;
             let local_addr = listener.local_addr().ok();
             let clients = Arc::new(Mutex::new(Clients::default()));
             tokio::spawn(tcp_in(listener, link, sink, clients.clone(), tcp));
-            Ok(Link {
-                endpoint: endpoint.clone(),
-                local_addr,
-                tx: LinkTx::Clients(clients),
-            })
+            Ok(Link::new(endpoint, local_addr, LinkTx::Clients(clients)))
         }
         Endpoint::Serial { port, baud } => {
             let serial = serialport::new(port.as_str(), *baud)
@@ -376,11 +420,7 @@ pub async fn open(
                 .map_err(|e| open_err(io::Error::other(e.to_string())))?;
             let (tx, rx) = mpsc::channel(WRITE_QUEUE);
             serial_threads(serial, port.clone(), link, sink, rx).map_err(open_err)?;
-            Ok(Link {
-                endpoint: endpoint.clone(),
-                local_addr: None,
-                tx: LinkTx::Stream(tx),
-            })
+            Ok(Link::new(endpoint, None, LinkTx::Stream(tx)))
         }
     }
 }
@@ -424,11 +464,11 @@ fn udp_link(
             }
         }
     });
-    Ok(Link {
-        endpoint: endpoint.clone(),
+    Ok(Link::new(
+        endpoint,
         local_addr,
-        tx: LinkTx::Udp { socket, peer },
-    })
+        LinkTx::Udp { socket, peer },
+    ))
 }
 
 /// Ask the kernel for a larger receive buffer (it may cap it at `net.core.rmem_max`).

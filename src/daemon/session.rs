@@ -10,7 +10,7 @@ use mavlink::dialects::ardupilotmega::{MavMessage, MavSeverity};
 use mavlink::{MavHeader, Message};
 use tokio::sync::{mpsc, watch};
 
-use super::connection::{Inbound, Link, SendOutcome, Source};
+use super::connection::{Inbound, Link, Source};
 use super::framing::{Framer, FramingStats};
 use super::latency::LatencyHistogram;
 use super::limits::{DecodeLimiter, EventRing, TextBudget};
@@ -268,6 +268,7 @@ impl Session {
         for (raw, header, msg) in frames {
             self.on_frame(chunk.link, chunk.source, chunk.rx_us, &raw, &header, &msg);
         }
+        self.flush_links();
         if self.tx_counts.frames > sent_before {
             self.latency.add(chunk.rx_at.elapsed());
         }
@@ -586,6 +587,7 @@ impl Session {
             self.next_status = now + period(1.0 / self.cfg.daemon.status_interval_s.max(0.0));
             self.status_line(now);
         }
+        self.flush_links();
     }
 
     fn status_line(&mut self, now: Instant) {
@@ -691,21 +693,26 @@ impl Session {
             if !wanted {
                 continue;
             }
-            let outcome = match self.signing[i].as_mut() {
+            self.send_dropped += match self.signing[i].as_mut() {
                 Some(sg) => {
                     let mut signed = self.frame_buf.clone();
                     sg.signer.sign(&mut signed, extra);
-                    self.links[i].tx.send(&signed)
+                    self.links[i].queue(&signed)
                 }
-                None => self.links[i].tx.send(&self.frame_buf),
+                None => self.links[i].queue(&self.frame_buf),
             };
-            if outcome == SendOutcome::Dropped {
-                self.send_dropped += 1;
-            }
+        }
+    }
+
+    /// Send what [`Session::send`] queued: one datagram (stream write) per link.
+    fn flush_links(&mut self) {
+        for l in &mut self.links {
+            self.send_dropped += l.flush();
         }
     }
 
     fn finish(mut self) -> SessionSummary {
+        self.flush_links();
         if let Some(r) = self.record.as_mut() {
             r.flush();
         }
