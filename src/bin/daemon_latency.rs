@@ -27,7 +27,8 @@
 //!
 //! Every run ends with the daemon's own figure from its session summary (reader got the datagram
 //! → last output frame handed to the socket). With `MAVINS_BASELINE`, both binaries run in the
-//! same command (baseline first) and a table of ratios baseline / this build closes the output.
+//! same command, alternating (baseline ordinary, this build ordinary, baseline real-time, this
+//! build real-time), and a table of ratios baseline / this build closes the output.
 use std::collections::HashMap;
 use std::net::UdpSocket;
 use std::path::{Path, PathBuf};
@@ -422,10 +423,19 @@ fn own_lines(summary: &str) -> Vec<String> {
         .collect()
 }
 
-fn measure(build: &Build, frames: &[Frame], config: &Path, rt_ok: bool) -> anyhow::Result<Results> {
+/// The ordinary-priority run of one binary: lock-step, 200 Hz, 200 Hz beside the busy threads.
+fn measure_ordinary(
+    build: &Build,
+    frames: &[Frame],
+    config: &Path,
+    r: &mut Results,
+) -> anyhow::Result<()> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let mut r = Results::default();
-    println!("== {} ({})", build.label, build.exe.display());
+    println!(
+        "== {}, ordinary priority ({})",
+        build.label,
+        build.exe.display()
+    );
     {
         let (mut daemon, rig) = start_daemon(build, false, config)?;
         r.lockstep = lockstep(&rig, &part(frames, f64::NEG_INFINITY, LOCKSTEP_S))?;
@@ -446,7 +456,23 @@ fn measure(build: &Build, frames: &[Frame], config: &Path, rt_ok: bool) -> anyho
             println!("  daemon summary: {l}");
         }
     }
-    if rt_ok {
+    Ok(())
+}
+
+/// The SCHED_FIFO run of one binary: warm-up, 200 Hz, 200 Hz beside the busy threads.
+fn measure_rt(
+    build: &Build,
+    frames: &[Frame],
+    config: &Path,
+    r: &mut Results,
+) -> anyhow::Result<()> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    println!(
+        "== {}, SCHED_FIFO {RT_PRIORITY} ({})",
+        build.label,
+        build.exe.display()
+    );
+    {
         let load = BusyLoad::paused(cores);
         // Started from this ordinary thread: the daemon's policy is its own doing (a child
         // inherits its parent thread's policy).
@@ -485,7 +511,7 @@ fn measure(build: &Build, frames: &[Frame], config: &Path, rt_ok: bool) -> anyho
             println!("  daemon summary (SCHED_FIFO run): {l}");
         }
     }
-    Ok(r)
+    Ok(())
 }
 
 fn ratio(base: f64, new: f64) -> String {
@@ -569,31 +595,30 @@ fn main() -> anyhow::Result<()> {
     if !rt_ok {
         println!("SCHED_FIFO not permitted here (needs CAP_SYS_NICE or root): no real-time run");
     }
-    let base = match &baseline {
-        Some(b) => Some(measure(
-            &Build {
-                label: "baseline",
-                exe: b,
-                realtime_flag: false,
-            },
-            &frames,
-            &config,
-            rt_ok,
-        )?),
-        None => None,
+    let this = Build {
+        label: "this build",
+        exe: &mavins,
+        realtime_flag: true,
     };
-    let new = measure(
-        &Build {
-            label: "this build",
-            exe: &mavins,
-            realtime_flag: true,
-        },
-        &frames,
-        &config,
-        rt_ok,
-    )?;
-    if let Some(base) = &base {
-        compare(base, &new);
+    let base = baseline.as_deref().map(|exe| Build {
+        label: "baseline",
+        exe,
+        realtime_flag: false,
+    });
+    // Baseline and this build alternate part by part, so that both see the machine's load alike.
+    let (mut rb, mut rn) = (Results::default(), Results::default());
+    if let Some(b) = &base {
+        measure_ordinary(b, &frames, &config, &mut rb)?;
+    }
+    measure_ordinary(&this, &frames, &config, &mut rn)?;
+    if rt_ok {
+        if let Some(b) = &base {
+            measure_rt(b, &frames, &config, &mut rb)?;
+        }
+        measure_rt(&this, &frames, &config, &mut rn)?;
+    }
+    if base.is_some() {
+        compare(&rb, &rn);
     }
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())
