@@ -423,6 +423,12 @@ fn own_lines(summary: &str) -> Vec<String> {
         .collect()
 }
 
+/// Print the heading of one run; returns the number of busy threads to start (one per core).
+fn heading(build: &Build, what: &str) -> usize {
+    println!("== {}, {what} ({})", build.label, build.exe.display());
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// The ordinary-priority run of one binary: lock-step, 200 Hz, 200 Hz beside the busy threads.
 fn measure_ordinary(
     build: &Build,
@@ -430,12 +436,7 @@ fn measure_ordinary(
     config: &Path,
     r: &mut Results,
 ) -> anyhow::Result<()> {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    println!(
-        "== {}, ordinary priority ({})",
-        build.label,
-        build.exe.display()
-    );
+    let cores = heading(build, "ordinary priority");
     {
         let (mut daemon, rig) = start_daemon(build, false, config)?;
         r.lockstep = lockstep(&rig, &part(frames, f64::NEG_INFINITY, LOCKSTEP_S))?;
@@ -466,12 +467,7 @@ fn measure_rt(
     config: &Path,
     r: &mut Results,
 ) -> anyhow::Result<()> {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    println!(
-        "== {}, SCHED_FIFO {RT_PRIORITY} ({})",
-        build.label,
-        build.exe.display()
-    );
+    let cores = heading(build, &format!("SCHED_FIFO {RT_PRIORITY}"));
     {
         let load = BusyLoad::paused(cores);
         // Started from this ordinary thread: the daemon's policy is its own doing (a child
