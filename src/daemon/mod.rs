@@ -17,11 +17,12 @@
 //! - [`record`]: `--record` tlog of every frame in and out; [`summary`]: the end-of-session report;
 //!   [`DaemonConfig`]: `[daemon]` settings (defined in `config/daemon.rs`, beside the other
 //!   tables, so that `config` need not import the daemon); [`latency`]: receive-to-send latency
-//!   histogram.
-//! - [`route`]: `--route`, forwarding between the autopilot and the ground stations (by target,
-//!   never back where a frame came from, identities bound to their link against loops);
+//!   histogram; [`realtime`]: `SCHED_FIFO` + locked memory for the daemon's thread
+//!   (`mavins run --realtime-priority`), which keeps the receive → send tail off a busy machine.
+//! - [`route`]: `--route`, forwarding between the autopilot links and the ground stations (by
+//!   target, never back where a frame came from, identities bound to their link against loops);
 //!   [`commands`]: our component's parameter and command protocols, over [`params`] (the
-//!   configuration as MAVLink parameters).
+//!   configuration as MAVLink parameters), answered as every admitted vehicle.
 //! - MAVLink 2 signing per link (`crate::link::signing`): keys from `[daemon] signing_key_files`
 //!   or `--signing-key` (the autopilot link).
 //!
@@ -39,6 +40,7 @@ pub mod latency;
 pub mod limits;
 pub mod log_limit;
 pub mod params;
+pub mod realtime;
 pub mod record;
 pub mod route;
 pub mod select;

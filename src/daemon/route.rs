@@ -41,8 +41,9 @@ pub struct RouteCounters {
     /// Frames received on this link and not forwarded: loop or impostor identity, rate limit,
     /// target heard nowhere, or not from the locked autopilot (on link 0).
     pub dropped: u64,
-    /// Frames meant for this link that it could not take (no peer yet, queue or socket full,
-    /// unsigned frame for a signing link).
+    /// Frames meant for this link that it could not take (unsigned frame for a signing link, no
+    /// admitted vehicle's source behind an autopilot link). Forwarded frames leave in the link's
+    /// batch: one the socket then drops is counted in the session's dropped sends.
     pub send_failed: u64,
 }
 

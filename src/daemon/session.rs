@@ -13,7 +13,7 @@ use mavlink::{MavHeader, Message};
 use tokio::sync::{broadcast, mpsc, watch};
 
 use super::commands::{Action, Component};
-use super::connection::{Inbound, Link, SendOutcome, Source};
+use super::connection::{Inbound, Link, Source};
 use super::fleet::Fleet;
 use super::framing::{Framer, FramingStats};
 use super::latency::LatencyHistogram;
@@ -259,6 +259,7 @@ impl Session {
         for (raw, header, msg) in frames {
             self.on_frame(chunk.link, chunk.source, chunk.rx_us, &raw, &header, &msg);
         }
+        self.flush_links();
         if self.tx_counts.frames > sent_before {
             self.latency.add(chunk.rx_at.elapsed());
         }
@@ -490,19 +491,21 @@ impl Session {
         // never sign on behalf of another sender.
         let signed =
             raw.first() == Some(&frame::MAGIC_V2) && raw.get(2).is_some_and(|f| f & 1 == 1);
+        // Queued like our own frames: they leave in the same datagram per link and destination
+        // (a batch the socket then drops is counted in `send_dropped`).
         for m in dests {
-            let ok = (signed || self.signing[m].is_none())
-                && if m < self.n_autopilot {
-                    // Behind an autopilot link: the target vehicle's source, or every admitted
-                    // vehicle's there.
-                    let to = self.vehicle_sources(m, target.map(|t| t.0));
-                    !to.is_empty()
-                        && to
-                            .iter()
-                            .all(|&s| self.links[m].tx.send_to(raw, s) == SendOutcome::Sent)
-                } else {
-                    self.links[m].tx.send(raw) == SendOutcome::Sent
-                };
+            let mut ok = signed || self.signing[m].is_none();
+            if ok && m < self.n_autopilot {
+                // Behind an autopilot link: the target vehicle's source, or every admitted
+                // vehicle's there.
+                let to = self.vehicle_sources(m, target.map(|t| t.0));
+                ok = !to.is_empty();
+                for s in to {
+                    self.send_dropped += self.links[m].queue(raw, Some(s));
+                }
+            } else if ok {
+                self.send_dropped += self.links[m].queue(raw, None);
+            }
             self.router.sent(m, ok);
         }
     }
@@ -625,6 +628,7 @@ impl Session {
             self.next_status = now + period(1.0 / self.cfg.daemon.status_interval_s.max(0.0));
             self.status_line(now);
         }
+        self.flush_links();
     }
 
     fn status_line(&mut self, now: Instant) {
@@ -736,27 +740,26 @@ impl Session {
             } else {
                 None
             };
-            let signed;
-            let bytes = match self.signing[i].as_mut() {
+            self.send_dropped += match self.signing[i].as_mut() {
                 Some(sg) => {
-                    let mut b = self.frame_buf.clone();
-                    sg.signer.sign(&mut b, extra);
-                    signed = b;
-                    &signed
+                    let mut signed = self.frame_buf.clone();
+                    sg.signer.sign(&mut signed, extra);
+                    self.links[i].queue(&signed, to)
                 }
-                None => &self.frame_buf,
+                None => self.links[i].queue(&self.frame_buf, to),
             };
-            let outcome = match to {
-                Some(source) => self.links[i].tx.send_to(bytes, source),
-                None => self.links[i].tx.send(bytes),
-            };
-            if outcome == SendOutcome::Dropped {
-                self.send_dropped += 1;
-            }
+        }
+    }
+
+    /// Send what [`Session::send`] queued: one datagram (stream write) per link.
+    fn flush_links(&mut self) {
+        for l in &mut self.links {
+            self.send_dropped += l.flush();
         }
     }
 
     fn finish(mut self) -> SessionSummary {
+        self.flush_links();
         if let Some(r) = self.record.as_mut() {
             r.flush();
         }
