@@ -5,7 +5,10 @@
 //! impostor of the autopilot on the second one is not relayed, a flood from it is limited and the
 //! autopilot's traffic keeps flowing), and our component (system 1,
 //! component 97) answers PARAM_REQUEST_LIST with the whole table, PARAM_SET (refused without
-//! `--allow-param-set`, applied with it for a live setting) and COMMAND_LONG with ACKs.
+//! `--allow-param-set`, applied with it for a live setting) and COMMAND_LONG with ACKs. With two
+//! simulated vehicles behind the one autopilot link, the station sees both autopilots, its
+//! command to vehicle 2 reaches vehicle 2's autopilot only, and our component of vehicle 2
+//! (2/97) answers as vehicle 2.
 //! Only 127.0.0.1, ports picked free at runtime, every wait bounded.
 
 use std::collections::HashMap;
@@ -165,6 +168,11 @@ impl Run {
 /// The simulator into `mavins run --route` with two udpin ground-station links, the pymavlink
 /// stations in `mode`, then SIGINT and the summary.
 fn run(mode: &str, extra: &[&str]) -> Run {
+    run_with(GCS, mode, extra, &[])
+}
+
+/// [`run`] with another station script (same argv) and more `mavins-sitl` arguments.
+fn run_with(script: &str, mode: &str, extra: &[&str], sitl_extra: &[&str]) -> Run {
     let dir = temp_dir("route", mode);
     let (ap, g1, g2) = (free_udp_port(), free_udp_port(), free_udp_port());
     let log_path = dir.join("daemon.log");
@@ -193,11 +201,12 @@ fn run(mode: &str, extra: &[&str]) -> Run {
             "--speedup",
             "1",
         ])
+        .args(sitl_extra)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .expect("start mavins-sitl");
-    let out = pymavlink::run(GCS, &[&g1.to_string(), &g2.to_string(), mode]);
+    let out = pymavlink::run(script, &[&g1.to_string(), &g2.to_string(), mode]);
     let _ = sitl.kill();
     let _ = sitl.wait();
     let pid = daemon.id().to_string();
@@ -362,4 +371,99 @@ fn documented_parameter_table_is_the_code_s() {
     for row in param_table() {
         assert!(docs.contains(&row), "docs/daemon.md lacks {row}");
     }
+}
+
+/// One ground station (255/190 on the first `--gcs`; the second port is unused) with two
+/// simulated vehicles behind the autopilot link. Prints `key value` facts.
+const FLEET_GCS: &str = r#"
+import sys, time
+from pymavlink import mavutil
+a = mavutil.mavlink_connection(f"udpout:127.0.0.1:{int(sys.argv[1])}", source_system=255, source_component=190)
+M = mavutil.mavlink
+hb, acks, params, count, t_hb = {}, [], {}, [None], [0.0]
+def pump(seconds):
+    end = time.time() + seconds
+    while time.time() < end:
+        if time.time() - t_hb[0] > 0.5:
+            t_hb[0] = time.time()
+            a.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        m = a.recv_match(blocking=False)
+        if m is None:
+            time.sleep(0.002)
+            continue
+        t, src = m.get_type(), (m.get_srcSystem(), m.get_srcComponent())
+        if t == "HEARTBEAT":
+            hb[src] = hb.get(src, 0) + 1
+        elif t == "COMMAND_ACK":
+            acks.append((src, m.command, m.result, m.target_system, m.target_component))
+        elif t == "PARAM_VALUE":
+            params.setdefault(src, set()).add(m.param_index)
+            count[0] = m.param_count
+def wait_for(cond, seconds):
+    end = time.time() + seconds
+    while time.time() < end and not cond():
+        pump(0.05)
+    return cond()
+def acked(src, cmd):
+    return [x for x in acks if x[0] == src and x[1] == cmd]
+ok = wait_for(lambda: all(hb.get((s, c), 0) > 0 for s in (1, 2) for c in (1, 97)), 40)
+print("seen", int(ok), hb.get((1, 1), 0), hb.get((2, 1), 0), hb.get((1, 97), 0), hb.get((2, 97), 0))
+a.mav.command_long_send(2, 1, M.MAV_CMD_USER_1, 0, 0, 0, 0, 0, 0, 0, 0)
+wait_for(lambda: acked((2, 1), M.MAV_CMD_USER_1), 5)
+a.mav.command_long_send(2, 97, M.MAV_CMD_REQUEST_MESSAGE, 0, 0, 0, 0, 0, 0, 0, 0)
+a.mav.command_long_send(2, 97, M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 0, 1, 0, 0, 0, 0, 0, 0)
+wait_for(lambda: acked((2, 97), M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN), 5)
+a.mav.param_request_list_send(2, 97)
+wait_for(lambda: count[0] is not None and len(params.get((2, 97), ())) >= count[0], 20)
+pump(0.5)
+for src in ((1, 1), (2, 1), (1, 97), (2, 97)):
+    for x in acks:
+        if x[0] == src and x[1] in (M.MAV_CMD_USER_1, M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN):
+            print("ack", src[0], src[1], x[1], x[2], x[3], x[4])
+print("params", len(params.get((2, 97), ())), len(params.get((1, 97), ())), count[0])
+print("done")
+"#;
+
+#[test]
+fn two_vehicles_routed_and_our_component_answers_as_each() {
+    let r = run_with(FLEET_GCS, "fleet", &[], &["--vehicles", "2"]);
+    // Both autopilots' HEARTBEATs routed to the station, and ours as both vehicles.
+    let seen = r.one("seen");
+    assert_eq!(seen[0], "1", "{seen:?}\nlog:\n{}", r.log);
+    // (src system, src component, command, result, target system, target component)
+    let acks: Vec<Vec<u32>> = r.facts["ack"]
+        .iter()
+        .map(|v| v.iter().filter_map(|x| x.parse().ok()).collect())
+        .collect();
+    // The simulator's vehicle 2 answers USER_1 (31010) UNSUPPORTED (3) to 255/190, once;
+    // vehicle 1 never saw it. Our 2/97 accepts (0) REQUEST_MESSAGE (512) and the reset (246);
+    // our 1/97 answers nothing.
+    assert_eq!(
+        acks,
+        [
+            vec![2, 1, 31010, 3, 255, 190],
+            vec![2, 97, 512, 0, 255, 190],
+            vec![2, 97, 246, 0, 255, 190]
+        ],
+        "log:\n{}",
+        r.log
+    );
+    // The whole table from 2/97, nothing from 1/97 (not asked).
+    let n = param_table().len().to_string();
+    assert_eq!(r.one("params"), [n.clone(), "0".to_string(), n]);
+    // Only vehicle 2's estimator was reset.
+    let resets: Vec<&str> = r
+        .log
+        .lines()
+        .filter(|l| l.contains("estimator reset by command from 255/190"))
+        .collect();
+    assert_eq!(resets.len(), 1, "{resets:?}");
+    // The log's `vehicle=2` field, between colour codes.
+    let mut parts = resets[0].split('\x1b');
+    let head = parts.next().unwrap_or("").to_string();
+    let plain = parts.fold(head, |acc, p| acc + p.split_once('m').map_or(p, |(_, r)| r));
+    assert!(plain.ends_with("vehicle=2"), "{plain}");
+    let [ap_in, ..] = routing_line(&r.summary, 0);
+    let [_, g1_out, ..] = routing_line(&r.summary, 1);
+    assert!(ap_in > 600 && g1_out > 600, "{}", r.summary);
 }
