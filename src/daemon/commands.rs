@@ -225,6 +225,7 @@ impl Component {
         Some(MavMessage::PARAM_VALUE(m))
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn command(
         &mut self,
         command: MavCmd,
