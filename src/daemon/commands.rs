@@ -323,15 +323,30 @@ mod tests {
     }
 
     #[test]
-    fn list_is_paced_and_complete() {
+    fn lists_are_paced_and_complete_from_each_vehicle() {
         let mut cfg = Config::default();
         let mut c = Component::new(&cfg);
-        let list = MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
-            target_system: 1,
-            target_component: 0,
-        });
-        assert!(serve(&mut c, &mut cfg, list).0);
-        let mut seen = Vec::new();
+        let list = |system| {
+            MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
+                target_system: system,
+                target_component: 0,
+            })
+        };
+        // To vehicle 1 (component 0: all its components), and a broadcast answered as vehicle 2.
+        assert!(serve(&mut c, &mut cfg, list(1)).0);
+        let (mut out, mut act) = (Vec::new(), Vec::new());
+        let now = Instant::now();
+        assert!(c.handle(
+            (2, 97),
+            GCS,
+            &list(0),
+            &mut cfg,
+            None,
+            now,
+            &mut out,
+            &mut act
+        ));
+        let mut seen: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
         let mut ticks = 0;
         loop {
             let mut out = Vec::new();
@@ -342,48 +357,8 @@ mod tests {
             }
             ticks += 1;
             for (system, m) in out {
-                assert_eq!(system, US.0);
                 if let MavMessage::PARAM_VALUE(v) = m {
                     assert_eq!(usize::from(v.param_count), c.params().len());
-                    seen.push(usize::from(v.param_index));
-                }
-            }
-        }
-        assert_eq!(seen, (0..c.params().len()).collect::<Vec<_>>());
-        assert!(ticks >= c.params().len() / PARAMS_PER_TICK);
-    }
-
-    #[test]
-    fn lists_of_two_vehicles_each_complete_from_its_own_system() {
-        let mut cfg = Config::default();
-        let mut c = Component::new(&cfg);
-        let list = MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
-            target_system: 0,
-            target_component: 0,
-        });
-        for us in [(1, 97), (2, 97)] {
-            let (mut out, mut act) = (Vec::new(), Vec::new());
-            assert!(c.handle(
-                us,
-                GCS,
-                &list,
-                &mut cfg,
-                None,
-                Instant::now(),
-                &mut out,
-                &mut act
-            ));
-        }
-        let mut seen: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
-        loop {
-            let mut out = Vec::new();
-            c.poll(&mut out);
-            assert!(out.len() <= PARAMS_PER_TICK);
-            if out.is_empty() {
-                break;
-            }
-            for (system, m) in out {
-                if let MavMessage::PARAM_VALUE(v) = m {
                     seen[usize::from(system) - 1].push(usize::from(v.param_index));
                 }
             }
@@ -391,6 +366,7 @@ mod tests {
         let all: Vec<usize> = (0..c.params().len()).collect();
         assert_eq!(seen[0], all);
         assert_eq!(seen[1], all);
+        assert!(ticks >= 2 * c.params().len() / PARAMS_PER_TICK);
     }
 
     #[test]
