@@ -1,7 +1,10 @@
 //! The live loop: bytes in → frames → the admitted vehicle's [`super::vehicle::Vehicle`]
 //! (its `Pipeline` → `OutputStream`) → every ground station, sent from that vehicle's system id;
 //! plus the daemon's own wall-clock duties (each vehicle's HEARTBEAT, stream requests and
-//! liveness, dropping lost vehicles, status line, recording). Replay drives the same `Pipeline`
+//! liveness, dropping lost vehicles, status line, recording); what ground stations address to
+//! our component of a vehicle (`commands`) and, with `--route`, forwarding (`route`). Output
+//! frames are queued per link and destination and flushed once per handled input or tick
+//! (`connection::Link::flush`). Replay drives the same `Pipeline`
 //! and `OutputStream` the same way (`crate::replay`), so a recording of a one-vehicle session
 //! replays to the same estimate messages.
 
