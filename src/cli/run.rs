@@ -29,6 +29,18 @@ pub struct Args {
     /// printed): what we send is signed, and only validly signed frames are accepted.
     #[arg(long, value_name = "FILE")]
     pub signing_key: Option<PathBuf>,
+    /// Forward between the autopilot and the ground stations, as mavlink-router does (sets
+    /// `[daemon] route`): a ground station then sees and commands the vehicle through us.
+    #[arg(long)]
+    pub route: bool,
+    /// Accept PARAM_SET for mavins' settings that can change live (sets `[daemon] allow_param_set`).
+    #[arg(long)]
+    pub allow_param_set: bool,
+    /// Run the daemon's thread under SCHED_FIFO at this priority (1–99; 10 = ArduPilot's Linux
+    /// I/O threads, below its main loop) with its memory locked: a busy machine no longer delays
+    /// the estimates. Needs CAP_SYS_NICE or root; refused, the daemon warns and runs as usual.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=99))]
+    pub realtime_priority: Option<u32>,
 }
 
 /// Resolves on SIGINT or SIGTERM.
@@ -56,7 +68,9 @@ async fn stop_signal() {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let cfg = super::replay::load_config(a.config.as_deref(), a.filter)?;
+    let mut cfg = super::replay::load_config(a.config.as_deref(), a.filter)?;
+    cfg.daemon.route |= a.route;
+    cfg.daemon.allow_param_set |= a.allow_param_set;
     let mut autopilots = a.autopilot.into_iter();
     let autopilot = autopilots
         .next()
@@ -68,6 +82,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         record: a.record,
         signing_key: a.signing_key,
     };
+    // Before the runtime exists, on the thread that will run the session (the runtime starts no
+    // other thread on the data path), so the policy and the locked memory cover all of it.
+    if let Some(p) = a.realtime_priority {
+        match mavins::daemon::realtime::make_realtime(p) {
+            Ok(r) => tracing::info!(
+                "SCHED_FIFO priority {}{}",
+                r.priority,
+                if r.memory_locked {
+                    ", memory locked"
+                } else {
+                    " (memory not locked: RLIMIT_MEMLOCK)"
+                }
+            ),
+            Err(e) => tracing::warn!("{e}; running at the ordinary priority"),
+        }
+    }
     // One thread: the session is a single sequential loop, and this keeps latency low.
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()

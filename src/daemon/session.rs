@@ -1,7 +1,10 @@
 //! The live loop: bytes in → frames → the admitted vehicle's [`super::vehicle::Vehicle`]
 //! (its `Pipeline` → `OutputStream`) → every ground station, sent from that vehicle's system id;
 //! plus the daemon's own wall-clock duties (each vehicle's HEARTBEAT, stream requests and
-//! liveness, dropping lost vehicles, status line, recording). Replay drives the same `Pipeline`
+//! liveness, dropping lost vehicles, status line, recording); what ground stations address to
+//! our component of a vehicle (`commands`) and, with `--route`, forwarding (`route`). Output
+//! frames are queued per link and destination and flushed once per handled input or tick
+//! (`connection::Link::flush`). Replay drives the same `Pipeline`
 //! and `OutputStream` the same way (`crate::replay`), so a recording of a one-vehicle session
 //! replays to the same estimate messages.
 
@@ -12,15 +15,17 @@ use mavlink::dialects::ardupilotmega::{MavMessage, MavSeverity};
 use mavlink::{MavHeader, Message};
 use tokio::sync::{broadcast, mpsc, watch};
 
-use super::connection::{Inbound, Link, SendOutcome, Source};
+use super::commands::{Action, Component};
+use super::connection::{Inbound, Link, Source};
 use super::fleet::Fleet;
 use super::framing::{Framer, FramingStats};
 use super::latency::LatencyHistogram;
 use super::limits::{DecodeLimiter, EventRing, TextBudget};
 use super::record::Recorder;
+use super::route::{Addressing, Router};
 use super::select::{Held, Locked, Selector, Verdict};
 use super::summary::{MessageCounts, SessionSummary};
-use super::vehicle::{Dest, Outbox};
+use super::vehicle::{Dest, Outbox, Vehicle};
 use super::DaemonEvent;
 use crate::config::Config;
 use crate::estimate::Estimate;
@@ -108,6 +113,10 @@ pub(super) struct Session {
     started: Instant,
     next_status: Instant,
     status_window: (Instant, u64, u64, u64),
+    /// `[daemon] route`: forwarding between the autopilot links and the ground stations.
+    router: Router,
+    /// Our component's parameters and commands (answering as every admitted vehicle).
+    component: Component,
 }
 
 fn unix_us() -> u64 {
@@ -147,7 +156,25 @@ impl Session {
         let gcs_peers = vec![None; links.len()];
         let framers = links.iter().map(|_| Framer::default()).collect();
         let status = period(1.0 / cfg.daemon.status_interval_s.max(0.0));
+        // `route_skip_gcs` numbers the ground-station links from 1 (the first `--gcs`).
+        let routed = (0..links.len())
+            .map(|i| {
+                d.route
+                    && (i < n_autopilot
+                        || !d.route_skip_gcs.contains(&((i - n_autopilot + 1) as u32)))
+            })
+            .collect();
+        let router = Router::new(
+            routed,
+            n_autopilot,
+            d.route_gcs_max_hz,
+            d.route_timeout_s,
+            now,
+        );
+        let component = Component::new(&cfg);
         Self {
+            router,
+            component,
             links,
             n_autopilot,
             framers,
@@ -235,6 +262,7 @@ impl Session {
         for (raw, header, msg) in frames {
             self.on_frame(chunk.link, chunk.source, chunk.rx_us, &raw, &header, &msg);
         }
+        self.flush_links();
         if self.tx_counts.frames > sent_before {
             self.latency.add(chunk.rx_at.elapsed());
         }
@@ -306,6 +334,7 @@ impl Session {
             self.gcs_peers[link] = Some(source);
             self.links[link].tx.set_peer(source);
         }
+        self.serve_and_route(link, source, raw, msg, header, now);
         match self
             .selector
             .observe((link, source), rx_us, header, msg, now)
@@ -390,6 +419,150 @@ impl Session {
         self.peer_changed();
     }
 
+    /// What is addressed to our component of an admitted vehicle is answered (`commands`) from
+    /// that vehicle's system id; the rest is routed (`route`) as received, signature and all.
+    /// Frames from our own identity never are.
+    fn serve_and_route(
+        &mut self,
+        link: usize,
+        source: Source,
+        raw: &[u8],
+        msg: &MavMessage,
+        header: &MavHeader,
+        now: Instant,
+    ) {
+        if self.fleet.len() == 0 {
+            return;
+        }
+        let our_comp = self.cfg.output.component_id;
+        let from = (header.system_id.min(255) as u8, header.component_id);
+        let target = msg
+            .target_system_id()
+            .map(|s| (s, msg.target_component_id().unwrap_or(0)));
+        // Our component as the target vehicle, or as every vehicle for a broadcast (system 0).
+        let as_systems = match target {
+            Some((0, _)) => self.fleet.systems(),
+            Some((s, _)) if self.fleet.get(s).is_some() => vec![s],
+            _ => Vec::new(),
+        };
+        // The estimate is looked up only for a command (MAV_CMD_REQUEST_MESSAGE may need it).
+        let command = matches!(
+            msg,
+            MavMessage::COMMAND_LONG(_) | MavMessage::COMMAND_INT(_)
+        );
+        let (mut out, mut actions) = (Vec::new(), Vec::new());
+        for system in as_systems {
+            let estimate = if command {
+                self.fleet.get(system).and_then(Vehicle::estimate)
+            } else {
+                None
+            };
+            self.component.handle(
+                (system, our_comp),
+                from,
+                msg,
+                &mut self.cfg,
+                estimate.as_ref(),
+                now,
+                &mut out,
+                &mut actions,
+            );
+            for m in out.drain(..) {
+                self.send(system, &m, Dest::Outputs);
+            }
+            for a in actions.drain(..) {
+                self.on_component_action(system, a);
+            }
+        }
+        // What is addressed to one of our components exactly is ours, answered or not (e.g. the
+        // ACKs of our stream requests); a broadcast we answered (component 0) is routed on too.
+        let to_us = target.is_some_and(|(s, c)| c == our_comp && self.fleet.get(s).is_some());
+        if to_us || from.1 == our_comp || !self.router.active() {
+            return;
+        }
+        let addressing = Addressing {
+            system: from.0,
+            component: from.1,
+            target,
+        };
+        let from_autopilot =
+            link < self.n_autopilot && self.vehicle_sources(link, None).contains(&source);
+        let mut dests = Vec::new();
+        self.router
+            .route(link, from_autopilot, addressing, now, &mut dests);
+        // A signing link takes only frames already signed (MAVLink 2, incompat flag 0x01): we
+        // never sign on behalf of another sender.
+        let signed =
+            raw.first() == Some(&frame::MAGIC_V2) && raw.get(2).is_some_and(|f| f & 1 == 1);
+        // Queued like our own frames: they leave in the same datagram per link and destination
+        // (a batch the socket then drops is counted in `send_dropped`).
+        for m in dests {
+            let mut ok = signed || self.signing[m].is_none();
+            if ok && m < self.n_autopilot {
+                // Behind an autopilot link: the target vehicle's source, or every admitted
+                // vehicle's there.
+                let to = self.vehicle_sources(m, target.map(|t| t.0));
+                ok = !to.is_empty();
+                for s in to {
+                    self.send_dropped += self.links[m].queue(raw, Some(s));
+                }
+            } else if ok {
+                self.send_dropped += self.links[m].queue(raw, None);
+            }
+            self.router.sent(m, ok);
+        }
+    }
+
+    /// The sources of the admitted vehicles heard on autopilot link `link` (only `system`'s when
+    /// it is one of them), each once.
+    fn vehicle_sources(&self, link: usize, system: Option<u8>) -> Vec<Source> {
+        let origins: Vec<(u8, Source)> = self
+            .fleet
+            .systems()
+            .into_iter()
+            .filter_map(|s| {
+                let (l, src) = self.selector.locked_system(s)?.origin?;
+                (l == link).then_some((s, src))
+            })
+            .collect();
+        let only = system.filter(|&t| origins.iter().any(|&(s, _)| s == t));
+        let mut sources = Vec::new();
+        for (s, src) in origins {
+            if only.is_none_or(|t| t == s) && !sources.contains(&src) {
+                sources.push(src);
+            }
+        }
+        sources
+    }
+
+    fn on_component_action(&mut self, system: u8, a: Action) {
+        match a {
+            Action::ResetEstimator { system, from } => {
+                // The vehicle's own restart path, without its non-finite count.
+                if let Some(v) = self.fleet.get_mut(system) {
+                    v.fresh_estimator(&self.cfg);
+                }
+                self.announce(
+                    system,
+                    DaemonEvent::new(
+                        Severity::Notice,
+                        format!("estimator reset by command from {}/{}", from.0, from.1),
+                    ),
+                    "",
+                );
+            }
+            Action::Applied { key, value } => {
+                if key == "daemon.route_gcs_max_hz" {
+                    self.router.set_max_gcs_hz(value);
+                }
+                tracing::info!("parameter {key} set to {value}");
+            }
+            Action::Refused { text } => {
+                self.announce(system, DaemonEvent::new(Severity::Notice, text), "")
+            }
+        }
+    }
+
     /// Publish, send and announce what a vehicle asked for, as that vehicle.
     fn deliver(&mut self, system: u8, out: &mut Outbox) {
         let primary = self.fleet.primary() == Some(system);
@@ -424,6 +597,11 @@ impl Session {
             self.deliver(system, &mut out);
             self.outbox = out;
         }
+        let mut params = Vec::new();
+        self.component.poll(&mut params);
+        for (system, m) in &params {
+            self.send(*system, m, Dest::Outputs);
+        }
         let d = &self.cfg.daemon;
         let drop_after = Duration::from_secs_f64(
             d.vehicle_drop_s
@@ -453,6 +631,7 @@ impl Session {
             self.next_status = now + period(1.0 / self.cfg.daemon.status_interval_s.max(0.0));
             self.status_line(now);
         }
+        self.flush_links();
     }
 
     fn status_line(&mut self, now: Instant) {
@@ -464,6 +643,19 @@ impl Session {
             (self.tx_counts.frames - tx0) as f64 / dt,
             (self.estimates_out - est0) as f64 / dt
         );
+        let routed = if self.router.active() {
+            let c = self.router.counters();
+            let sum = |f: fn(&super::route::RouteCounters) -> u64| c.iter().map(f).sum::<u64>();
+            format!(
+                "; routed {} in, {} out, {} dropped",
+                sum(|c| c.forwarded_in),
+                sum(|c| c.forwarded_out),
+                sum(|c| c.dropped + c.send_failed)
+            )
+        } else {
+            String::new()
+        };
+        let rates = format!("{rates}{routed}");
         match self.fleet.len() {
             0 => tracing::info!("{rates}; no autopilot yet; aligning"),
             1 => {
@@ -551,27 +743,26 @@ impl Session {
             } else {
                 None
             };
-            let signed;
-            let bytes = match self.signing[i].as_mut() {
+            self.send_dropped += match self.signing[i].as_mut() {
                 Some(sg) => {
-                    let mut b = self.frame_buf.clone();
-                    sg.signer.sign(&mut b, extra);
-                    signed = b;
-                    &signed
+                    let mut signed = self.frame_buf.clone();
+                    sg.signer.sign(&mut signed, extra);
+                    self.links[i].queue(&signed, to)
                 }
-                None => &self.frame_buf,
+                None => self.links[i].queue(&self.frame_buf, to),
             };
-            let outcome = match to {
-                Some(source) => self.links[i].tx.send_to(bytes, source),
-                None => self.links[i].tx.send(bytes),
-            };
-            if outcome == SendOutcome::Dropped {
-                self.send_dropped += 1;
-            }
+        }
+    }
+
+    /// Send what [`Session::send`] queued: one datagram (stream write) per link.
+    fn flush_links(&mut self) {
+        for l in &mut self.links {
+            self.send_dropped += l.flush();
         }
     }
 
     fn finish(mut self) -> SessionSummary {
+        self.flush_links();
         if let Some(r) = self.record.as_mut() {
             r.flush();
         }
@@ -609,6 +800,12 @@ impl Session {
                 .iter()
                 .map(|s| s.as_ref().map(|s| s.verifier.stats().clone()))
                 .collect(),
+            routes: self
+                .router
+                .active()
+                .then(|| self.router.counters().to_vec()),
+            component: self.component.counters.clone(),
+            autopilot_links: self.n_autopilot,
             record: self.record.as_ref().map(|r| {
                 (
                     r.path().to_path_buf(),

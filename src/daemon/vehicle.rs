@@ -169,7 +169,11 @@ impl Vehicle {
                 MavMessage::HEARTBEAT(_) if ap.kind.is_some() => {
                     self.on_autopilot_heartbeat(cfg, known_before, out)
                 }
-                MavMessage::COMMAND_ACK(ack) => {
+                // Only ACKs to us (or untargeted, MAVLink 1): others are routed to their GCS.
+                MavMessage::COMMAND_ACK(ack)
+                    if ack.target_component == 0
+                        || ack.target_component == cfg.output.component_id =>
+                {
                     let mut ev = Vec::new();
                     self.streams.on_ack(ack, &mut ev);
                     out.events.extend(ev.into_iter().map(|e| (e, "")));
@@ -199,6 +203,19 @@ impl Vehicle {
     /// recover by itself, so it is started afresh on the same autopilot (counted, reported).
     fn restart_estimator(&mut self, cfg: &Config, out: &mut Outbox) {
         self.non_finite_restarts += 1;
+        self.fresh_estimator(cfg);
+        out.event(
+            Severity::Error,
+            format!(
+                "non-finite estimate withheld: estimator restarted ({} restarts)",
+                self.non_finite_restarts
+            ),
+        );
+    }
+
+    /// A new pipeline and output stream on the same autopilot (after a non-finite estimate, or
+    /// on command: MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN to our component of this vehicle).
+    pub fn fresh_estimator(&mut self, cfg: &Config) {
         self.withheld_before += self.outputs.non_finite;
         let known = self.pipeline.decoder().autopilot();
         self.pipeline = Pipeline::new(cfg, OutputStream::pipeline_rate_hz(&cfg.output));
@@ -208,13 +225,11 @@ impl Vehicle {
             // The fresh decoder learns the autopilot again from its next HEARTBEAT.
             self.live.last_heartbeat = None;
         }
-        out.event(
-            Severity::Error,
-            format!(
-                "non-finite estimate withheld: estimator restarted ({} restarts)",
-                self.non_finite_restarts
-            ),
-        );
+    }
+
+    /// The estimator's latest estimate (MAV_CMD_REQUEST_MESSAGE answers from it).
+    pub fn estimate(&self) -> Option<Estimate> {
+        self.pipeline.estimator().estimate()
     }
 
     fn maybe_restream(&mut self, cfg: &Config, now: Instant) {
