@@ -4,8 +4,8 @@
 //! PARAM_REQUEST_READ answered from it and PARAM_SET applied to the settings that can change
 //! live (the daemon's own wall-clock settings; the estimator's are fixed for a session).
 //!
-//! Names: a prefix per table (`FLT_` `[filter]`, `DLY_` `[delays]`, `DEC_` `[decode]`, `OUT_`
-//! `[output]`, `DMN_` `[daemon]`) and the key upper-cased; a key too long for the 12 characters
+//! Names: a prefix per table (`FLT_` `[filter]`, `DLY_` `[delays]`, `DRG_` `[drag]`, `DEC_`
+//! `[decode]`, `OUT_` `[output]`, `DMN_` `[daemon]`) and the key upper-cased; a key too long for the 12 characters
 //! left loses vowels (not a word's first letter), then letters from its longest word, until it
 //! fits (`mavins config --params` prints the whole table, docs/daemon.md lists it). Strings,
 //! lists and unset optional settings are not parameters. Booleans are INT32 0/1, integers INT32,
@@ -18,9 +18,10 @@ use toml::Value;
 use crate::config::Config;
 
 /// Table prefixes, in the order the parameters are listed.
-const TABLES: [(&str, &str); 5] = [
+const TABLES: [(&str, &str); 6] = [
     ("filter", "FLT_"),
     ("delays", "DLY_"),
+    ("drag", "DRG_"),
     ("decode", "DEC_"),
     ("output", "OUT_"),
     ("daemon", "DMN_"),
