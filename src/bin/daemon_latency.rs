@@ -29,13 +29,16 @@
 //! → last output frame handed to the socket). With `MAVINS_BASELINE`, both binaries run in the
 //! same command, alternating (baseline ordinary, this build ordinary, baseline real-time, this
 //! build real-time), and a table of ratios baseline / this build closes the output.
+#[path = "support/stopped_child.rs"]
+mod stopped_child;
 use std::collections::HashMap;
 use std::net::UdpSocket;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use stopped_child::StoppedChild;
 
 use mavins::daemon::realtime;
 use mavins::link::frame::{encode_v2, frames_in};
@@ -130,31 +133,6 @@ fn output_time(buf: &[u8]) -> Option<u64> {
         MavMessage::ATTITUDE_QUATERNION_COV(a) => Some(a.time_usec),
         _ => None,
     })
-}
-
-/// The daemon process; stopped with SIGINT (also when the benchmark bails out early).
-struct Daemon(Option<Child>);
-
-impl Daemon {
-    /// SIGINT, wait, and return what it printed (the session summary).
-    fn stop(&mut self) -> String {
-        let Some(child) = self.0.take() else {
-            return String::new();
-        };
-        let _ = Command::new("kill")
-            .args(["-INT", &child.id().to_string()])
-            .status();
-        child
-            .wait_with_output()
-            .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
-            .unwrap_or_default()
-    }
-}
-
-impl Drop for Daemon {
-    fn drop(&mut self) {
-        self.stop();
-    }
 }
 
 /// Threads spinning on arithmetic until dropped: a competing CPU load. Created at the bench's
@@ -354,7 +332,7 @@ struct Results {
     rt_busy: Option<Paced>,
 }
 
-fn start_daemon(build: &Build, rt: bool, config: &Path) -> anyhow::Result<(Daemon, Rig)> {
+fn start_daemon(build: &Build, rt: bool, config: &Path) -> anyhow::Result<(StoppedChild, Rig)> {
     let gcs = UdpSocket::bind("127.0.0.1:0")?;
     let ap_port = UdpSocket::bind("127.0.0.1:0")?.local_addr()?.port();
     let mut cmd = if rt && !build.realtime_flag {
@@ -379,7 +357,7 @@ fn start_daemon(build: &Build, rt: bool, config: &Path) -> anyhow::Result<(Daemo
         .stdout(Stdio::piped())
         .spawn()?;
     let pid = child.id();
-    let daemon = Daemon(Some(child));
+    let daemon = StoppedChild(Some(child));
     std::thread::sleep(Duration::from_millis(300));
     let sock = UdpSocket::bind("127.0.0.1:0")?;
     sock.connect(("127.0.0.1", ap_port))?;

@@ -16,13 +16,16 @@
 //! CPU / N, and (RSS − idle RSS) / N. A ground-station socket counts the estimate frames each
 //! system id sent, to show every vehicle was estimated.
 
+#[path = "support/stopped_child.rs"]
+mod stopped_child;
 use std::collections::BTreeSet;
 use std::net::UdpSocket;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+use stopped_child::StoppedChild;
 
 use anyhow::Context;
 use mavins::link::frame::frames_in;
@@ -33,35 +36,6 @@ const SETTLE_S: f64 = 3.0;
 /// Longest wait for every vehicle to estimate (building 50 simulated vehicles on a loaded
 /// 2-core machine takes ~15 s), s.
 const START_TIMEOUT_S: f64 = 90.0;
-
-/// A child process stopped (SIGINT, then reaped) when dropped.
-struct Proc(Option<Child>);
-
-impl Proc {
-    fn pid(&self) -> u32 {
-        self.0.as_ref().map_or(0, Child::id)
-    }
-
-    /// SIGINT, wait, and what it printed on stdout.
-    fn stop(&mut self) -> String {
-        let Some(child) = self.0.take() else {
-            return String::new();
-        };
-        let _ = Command::new("kill")
-            .args(["-INT", &child.id().to_string()])
-            .status();
-        child
-            .wait_with_output()
-            .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
-            .unwrap_or_default()
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        self.stop();
-    }
-}
 
 /// CPU seconds (user + system) a process has used: /proc/PID/stat fields 14 and 15, in clock
 /// ticks (proc(5)).
@@ -137,7 +111,7 @@ fn run_one(dir: &Path, n: usize, seconds: f64, ticks: f64) -> anyhow::Result<()>
         let (stop, seen) = (stop.clone(), seen.clone());
         std::thread::spawn(move || count_sources(gcs, stop, seen))
     };
-    let mut daemon = Proc(Some(
+    let mut daemon = StoppedChild(Some(
         Command::new(&mavins)
             .args(["run", "--autopilot", &format!("udpin:127.0.0.1:{ap_port}")])
             .args(["--gcs", &format!("udpout:{gcs_addr}")])
@@ -149,7 +123,7 @@ fn run_one(dir: &Path, n: usize, seconds: f64, ticks: f64) -> anyhow::Result<()>
     std::thread::sleep(Duration::from_millis(500));
     let pid = daemon.pid();
     let idle_mib = mem_mib(pid, "VmRSS")?;
-    let mut vehicles = Proc(Some(
+    let mut vehicles = StoppedChild(Some(
         Command::new(&sitl)
             .args(["--vehicles", &n.to_string(), "--scenario", "box"])
             .args([
