@@ -9,10 +9,9 @@
 //! the settling time shrinks to leave 10 s scored (at least 5 s settling), and when less than
 //! 10 s of that is airborne the landing and the ground are scored too. Known gaps, asserted
 //! looser, for heading on the ground only (weakly observable there: the compass alone): < 5°
-//! (noisy-box at 75 %, aligned in motion in its last hover: 4.1°), and < 8° for PX4 SIH
-//! (px4-box at 75 %: 7.5°) — PX4 removes EKF2's in-flight compass bias from HIGHRES_IMU, and the
-//! compass as received reads 5–7° off truth once airborne. In flight, < 3° for the simulator's
-//! plane seed 1, whose 75 % cut leaves only the final straight glide (see PLANE_FINAL_GLIDE).
+//! (noisy-box at 75 %, aligned in motion in its last hover: 3.65°), and < 8° for PX4 SIH
+//! (px4-box at 75 %: 5.93°) — PX4 removes EKF2's in-flight compass bias from HIGHRES_IMU, and the
+//! compass as received reads 5–7° off truth once airborne.
 
 #[path = "support/window.rs"]
 mod window;
@@ -88,15 +87,6 @@ const PX4: Targets = Targets {
     // compass PX4 sends (EKF2's in-flight bias removed), bounded by EKF2's own heading error on
     // these flights (8.4° on px4-box, tests/data/README.md) rather than 3°.
     yaw_ground_deg: 8.0,
-    ..STRICT
-};
-
-/// The simulator's plane, seed 1: its 75 % cut starts on the final straight glide, with no turn
-/// and no horizontal acceleration left before the landing roll, so absolute heading rests on the
-/// compass and the declination state's 10° prior (`declination_init_sd_deg`): 2.60° with yaw σ
-/// ≈ 9.7° there (inside 3σ 100 %). Asserted < 3°; every other target as the issue's.
-const PLANE_FINAL_GLIDE: Targets = Targets {
-    yaw_air_deg: 3.0,
     ..STRICT
 };
 
@@ -210,8 +200,12 @@ fn the_simulated_plane_started_in_the_air_converges() {
     let mut failures = Vec::new();
     for seed in 1..=5u64 {
         let bytes = sim_tlog(mavins_sitl::Scenario::FixedWingCircuit, seed);
-        let t = if seed == 1 { PLANE_FINAL_GLIDE } else { STRICT };
-        check(&format!("sim plane seed {seed}"), &bytes, t, &mut failures);
+        check(
+            &format!("sim plane seed {seed}"),
+            &bytes,
+            STRICT,
+            &mut failures,
+        );
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

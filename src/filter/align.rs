@@ -11,6 +11,7 @@
 //! (core.rs `Latest`) and the leveller's window, and has the core start the solution.
 
 use super::aiding::gps::{fusion::position_prior_from_fix, origin::good_for_origin};
+use super::aiding::source::Aligned;
 use super::core::FilterCore;
 use super::events::Severity;
 use super::guard::motion_align::{HeadingSource, MotionAligner, MotionPriors};
@@ -177,15 +178,15 @@ fn adapt_noise(
     core.set_imu_noise(g, a);
 }
 
-/// Align when the vehicle is still (or after the timeout) and GPS/mag are present. Returns
-/// `None` while not aligned, then `Some(adapted)`: whether the noise was adapted to the still
-/// window (the sources may adapt theirs).
+/// Align when the vehicle is still (or after the timeout) and GPS/mag are present, or in
+/// motion. Returns `None` while not aligned, then how it aligned (the sources may adapt their
+/// noise to the still window, or know the vehicle is flying).
 pub(crate) fn try_align(
     core: &mut FilterCore,
     leveller: &Leveller,
     motion: &mut MotionAligner,
     t_us: u64,
-) -> Option<bool> {
+) -> Option<Aligned> {
     let stats = leveller.last?;
     let cfg = core.cfg();
     let elapsed_s = t_us.saturating_sub(core.first_imu_us().unwrap_or(t_us)) as f64 * 1e-6;
@@ -221,7 +222,10 @@ pub(crate) fn try_align(
             if core.cfg().adapt_imu_noise && stats.n > 1 {
                 adapt_noise(core, &stats, &stats.noise_w, &stats.noise_f);
             }
-            return Some(false);
+            return Some(Aligned {
+                adapted_still: false,
+                in_motion: true,
+            });
         }
         if !timed_out {
             return None;
@@ -315,7 +319,10 @@ pub(crate) fn try_align(
             }
         ),
     );
-    Some(adapted)
+    Some(Aligned {
+        adapted_still: adapted,
+        in_motion: false,
+    })
 }
 
 /// Align in motion (guard/motion_align.rs): attitude from the fix pair, specific force and

@@ -130,11 +130,10 @@ impl Estimator {
             ImuStep::Unaligned => {
                 self.leveller.push(t_us, imu);
                 self.motion.push_imu(t_us, &imu.gyro_rps, &imu.accel_mps2);
-                if let Some(adapted) =
-                    try_align(&mut self.core, &self.leveller, &mut self.motion, t_us)
+                if let Some(how) = try_align(&mut self.core, &self.leveller, &mut self.motion, t_us)
                 {
                     for src in &mut self.sources {
-                        src.on_aligned(adapted);
+                        src.on_aligned(how);
                     }
                     self.core.start_history(t_us);
                 }

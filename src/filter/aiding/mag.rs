@@ -28,7 +28,7 @@
 
 use super::mag_anomaly::{Anomaly, AnomalyCheck};
 use super::mag_field;
-use super::source::AidingSource;
+use super::source::{AidingSource, Aligned};
 use crate::estimate::{AidKind, AidStatus, Health};
 use crate::filter::config::{FilterConfig, FilterKind, MagFusion};
 use crate::filter::core::FilterCore;
@@ -112,6 +112,10 @@ pub(crate) struct MagSource {
     /// 3-axis field is in use (latched to the end of the flight, as EKF3's final yaw reset).
     aligned_h_m: Option<f64>,
     field_on: bool,
+    /// The filter aligned in motion: the vehicle is already flying, so `auto` fuses the 3-axis
+    /// field from the start (EKF3 does its final in-flight yaw alignment as soon as it is in
+    /// flight, `controlMagYawReset`; the 2.5 m climb is its test for a take-off it saw).
+    aligned_in_motion: bool,
     /// The record of the declination tie (a synthetic observation, not reported).
     tie_status: AidStatus,
     /// The field failed the anomaly check at the last sample (logged on change).
@@ -132,6 +136,7 @@ impl MagSource {
             anomaly: None,
             aligned_h_m: None,
             field_on: false,
+            aligned_in_motion: false,
             tie_status: AidStatus::default(),
             disturbed: false,
         }
@@ -222,7 +227,7 @@ impl MagSource {
         let wanted = match core.cfg().mag_fusion {
             MagFusion::Heading => false,
             MagFusion::Field => true,
-            MagFusion::Auto => nav.h_m - h0 > FIELD_FROM_HEIGHT_M,
+            MagFusion::Auto => self.aligned_in_motion || nav.h_m - h0 > FIELD_FROM_HEIGHT_M,
         };
         if let (true, Some(wmm)) = (wanted, self.wmm) {
             mag_field::start(core, &wmm);
@@ -296,10 +301,11 @@ impl AidingSource for MagSource {
     }
 
     /// A noisy compass gets a heading noise to match its still-window spread.
-    fn on_aligned(&mut self, adapt_noise: bool) {
+    fn on_aligned(&mut self, how: Aligned) {
         self.aligned_h_m = None;
         self.field_on = false;
-        if !adapt_noise {
+        self.aligned_in_motion = how.in_motion;
+        if !how.adapted_still {
             return;
         }
         if let Some(v) = self.spread.field_var() {

@@ -6,6 +6,15 @@ use crate::estimate::{AidStatus, Health};
 use crate::filter::core::FilterCore;
 use crate::sample::SampleData;
 
+/// How the filter aligned, for the aiding sources (`AidingSource::on_aligned`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Aligned {
+    /// The IMU noise was adapted to the still window's spread.
+    pub adapted_still: bool,
+    /// Aligned in motion (guard/motion_align.rs): the vehicle is already flying or moving.
+    pub in_motion: bool,
+}
+
 /// One aiding source, as the estimator sees it.
 pub(crate) trait AidingSource: SourceClone + std::fmt::Debug + Send + Sync {
     /// Take `data` (stamped `t_us`) if it is this source's, returning whether it was.
@@ -17,9 +26,10 @@ pub(crate) trait AidingSource: SourceClone + std::fmt::Debug + Send + Sync {
     fn on_imu_step(&mut self, _core: &mut FilterCore, _t_us: u64) {}
     /// Set this source's health flags.
     fn health(&self, _h: &mut Health) {}
-    /// The filter has just aligned; `adapt_noise` when it adapted the IMU noise to the still
-    /// window (a source may adapt its own noise the same way).
-    fn on_aligned(&mut self, _adapt_noise: bool) {}
+    /// The filter has just aligned: `how.adapted_still` when it adapted the IMU noise to the
+    /// still window (a source may adapt its own noise the same way), `how.in_motion` when it
+    /// aligned in motion (the vehicle is already flying).
+    fn on_aligned(&mut self, _how: Aligned) {}
     /// The filter is unaligned again (a lost state, an autopilot reboot): forget what belonged
     /// to the old solution.
     fn on_unaligned(&mut self) {}
