@@ -42,14 +42,16 @@
 mod proc_status;
 #[path = "support/stopped_child.rs"]
 mod stopped_child;
+#[path = "support/tx_stamp.rs"]
+mod tx_stamp;
 use std::collections::HashMap;
 use std::net::UdpSocket;
 use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime};
 use stopped_child::StoppedChild;
 
 use mavins::daemon::{realtime, stamp};
@@ -206,7 +208,10 @@ impl Drop for BusyLoad {
 
 /// The sockets of one daemon run and the process's id.
 struct Rig {
+    /// The bench's autopilot socket, with kernel transmit stamps on ([`tx_stamp`]).
     sock: UdpSocket,
+    /// Datagrams sent on `sock` so far: the number of the next one's transmit stamp.
+    sends: AtomicU32,
     /// The ground-station socket, with kernel receive stamps on.
     gcs: UdpSocket,
     pid: u32,
@@ -217,17 +222,99 @@ struct Rig {
 
 /// One output datagram: its IMU time (when it carries an estimate), the kernel's receive stamp
 /// and when `recv` returned.
-fn recv_output(
-    gcs: &UdpSocket,
-    buf: &mut [u8],
-) -> std::io::Result<(Option<u64>, Instant, Instant)> {
-    let (n, _, kernel) = stamp::recv_from(gcs.as_raw_fd(), buf, false)?;
+struct Output {
+    t_imu: Option<u64>,
+    stamp: Option<SystemTime>,
+    got: Instant,
+}
+
+fn recv_output(gcs: &UdpSocket, buf: &mut [u8]) -> std::io::Result<Output> {
+    let (n, _, stamp) = stamp::recv_from(gcs.as_raw_fd(), buf, false)?;
     let got = Instant::now();
-    Ok((
-        output_time(&buf[..n]),
-        stamp::arrival_instant(kernel, got),
+    Ok(Output {
+        t_imu: output_time(&buf[..n]),
+        stamp,
         got,
-    ))
+    })
+}
+
+/// `later − earlier` of two kernel stamps, µs (negative if `later` is before `earlier`).
+fn stamp_us(earlier: SystemTime, later: SystemTime) -> f64 {
+    match later.duration_since(earlier) {
+        Ok(d) => d.as_secs_f64() * 1e6,
+        Err(e) => -e.duration().as_secs_f64() * 1e6,
+    }
+}
+
+/// One IMU datagram the bench sent: when `send` was called (both clocks) and the kernel's
+/// transmit stamp of the datagram (none if the kernel did not give one).
+struct Sent {
+    t_imu: u64,
+    at: Instant,
+    at_wall: SystemTime,
+    tx: Option<SystemTime>,
+}
+
+/// The figures of IMU datagrams matched with their estimates' first datagrams.
+#[derive(Debug, Clone, Copy, Default)]
+struct Matched {
+    /// The IMU datagram's transmit stamp → its estimate's receive stamp on the ground-station
+    /// socket: the daemon's receive → send, kernel stamps at both ends.
+    daemon: Figures,
+    /// The bench's `send` called → its IMU datagram's transmit stamp (the bench's own path into
+    /// the kernel, not the daemon's).
+    bench_send: Figures,
+    /// The bench's `send` called → the estimate's receive stamp (the two above together).
+    from_send_call: Figures,
+    /// The bench's `send` called → the bench's `recv` returned (adds the bench's wake-up).
+    round_trip: Figures,
+    /// IMU datagrams without a transmit stamp (left out of `daemon` and `bench_send`).
+    unstamped: usize,
+}
+
+fn matched(sent: &[Sent], outputs: &[Output]) -> Matched {
+    let mut first: HashMap<u64, &Output> = HashMap::new();
+    for o in outputs {
+        if let Some(t) = o.t_imu {
+            first.entry(t).or_insert(o);
+        }
+    }
+    let (mut daemon, mut bench_send, mut from_call, mut round_trip) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut unstamped = 0;
+    for s in sent {
+        let Some(o) = first.get(&s.t_imu) else {
+            continue;
+        };
+        round_trip.push(o.got.saturating_duration_since(s.at).as_secs_f64() * 1e6);
+        let Some(rx) = o.stamp else { continue };
+        from_call.push(stamp_us(s.at_wall, rx));
+        match s.tx {
+            Some(tx) => {
+                daemon.push(stamp_us(tx, rx));
+                bench_send.push(stamp_us(s.at_wall, tx));
+            }
+            None => unstamped += 1,
+        }
+    }
+    Matched {
+        daemon: figures(daemon),
+        bench_send: figures(bench_send),
+        from_send_call: figures(from_call),
+        round_trip: figures(round_trip),
+        unstamped,
+    }
+}
+
+/// The transmit stamps queued on the bench's autopilot socket, by send number; also empties its
+/// receive queue (the daemon's HEARTBEATs to the autopilot link), whose fill would otherwise
+/// crowd the stamps out of the socket's memory.
+fn drain_stamps(sock: &UdpSocket, stamps: &mut HashMap<u32, SystemTime>) {
+    let mut got = Vec::new();
+    tx_stamp::drain(sock.as_raw_fd(), &mut got);
+    stamps.extend(got);
+    let mut buf = [0_u8; 512];
+    while stamp::recv_from(sock.as_raw_fd(), &mut buf, true).is_ok() {}
 }
 
 /// One paced part's figures.
@@ -238,10 +325,7 @@ struct Paced {
     hwm_kib: u64,
     /// IMU datagrams sent.
     imu_sent: usize,
-    /// Send → the output's kernel receive stamp: the daemon's receive → send.
-    daemon: Figures,
-    /// Send → the bench's `recv` returned.
-    round_trip: Figures,
+    latency: Matched,
     /// Sender behind its schedule.
     late: Figures,
 }
@@ -254,13 +338,15 @@ fn paced(rig: &Rig, part: Vec<Frame>, length_s: f64) -> anyhow::Result<Paced> {
     rig.gcs.set_read_timeout(Some(Duration::from_millis(200)))?;
     let sock = rig.sock.try_clone()?;
     let rt = rig.rt_probe;
-    let (tx, rx) = std::sync::mpsc::channel::<(u64, Instant)>();
-    let sender = std::thread::spawn(move || -> std::io::Result<Vec<f64>> {
+    let first_send = rig.sends.load(Ordering::Relaxed);
+    let sender = std::thread::spawn(move || -> std::io::Result<(Vec<Sent>, Vec<f64>, u32)> {
         if rt {
             // Inherited from the probe thread already; said again in case it was not.
             let _ = realtime::set_fifo(RT_PRIORITY);
         }
-        let mut late = Vec::new();
+        let (mut late, mut sent, mut ids) = (Vec::new(), Vec::new(), Vec::new());
+        let mut stamps = HashMap::new();
+        let mut n = first_send;
         let start = Instant::now();
         for (t, frame, imu) in part {
             let due = start + Duration::from_secs_f64(t - t_start);
@@ -268,30 +354,37 @@ fn paced(rig: &Rig, part: Vec<Frame>, length_s: f64) -> anyhow::Result<Paced> {
             if due > now {
                 std::thread::sleep(due - now);
             }
+            // The stamps of the previous datagrams, read now rather than right after their
+            // send, while the daemon may still be at work.
+            drain_stamps(&sock, &mut stamps);
+            let at_wall = SystemTime::now();
             let at = Instant::now();
             sock.send(&frame)?;
             if let Some(t_imu) = imu {
                 late.push(at.saturating_duration_since(due).as_secs_f64() * 1e6);
-                let _ = tx.send((t_imu, at));
+                ids.push(n);
+                sent.push(Sent {
+                    t_imu,
+                    at,
+                    at_wall,
+                    tx: None,
+                });
             }
+            n = n.wrapping_add(1);
         }
-        Ok(late)
+        std::thread::sleep(Duration::from_millis(20));
+        drain_stamps(&sock, &mut stamps);
+        for (s, id) in sent.iter_mut().zip(ids) {
+            s.tx = stamps.get(&id).copied();
+        }
+        Ok((sent, late, n))
     });
     let cpu0 = cpu_s(rig.pid, rig.tick);
     let wall0 = Instant::now();
-    let mut sent_at = HashMap::new();
-    let (mut daemon, mut round_trip) = (Vec::new(), Vec::new());
+    let mut outputs = Vec::new();
     loop {
         match recv_output(&rig.gcs, &mut buf) {
-            Ok((t_out, queued, got)) => {
-                while let Ok((t, at)) = rx.try_recv() {
-                    sent_at.insert(t, at);
-                }
-                if let Some(at) = t_out.and_then(|t| sent_at.remove(&t)) {
-                    daemon.push(queued.saturating_duration_since(at).as_secs_f64() * 1e6);
-                    round_trip.push(got.saturating_duration_since(at).as_secs_f64() * 1e6);
-                }
-            }
+            Ok(o) => outputs.push(o),
             // A 200 ms silence once the sender is done: the part is over.
             Err(_) if sender.is_finished() => break,
             Err(_) => {}
@@ -302,9 +395,12 @@ fn paced(rig: &Rig, part: Vec<Frame>, length_s: f64) -> anyhow::Result<Paced> {
     }
     let wall = wall0.elapsed().as_secs_f64();
     let cpu1 = cpu_s(rig.pid, rig.tick);
-    let late = match sender.join() {
-        Ok(Ok(l)) => l,
-        _ => Vec::new(),
+    let (sent, late) = match sender.join() {
+        Ok(Ok((s, l, n))) => {
+            rig.sends.store(n, Ordering::Relaxed);
+            (s, l)
+        }
+        _ => anyhow::bail!("the bench's sender failed"),
     };
     Ok(Paced {
         cpu_pct: match (cpu0, cpu1) {
@@ -314,26 +410,35 @@ fn paced(rig: &Rig, part: Vec<Frame>, length_s: f64) -> anyhow::Result<Paced> {
         rss_kib: proc_status::status_kib(Some(rig.pid), "VmRSS").unwrap_or(0),
         hwm_kib: proc_status::status_kib(Some(rig.pid), "VmHWM").unwrap_or(0),
         imu_sent,
-        daemon: figures(daemon),
-        round_trip: figures(round_trip),
+        latency: matched(&sent, &outputs),
         late: figures(late),
     })
 }
 
 /// Lock-step over `frames`: latency of each IMU frame to the first datagram of its estimate
-/// (send → kernel receive stamp, as in [`paced`]).
-fn lockstep(rig: &Rig, frames: &[Frame]) -> anyhow::Result<Figures> {
+/// (kernel stamps, as in [`paced`]).
+fn lockstep(rig: &Rig, frames: &[Frame]) -> anyhow::Result<Matched> {
     let mut buf = vec![0_u8; 2048];
-    let mut lat = Vec::new();
+    let (mut sent, mut outputs, mut ids) = (Vec::new(), Vec::new(), Vec::new());
+    let mut stamps = HashMap::new();
     let mut aligned = false;
     let mut unanswered = 0;
     for (_, frame, imu) in frames {
-        let sent = Instant::now();
+        let at_wall = SystemTime::now();
+        let at = Instant::now();
         rig.sock.send(frame)?;
+        let id = rig.sends.fetch_add(1, Ordering::Relaxed);
         let Some(t_imu) = imu else { continue };
+        ids.push(id);
+        sent.push(Sent {
+            t_imu: *t_imu,
+            at,
+            at_wall,
+            tx: None,
+        });
         // Before the first estimate there is nothing to wait for: a short look keeps the warm-up
         // (autopilot lock: two HEARTBEATs within the liveness timeout) quick.
-        let deadline = sent + Duration::from_millis(if aligned { 20 } else { 1 });
+        let deadline = at + Duration::from_millis(if aligned { 20 } else { 1 });
         let mut answered = false;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
@@ -341,11 +446,11 @@ fn lockstep(rig: &Rig, frames: &[Frame]) -> anyhow::Result<Figures> {
                 break;
             }
             rig.gcs.set_read_timeout(Some(left))?;
-            let Ok((t_out, queued, _)) = recv_output(&rig.gcs, &mut buf) else {
+            let Ok(o) = recv_output(&rig.gcs, &mut buf) else {
                 break;
             };
-            if t_out == Some(*t_imu) {
-                lat.push(queued.saturating_duration_since(sent).as_secs_f64() * 1e6);
+            if o.t_imu == Some(*t_imu) {
+                outputs.push(o);
                 aligned = true;
                 answered = true;
                 break;
@@ -360,8 +465,15 @@ fn lockstep(rig: &Rig, frames: &[Frame]) -> anyhow::Result<Figures> {
         rig.gcs.set_nonblocking(true)?;
         while rig.gcs.recv(&mut buf).is_ok() {}
         rig.gcs.set_nonblocking(false)?;
+        drain_stamps(&rig.sock, &mut stamps);
     }
-    Ok(figures(lat))
+    std::thread::sleep(Duration::from_millis(20));
+    drain_stamps(&rig.sock, &mut stamps);
+    for (s, id) in sent.iter_mut().zip(ids) {
+        s.tx = stamps.get(&id).copied();
+    }
+    // Only the outputs matched above count: a late one is another cycle's.
+    Ok(matched(&sent, &outputs))
 }
 
 /// Which binary, and how it is started.
@@ -401,6 +513,18 @@ impl std::fmt::Display for Mode {
     }
 }
 
+impl Mode {
+    /// The mode's name in `MAVINS_BENCH_MODES` (a comma-separated list runs those modes only).
+    fn key(&self) -> &'static str {
+        match (self.realtime, self.busy_poll) {
+            (false, false) => "ordinary",
+            (false, true) => "busy-poll",
+            (true, false) => "realtime",
+            (true, true) => "realtime-busy-poll",
+        }
+    }
+}
+
 /// The modes a build is run in, in order (a baseline: the first and third only).
 fn modes(cores: usize, rt_ok: bool) -> Vec<Mode> {
     let m = |realtime, busy_poll, cpu, long_lockstep| Mode {
@@ -420,7 +544,7 @@ fn modes(cores: usize, rt_ok: bool) -> Vec<Mode> {
 /// Figures of one mode.
 #[derive(Debug, Default, Clone)]
 struct Results {
-    lockstep: Figures,
+    lockstep: Matched,
     idle: Paced,
     busy: Paced,
 }
@@ -466,10 +590,14 @@ fn start_daemon(build: &Build, mode: &Mode, config: &Path) -> anyhow::Result<(St
     std::thread::sleep(Duration::from_millis(300));
     let sock = UdpSocket::bind("127.0.0.1:0")?;
     sock.connect(("127.0.0.1", ap_port))?;
+    tx_stamp::enable(sock.as_raw_fd()).map_err(|e| {
+        anyhow::anyhow!("kernel transmit timestamps (SO_TIMESTAMPING) refused: {e}")
+    })?;
     Ok((
         daemon,
         Rig {
             sock,
+            sends: AtomicU32::new(0),
             gcs,
             pid,
             tick: clock_ticks(),
@@ -492,12 +620,33 @@ fn print_paced(label: &str, p: &Paced) {
         "    CPU {:.2} % of one core, RSS {} KiB (peak {} KiB); {} IMU datagrams sent",
         p.cpu_pct, p.rss_kib, p.hwm_kib, p.imu_sent
     );
-    println!("    daemon receive → send (kernel stamps): {}", p.daemon);
-    println!(
-        "    round trip (send → bench's recv returned): {}",
-        p.round_trip
-    );
+    print_matched(&p.latency);
     println!("    bench sender behind its schedule: {}", p.late);
+}
+
+fn print_matched(m: &Matched) {
+    println!(
+        "    daemon receive → send (kernel stamps: the IMU datagram's transmit on loopback → its estimate's receive): {}",
+        m.daemon
+    );
+    println!(
+        "    the bench's own send (its send() called → its IMU datagram's transmit stamp; not the daemon's): {}",
+        m.bench_send
+    );
+    println!(
+        "    the bench's send() called → the estimate's receive stamp (the two above): {}",
+        m.from_send_call
+    );
+    println!(
+        "    round trip (the bench's send() called → its recv returned; adds its wake-up): {}",
+        m.round_trip
+    );
+    if m.unstamped > 0 {
+        println!(
+            "    {} answered IMU datagrams had no transmit stamp (left out of the first two)",
+            m.unstamped
+        );
+    }
 }
 
 fn own_lines(summary: &str) -> Vec<String> {
@@ -552,10 +701,8 @@ fn measure(
             lockstep(rig, &part(frames, f64::NEG_INFINITY, len.lockstep_s))
         })?;
         r.lockstep = lock;
-        println!(
-            "  lock-step ({} s), input sent → its estimate's datagram queued at the bench: {}",
-            len.lockstep_s, r.lockstep
-        );
+        println!("  lock-step ({} s):", len.lockstep_s);
+        print_matched(&r.lockstep);
         for l in own_lines(&summary) {
             println!("    daemon summary: {l}");
         }
@@ -611,7 +758,11 @@ fn compare(base: &[(Mode, Results)], new: &[(Mode, Results)]) {
     println!("| this build's mode | load | p50 | p99 | max |");
     println!("| --- | --- | --- | --- | --- |");
     for (m, n) in new {
-        let Some((_, b)) = base.iter().find(|(bm, _)| bm.realtime == m.realtime) else {
+        let Some((_, b)) = base
+            .iter()
+            .find(|(bm, _)| *bm == *m)
+            .or_else(|| base.iter().find(|(bm, _)| bm.realtime == m.realtime))
+        else {
             continue;
         };
         let row = |load: &str, b: &Figures, n: &Figures| {
@@ -623,13 +774,25 @@ fn compare(base: &[(Mode, Results)], new: &[(Mode, Results)]) {
             );
         };
         if m.long_lockstep {
-            row("lock-step", &b.lockstep, &n.lockstep);
+            row("lock-step", &b.lockstep.daemon, &n.lockstep.daemon);
         }
-        row("200 Hz, no extra load", &b.idle.daemon, &n.idle.daemon);
-        row("200 Hz, busy threads", &b.busy.daemon, &n.busy.daemon);
+        row(
+            "200 Hz, no extra load",
+            &b.idle.latency.daemon,
+            &n.idle.latency.daemon,
+        );
+        row(
+            "200 Hz, busy threads",
+            &b.busy.latency.daemon,
+            &n.busy.latency.daemon,
+        );
     }
     for (m, n) in new {
-        if let Some((_, b)) = base.iter().find(|(bm, _)| bm.realtime == m.realtime) {
+        if let Some((_, b)) = base
+            .iter()
+            .find(|(bm, _)| *bm == *m)
+            .or_else(|| base.iter().find(|(bm, _)| bm.realtime == m.realtime))
+        {
             println!(
                 "CPU at 200 Hz, {m}: {:.2} % → {:.2} % of one core; RSS {} → {} KiB",
                 b.idle.cpu_pct, n.idle.cpu_pct, b.idle.rss_kib, n.idle.rss_kib
@@ -696,16 +859,26 @@ fn main() -> anyhow::Result<()> {
         exe: &mavins,
         options: true,
     };
+    // `MAVINS_BASELINE_OPTIONS=1`: the baseline has `--realtime-priority`, `--busy-poll` and
+    // `--cpu` too, and runs every mode this build runs.
+    let base_options = std::env::var_os("MAVINS_BASELINE_OPTIONS").is_some_and(|v| v != "0");
     let base = baseline.as_deref().map(|exe| Build {
         label: "baseline",
         exe,
-        options: false,
+        options: base_options,
     });
     // Baseline and this build alternate priority by priority, so both see the machine's load alike.
     let (mut rb, mut rn) = (Vec::new(), Vec::new());
+    let only = std::env::var("MAVINS_BENCH_MODES").ok();
     for mode in modes(cores, rt_ok) {
+        if only
+            .as_deref()
+            .is_some_and(|o| !o.split(',').any(|k| k == mode.key()))
+        {
+            continue;
+        }
         if let Some(b) = &base {
-            if !mode.busy_poll {
+            if !mode.busy_poll || b.options {
                 rb.push((mode, measure(b, &mode, &frames, &config, &len)?));
             }
         }

@@ -549,12 +549,20 @@ fn udp_link(
                     } else {
                         Source::Addr(from)
                     };
+                    // The session was waiting for this datagram (nothing queued before it).
+                    let idle = sink.capacity() == sink.max_capacity();
                     if sink
                         .send(stamped_inbound(link, source, buf[..n].to_vec(), kernel))
                         .await
                         .is_err()
                     {
                         return;
+                    }
+                    if idle {
+                        // Let the session handle it (and send its output) before this task
+                        // reads again: that read is a system call that finds the socket empty.
+                        // In a flood the queue is not empty and the reader keeps reading.
+                        tokio::task::yield_now().await;
                     }
                 }
                 // ICMP port unreachable after sending to a closed port shows up here: not fatal.

@@ -251,8 +251,32 @@ impl Daemon {
     }
 
     /// Run until `shutdown` resolves; flushes the recording and returns the summary.
+    ///
+    /// The session loop runs as a task of its own, not as the future the caller awaits: tokio
+    /// polls a `block_on` future only after its run queue is empty and it has polled its driver
+    /// (an `epoll_wait`), whereas a task woken by a link's reader runs right after the reader.
+    /// That takes one system call (several µs on a virtual machine) out of every receive →
+    /// send. The shutdown future stays here and stops the task through a channel.
     pub async fn run(self, shutdown: impl Future<Output = ()>) -> SessionSummary {
-        self.session.run(shutdown).await
+        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let mut task = tokio::spawn(self.session.run(async {
+            // Dropped sender (this future gone) stops the session too.
+            let _ = stop_rx.await;
+        }));
+        tokio::pin!(shutdown);
+        let joined = tokio::select! {
+            j = &mut task => j,
+            () = &mut shutdown => {
+                let _ = stop_tx.send(());
+                task.await
+            }
+        };
+        match joined {
+            Ok(summary) => summary,
+            Err(e) if e.is_panic() => std::panic::resume_unwind(e.into_panic()),
+            // Cancelled: only when the runtime shuts down under us.
+            Err(_) => SessionSummary::default(),
+        }
     }
 }
 
