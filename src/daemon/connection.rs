@@ -39,7 +39,7 @@ use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::sync::mpsc;
 
 /// Largest UDP datagram we read (MAVLink routers pack several frames per datagram).
-const MAX_DATAGRAM: usize = 65_536;
+pub const MAX_DATAGRAM: usize = 65_536;
 /// Largest batch of output frames sent as one datagram or stream write, bytes: the UDP payload of
 /// an Ethernet frame (1500 MTU − 20 IPv4 − 8 UDP), so that a batch is never IP-fragmented. Holds
 /// a whole estimate cycle (the four estimate messages + ESTIMATOR_STATUS ≈ 700 bytes).
@@ -419,6 +419,30 @@ impl Link {
     pub fn flush(&mut self) -> u64 {
         let tx = &self.tx;
         self.batches.iter_mut().map(|b| b.send(tx)).sum()
+    }
+
+    /// A datagram already queued on this link's UDP socket (link number `link`), read at once,
+    /// past the runtime and the reader task, as that task would have handed it over; `None` when
+    /// nothing is queued, on error (left to the reader task, which sees it again) or when the
+    /// link is not UDP. For busy polling (`spin`): one `recvmsg` per look instead of the
+    /// runtime's `epoll_wait` and then the reader's `recvmsg`.
+    #[cfg(target_os = "linux")]
+    pub fn try_recv_now(&self, link: usize, buf: &mut [u8]) -> Option<Inbound> {
+        use std::os::fd::AsRawFd;
+        let LinkTx::Udp { socket, .. } = &self.tx else {
+            return None;
+        };
+        let (n, from, kernel) = super::stamp::recv_from(socket.as_raw_fd(), buf, true).ok()?;
+        let source = match self.endpoint {
+            Endpoint::UdpOut(_) => Source::Fixed,
+            _ => Source::Addr(from),
+        };
+        Some(stamped_inbound(link, source, buf[..n].to_vec(), kernel))
+    }
+
+    #[cfg(not(target_os = "linux"))]
+    pub fn try_recv_now(&self, _link: usize, _buf: &mut [u8]) -> Option<Inbound> {
+        None
     }
 }
 

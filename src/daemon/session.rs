@@ -43,6 +43,11 @@ pub(super) struct LinkSigning {
 
 /// Housekeeping tick (heartbeat, requests, liveness, flush, status): 20 Hz.
 const TICK: Duration = Duration::from_millis(50);
+/// Busy polling: looks straight at the autopilot links' UDP sockets per turn of the loop
+/// before it yields to the runtime (whose `epoll_wait` serves the other links and the timers).
+/// A look is one `recvmsg`, ≈ 4 µs on this project's 2-vCPU guest, so the runtime still runs
+/// every few tens of µs.
+const DIRECT_LOOKS: usize = 8;
 /// Our STATUSTEXT ids for multi-chunk daemon texts start here, apart from the OutputStream's.
 const DAEMON_TEXT_ID0: u16 = 0x8000;
 
@@ -120,6 +125,8 @@ pub(super) struct Session {
     component: Component,
     /// `mavins run --busy-poll`: when to poll without sleeping.
     pub(super) spin: Option<SpinPlan>,
+    /// Busy polling's receive buffer (allocated at the first spin window).
+    spin_buf: Vec<u8>,
 }
 
 fn unix_us() -> u64 {
@@ -210,6 +217,7 @@ impl Session {
             next_status: now + status,
             status_window: (now, 0, 0, 0),
             spin: None,
+            spin_buf: Vec::new(),
             cfg,
         }
     }
@@ -270,6 +278,16 @@ impl Session {
                     _ => {}
                 }
             }
+            if spinning {
+                // Take the due input the moment it is queued: from the channel first (the
+                // readers' datagrams come before any read now), then from the sockets.
+                if let Some(c) = self.take_queued_now() {
+                    if let (Some(arrived), Some(plan)) = (self.on_bytes(c), self.spin.as_mut()) {
+                        plan.observe(arrived, true);
+                    }
+                    continue;
+                }
+            }
             tokio::select! {
                 biased;
                 () = &mut shutdown => break,
@@ -288,6 +306,25 @@ impl Session {
         }
         tracing::info!("stopping");
         self.finish()
+    }
+
+    /// Busy polling: what the readers have queued, else a datagram already on an autopilot
+    /// link's UDP socket, read without the runtime ([`DIRECT_LOOKS`] looks).
+    fn take_queued_now(&mut self) -> Option<Inbound> {
+        if let Ok(c) = self.inbound.try_recv() {
+            return Some(c);
+        }
+        if self.spin_buf.is_empty() {
+            self.spin_buf = vec![0; super::connection::MAX_DATAGRAM];
+        }
+        for _ in 0..DIRECT_LOOKS {
+            for i in 0..self.n_autopilot {
+                if let Some(c) = self.links[i].try_recv_now(i, &mut self.spin_buf) {
+                    return Some(c);
+                }
+            }
+        }
+        None
     }
 
     /// Handle one received chunk; returns its arrival when it produced output.
