@@ -3,7 +3,9 @@
 //! ```sh
 //! cargo build --release --bins && target/release/daemon_latency
 //! MAVINS_BASELINE=/path/to/other/mavins target/release/daemon_latency   # + the same on another build
-//! MAVINS_BENCH_SHORT=1 target/release/daemon_latency                    # a ~2 min version
+//! MAVINS_BASELINE_OPTIONS=1 ...   # the baseline has --busy-poll etc. too: run it in every mode
+//! MAVINS_BENCH_SHORT=1 target/release/daemon_latency                    # a ~3 min version
+//! MAVINS_BENCH_MODES=realtime,realtime-busy-poll ...   # only these modes (also `ordinary`, `busy-poll`)
 //! ```
 //!
 //! Input: the built-in simulator (`mavins-sitl`, box scenario, realistic noise) — RAW_IMU 200 Hz,
@@ -13,31 +15,37 @@
 //!
 //! Each binary runs in several modes (see [`modes`]): this build at the ordinary priority, with
 //! `--busy-poll`, with `--realtime-priority` (SCHED_FIFO), and with both (+ `--cpu`, the last
-//! CPU); a baseline at the ordinary priority and under `chrt -f`. The first mode starts with a
-//! lock-step part in a daemon of its own: send one frame; after an IMU frame wait for the first
-//! datagram of the estimate cycle it causes (ATTITUDE_QUATERNION_COV with that IMU's
-//! `time_usec`), over ≥ 100 000 IMU samples. Then every mode runs two more daemons, each from
-//! the start of the flight paced in real time at 200 Hz: a warm-up (lock, alignment), then 30 s
-//! measured — once with no extra load, once beside a competing CPU load this benchmark starts
-//! itself (one busy-looping thread per core, at the ordinary priority). Under SCHED_FIFO the
-//! bench's own sender and receiver are SCHED_FIFO too.
+//! CPU); a baseline at the ordinary priority and under `chrt -f` (every mode with
+//! `MAVINS_BASELINE_OPTIONS=1`). The first mode starts with a lock-step part in a daemon of its
+//! own: send one frame; after an IMU frame wait for the first datagram of the estimate cycle it
+//! causes (ATTITUDE_QUATERNION_COV with that IMU's `time_usec`), over ≥ 100 000 IMU samples.
+//! Then every mode runs two more daemons, each from the start of the flight paced in real time
+//! at 200 Hz: a warm-up (lock, alignment), then 30 s measured — once with no extra load, once
+//! beside a competing CPU load this benchmark starts itself (one busy-looping thread per core,
+//! at the ordinary priority). Under SCHED_FIFO the bench's own sender and receiver are
+//! SCHED_FIFO too.
 //!
-//! Figures, per paced part:
-//! - **daemon receive → send**: from just before the bench's `send` of an IMU datagram to the
-//!   kernel's receive stamp (`SO_TIMESTAMPNS`) of its estimate's datagram on the bench's
-//!   ground-station socket. On loopback both hops are completed inside the sender's `send`
-//!   call (the kernel queues the datagram on the receiving socket before `send` returns), so
-//!   this is the daemon's time from its input queued on its socket to its output handed to the
-//!   kernel, its own wake-up included, the bench's wake-up not;
-//! - **round trip**: the same start to the bench's `recv` returning (adds the bench's wake-up);
-//! - **sender lateness**: how far behind its 200 Hz schedule the bench's sender sent (a late
-//!   timer is the bench's, not the daemon's);
+//! Figures, per part, all from kernel stamps (`CLOCK_REALTIME`, one clock for both):
+//! - **daemon receive → send**: from the kernel's transmit stamp of the IMU datagram on the
+//!   bench's autopilot socket (`SO_TIMESTAMPING`, software, [`tx_stamp`]: taken as the loopback
+//!   device hands the datagram to the receive path, ≈ 2 µs before the daemon's socket has it) to
+//!   the kernel's receive stamp (`SO_TIMESTAMPNS`) of its estimate's datagram on the bench's
+//!   ground-station socket, taken inside the daemon's `sendto` as the datagram enters loopback's
+//!   receive path, before the bench's receiver is woken. So: the daemon's wake-up, work and
+//!   own part of the send; not the bench's send, not the bench's wake-up;
+//! - **the bench's own send**: its `send()` called → the transmit stamp (the bench's way into the
+//!   kernel, after its sleep; not the daemon's);
+//! - **the bench's `send()` called → the estimate's receive stamp**: the two above together;
+//! - **round trip**: `send()` called → the bench's `recv` returned (adds the bench's wake-up);
+//! - **sender lateness**: how far behind its 200 Hz schedule the bench's sender sent;
 //! - CPU share from /proc/PID/stat (utime + stime over wall time), RSS from /proc/PID/status.
 //!
 //! Every daemon's own figures from its session summary follow (its kernel arrival stamp → last
-//! output frame handed to the socket, over its whole session, warm-up included, and the
-//! stages: wake-up, hand-over, work, send; with `--busy-poll`, what spinning did). With `MAVINS_BASELINE`, both binaries run in the same
-//! command, alternating, and a table of ratios baseline / this build closes the output.
+//! output frame handed to the socket, i.e. its `sendto` returned — on loopback that includes
+//! the ground station's receive path and wake-up —, over its whole session, warm-up included,
+//! and the stages: wake-up, hand-over, work, send; with `--busy-poll`, what spinning did). With
+//! `MAVINS_BASELINE`, both binaries run in the same command, alternating, and a table of ratios
+//! baseline / this build closes the output.
 #[path = "support/proc_status.rs"]
 mod proc_status;
 #[path = "support/stopped_child.rs"]
@@ -328,6 +336,18 @@ struct Paced {
     latency: Matched,
     /// Sender behind its schedule.
     late: Figures,
+    /// The daemon's thread during the part: times it was preempted (involuntary context
+    /// switches) and moved between CPUs.
+    preempted: Option<u64>,
+    migrated: Option<u64>,
+}
+
+/// (involuntary context switches, migrations) of the daemon's thread so far.
+fn sched_counts(pid: u32) -> (Option<u64>, Option<u64>) {
+    (
+        proc_status::status_number(Some(pid), "nonvoluntary_ctxt_switches"),
+        proc_status::migrations(pid),
+    )
 }
 
 /// Send `part` paced in real time; measure the daemon's CPU share, RSS and the latencies.
@@ -380,6 +400,7 @@ fn paced(rig: &Rig, part: Vec<Frame>, length_s: f64) -> anyhow::Result<Paced> {
         Ok((sent, late, n))
     });
     let cpu0 = cpu_s(rig.pid, rig.tick);
+    let sched0 = sched_counts(rig.pid);
     let wall0 = Instant::now();
     let mut outputs = Vec::new();
     loop {
@@ -395,6 +416,7 @@ fn paced(rig: &Rig, part: Vec<Frame>, length_s: f64) -> anyhow::Result<Paced> {
     }
     let wall = wall0.elapsed().as_secs_f64();
     let cpu1 = cpu_s(rig.pid, rig.tick);
+    let sched1 = sched_counts(rig.pid);
     let (sent, late) = match sender.join() {
         Ok(Ok((s, l, n))) => {
             rig.sends.store(n, Ordering::Relaxed);
@@ -412,6 +434,8 @@ fn paced(rig: &Rig, part: Vec<Frame>, length_s: f64) -> anyhow::Result<Paced> {
         imu_sent,
         latency: matched(&sent, &outputs),
         late: figures(late),
+        preempted: sched0.0.zip(sched1.0).map(|(a, b)| b.saturating_sub(a)),
+        migrated: sched0.1.zip(sched1.1).map(|(a, b)| b.saturating_sub(a)),
     })
 }
 
@@ -622,6 +646,12 @@ fn print_paced(label: &str, p: &Paced) {
     );
     print_matched(&p.latency);
     println!("    bench sender behind its schedule: {}", p.late);
+    let n = |v: Option<u64>| v.map_or("?".to_string(), |v| v.to_string());
+    println!(
+        "    the daemon's thread in the part: preempted {} times (involuntary context switches), moved between CPUs {} times",
+        n(p.preempted),
+        n(p.migrated)
+    );
 }
 
 fn print_matched(m: &Matched) {
