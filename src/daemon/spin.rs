@@ -11,6 +11,9 @@
 //! one is due, on a precise timer ([`SpinTimer`]: a `timerfd`, ns resolution, where the
 //! runtime's own timer has 1 ms), then spins until it comes or `US` after it was due. The cost is
 //! about `US` plus the sender's jitter per period: 500 µs of a 5 ms period ≈ 10 % of a core.
+//! While it spins, the session reads the autopilot links' UDP sockets itself
+//! (`connection::Link::try_recv_now`, a non-blocking `recvmsg` per look), so the datagram is
+//! taken by the call that finds it, without the runtime's `epoll_wait` and the reader task.
 
 use std::time::{Duration, Instant};
 
