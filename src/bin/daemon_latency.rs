@@ -6,6 +6,7 @@
 //! MAVINS_BASELINE_OPTIONS=1 ...   # the baseline has --busy-poll etc. too: run it in every mode
 //! MAVINS_BENCH_SHORT=1 target/release/daemon_latency                    # a ~3 min version
 //! MAVINS_BENCH_MODES=realtime,realtime-busy-poll ...   # only these modes (also `ordinary`, `busy-poll`)
+//! MAVINS_BENCH_GCS_POLL=1 ...   # the ground station polls instead of sleeping (nobody to wake)
 //! ```
 //!
 //! Input: the built-in simulator (`mavins-sitl`, box scenario, realistic noise) — RAW_IMU 200 Hz,
@@ -226,6 +227,24 @@ struct Rig {
     tick: f64,
     /// The bench's own sender and receiver run under SCHED_FIFO too.
     rt_probe: bool,
+    /// `MAVINS_BENCH_GCS_POLL=1`: the ground-station receiver polls (non-blocking `recvmsg` in
+    /// a loop, at the ordinary priority) instead of sleeping in `recvmsg`.
+    gcs_poll: bool,
+}
+
+/// `MAVINS_BENCH_GCS_POLL=1`: the bench's ground station polls instead of sleeping, so that no
+/// receiver is waiting on its socket and the daemon's `sendto` has nobody to wake.
+fn gcs_poll() -> bool {
+    std::env::var_os("MAVINS_BENCH_GCS_POLL").is_some_and(|v| v != "0")
+}
+
+/// The calling thread at the ordinary priority (`SCHED_OTHER`, sched_setscheduler(2)).
+fn set_ordinary() {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `param` is a live, initialised sched_param; pid 0 is the calling thread.
+    unsafe {
+        libc::sched_setscheduler(0, libc::SCHED_OTHER, &param);
+    }
 }
 
 /// One output datagram: its IMU time (when it carries an estimate), the kernel's receive stamp
@@ -403,15 +422,36 @@ fn paced(rig: &Rig, part: Vec<Frame>, length_s: f64) -> anyhow::Result<Paced> {
     let sched0 = sched_counts(rig.pid);
     let wall0 = Instant::now();
     let mut outputs = Vec::new();
+    if rig.gcs_poll {
+        // Polling at a real-time priority would starve the bench's sender on this CPU.
+        set_ordinary();
+        rig.gcs.set_nonblocking(true)?;
+    }
+    let mut last = Instant::now();
     loop {
         match recv_output(&rig.gcs, &mut buf) {
-            Ok(o) => outputs.push(o),
+            Ok(o) => {
+                last = o.got;
+                outputs.push(o);
+            }
+            Err(e) if rig.gcs_poll && e.kind() == std::io::ErrorKind::WouldBlock => {
+                if sender.is_finished() && last.elapsed() > Duration::from_millis(200) {
+                    break;
+                }
+                std::hint::spin_loop();
+            }
             // A 200 ms silence once the sender is done: the part is over.
             Err(_) if sender.is_finished() => break,
             Err(_) => {}
         }
         if wall0.elapsed().as_secs_f64() > length_s + 1.0 {
             break;
+        }
+    }
+    if rig.gcs_poll {
+        rig.gcs.set_nonblocking(false)?;
+        if rig.rt_probe {
+            realtime::set_fifo(RT_PRIORITY)?;
         }
     }
     let wall = wall0.elapsed().as_secs_f64();
@@ -626,6 +666,7 @@ fn start_daemon(build: &Build, mode: &Mode, config: &Path) -> anyhow::Result<(St
             pid,
             tick: clock_ticks(),
             rt_probe: mode.realtime,
+            gcs_poll: gcs_poll(),
         },
     ))
 }
@@ -842,6 +883,11 @@ fn main() -> anyhow::Result<()> {
     let baseline = std::env::var_os("MAVINS_BASELINE").map(PathBuf::from);
     if let Some(b) = &baseline {
         anyhow::ensure!(b.exists(), "MAVINS_BASELINE {} not found", b.display());
+    }
+    if gcs_poll() {
+        println!(
+            "MAVINS_BENCH_GCS_POLL: the ground station POLLS in the 200 Hz parts (a non-blocking recvmsg loop at the ordinary priority, one more busy thread): the daemon's sendto wakes nobody"
+        );
     }
     let len = if std::env::var_os("MAVINS_BENCH_SHORT").is_some_and(|v| v != "0") {
         println!("MAVINS_BENCH_SHORT: shortened parts {SHORT:?}");
