@@ -115,6 +115,7 @@ const _: () = assert!(BG + 3 <= NAV_COUPLED && BA + 3 == NAV_COUPLED);
 
 /// Rows POS..ATT+3 of F·M for the sparse F of this module (F is zero in every other row):
 /// rows POS = M[VEL], rows VEL = −[f×] M[ATT] − C M[BA], rows ATT = −C M[BG].
+#[inline(always)]
 fn f_rows<const C: usize>(
     m: &SMatrix<f64, N, C>,
     c_nb: &Matrix3<f64>,
@@ -145,6 +146,7 @@ fn f_rows<const C: usize>(
 /// Per element the operations are those of [`f_rows`] in the same order (nalgebra's 3×3
 /// product accumulates k = 0, 1, 2), so the result is the same to the bit.
 /// Columns from `n` on (uncoupled states, [`propagate_cov`]) are left zero.
+#[inline(always)]
 fn fp_rows_symmetric(p: &Cov, c_nb: &Matrix3<f64>, fx: &Matrix3<f64>, n: usize) -> [[f64; N]; 9] {
     let c = &p.data.0;
     let mut out = [[0.0; N]; 9];
@@ -193,15 +195,22 @@ pub fn propagate_cov(
     q: &ProcessNoise,
     n: usize,
 ) {
-    match n {
-        0..=20 => propagate_leading::<20>(p, c_nb, f_n, dt, turn_rad, q),
-        21..=23 => propagate_leading::<23>(p, c_nb, f_n, dt, turn_rad, q),
-        24..=26 => propagate_leading::<26>(p, c_nb, f_n, dt, turn_rad, q),
-        _ => propagate_leading::<N>(p, c_nb, f_n, dt, turn_rad, q),
-    }
+    // Run with the wider vector instructions where the CPU has them (the same bits,
+    // kalman/wide.rs).
+    crate::kalman::wide::run(
+        #[inline(always)]
+        move || match n {
+            0..=20 => propagate_leading::<20>(p, c_nb, f_n, dt, turn_rad, q),
+            21..=23 => propagate_leading::<23>(p, c_nb, f_n, dt, turn_rad, q),
+            24..=26 => propagate_leading::<26>(p, c_nb, f_n, dt, turn_rad, q),
+            _ => propagate_leading::<N>(p, c_nb, f_n, dt, turn_rad, q),
+        },
+    )
 }
 
-/// [`propagate_cov`] for the `L` leading states.
+/// [`propagate_cov`] for the `L` leading states (inlined, with its kernels, into the caller
+/// that `wide::run` compiles for the wider instructions).
+#[inline(always)]
 fn propagate_leading<const L: usize>(
     p: &mut Cov,
     c_nb: &Matrix3<f64>,

@@ -104,17 +104,23 @@ pub fn gated_update_checked_leading<const N: usize, const M: usize>(
 ) -> (UpdateResult<M>, bool) {
     // `n` rounded up to one of a few fixed lengths (the aided INS's usual prefixes of coupled
     // states), so that every loop has a length known at compile time.
+    // Run with the wider vector instructions where the CPU has them (the same bits, wide.rs).
     let b = Some(bounds);
-    match n {
-        0..=20 => update::<N, M, true, 20>(x, p, innov, c, r, gate, b),
-        21..=23 => update::<N, M, true, 23>(x, p, innov, c, r, gate, b),
-        24..=26 => update::<N, M, true, 26>(x, p, innov, c, r, gate, b),
-        _ => update::<N, M, true, N>(x, p, innov, c, r, gate, b),
-    }
+    super::wide::run(
+        #[inline(always)]
+        move || match n {
+            0..=20 => update::<N, M, true, 20>(x, p, innov, c, r, gate, b),
+            21..=23 => update::<N, M, true, 23>(x, p, innov, c, r, gate, b),
+            24..=26 => update::<N, M, true, 26>(x, p, innov, c, r, gate, b),
+            _ => update::<N, M, true, N>(x, p, innov, c, r, gate, b),
+        },
+    )
 }
 
 /// The update behind [`gated_update`] and [`gated_update_checked`] (`CHECK`: run the quick test;
-/// states from `L` on uncoupled, [`gated_update_checked_leading`]).
+/// states from `L` on uncoupled, [`gated_update_checked_leading`]). Inlined into its callers,
+/// so that [`super::wide::run`] compiles it for the wider instructions.
+#[inline(always)]
 fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
     x: &mut SVector<f64, N>,
     p: &mut SMatrix<f64, N, N>,
@@ -242,6 +248,7 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
 ///
 /// Rows from `n` on (uncoupled states outside C's columns, [`gated_update_checked_leading`])
 /// are left zero: their entries would be products with P's zero off-diagonal entries.
+#[inline(always)]
 fn sparse_products<const N: usize, const M: usize>(
     p: &SMatrix<f64, N, N>,
     c: &SMatrix<f64, M, N>,

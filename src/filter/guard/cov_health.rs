@@ -149,6 +149,7 @@ fn clearly_healthy(p: &Cov) -> bool {
 /// [`clearly_healthy`] for every exactly symmetric matrix. The states from `n` on are
 /// uncoupled (every off-diagonal entry of their rows zero, which passes once the variances
 /// do): only their variances are read.
+#[inline(always)]
 fn clearly_healthy_symmetric<const L: usize>(p: &Cov) -> bool {
     let n = if L < N { L } else { N };
     let mut diag = [0.0; N];
@@ -218,13 +219,18 @@ pub fn check_and_repair_symmetric(p: &mut Cov, n: usize) -> Findings {
 /// [`clearly_healthy_symmetric`] with `n` rounded up to one of a few fixed lengths (the error
 /// state's usual prefixes of coupled states: navigation and GPS bias, then the compass offset,
 /// then the earth field), so that every loop has a length known at compile time.
+/// Run with the wider vector instructions where the CPU has them (the same answer,
+/// kalman/wide.rs).
 fn clearly_healthy_leading(p: &Cov, n: usize) -> bool {
-    match n {
-        0..=20 => clearly_healthy_symmetric::<20>(p),
-        21..=23 => clearly_healthy_symmetric::<23>(p),
-        24..=26 => clearly_healthy_symmetric::<26>(p),
-        _ => clearly_healthy_symmetric::<N>(p),
-    }
+    crate::kalman::wide::run(
+        #[inline(always)]
+        || match n {
+            0..=20 => clearly_healthy_symmetric::<20>(p),
+            21..=23 => clearly_healthy_symmetric::<23>(p),
+            24..=26 => clearly_healthy_symmetric::<26>(p),
+            _ => clearly_healthy_symmetric::<N>(p),
+        },
+    )
 }
 
 /// The full check and repair of a matrix the quick test did not pass.
