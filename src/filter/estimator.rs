@@ -34,6 +34,9 @@ pub struct Estimator {
     /// Hook (guard/flight_noise.rs): the accelerometer's white noise measured in flight.
     flight_noise: FlightNoise,
     sources: Vec<Box<dyn AidingSource>>,
+    /// The indices in `sources` of those that take IMU steps (`AidingSource::takes_imu_steps`),
+    /// ascending.
+    imu_sources: Vec<usize>,
 }
 
 /// No accepted absolute position for this long (µs) means dead reckoning.
@@ -41,8 +44,13 @@ const DEAD_RECKONING_US: u64 = 2_000_000;
 
 impl Estimator {
     pub fn new(cfg: FilterConfig) -> Self {
+        let sources = aiding::all(&cfg);
+        let imu_sources = (0..sources.len())
+            .filter(|&k| sources[k].takes_imu_steps())
+            .collect();
         Self {
-            sources: aiding::all(&cfg),
+            sources,
+            imu_sources,
             leveller: Leveller::new(1.0),
             motion: MotionAligner::new(),
             dead_zone: ZeroCountRun::default(),
@@ -136,8 +144,8 @@ impl Estimator {
                 if let Some(a) = self.flight_noise.push(t_us, imu) {
                     self.core.set_accel_noise(a);
                 }
-                for src in &mut self.sources {
-                    src.on_imu_step(&mut self.core, t_us);
+                for &k in &self.imu_sources {
+                    self.sources[k].on_imu_step(&mut self.core, t_us);
                 }
                 true
             }

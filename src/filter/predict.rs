@@ -145,11 +145,17 @@ fn f_rows<const C: usize>(
 /// whole columns of P scaled by entries of F: contiguous loops over N the compiler vectorises.
 /// Per element the operations are those of [`f_rows`] in the same order (nalgebra's 3×3
 /// product accumulates k = 0, 1, 2), so the result is the same to the bit.
-/// Columns from `n` on (uncoupled states, [`propagate_cov`]) are left zero.
+/// Columns from `n` on (uncoupled states, [`propagate_cov`]) are left as they are in `out`
+/// (zero). Written into `out` rather than returned, so that the 9×N array is not copied.
 #[inline(always)]
-fn fp_rows_symmetric(p: &Cov, c_nb: &Matrix3<f64>, fx: &Matrix3<f64>, n: usize) -> [[f64; N]; 9] {
+fn fp_rows_symmetric(
+    out: &mut [[f64; N]; 9],
+    p: &Cov,
+    c_nb: &Matrix3<f64>,
+    fx: &Matrix3<f64>,
+    n: usize,
+) {
     let c = &p.data.0;
-    let mut out = [[0.0; N]; 9];
     for i in 0..3 {
         out[POS + i][..n].copy_from_slice(&c[VEL + i][..n]);
         let (f0, f1, f2) = (fx[(i, 0)], fx[(i, 1)], fx[(i, 2)]);
@@ -162,7 +168,6 @@ fn fp_rows_symmetric(p: &Cov, c_nb: &Matrix3<f64>, fx: &Matrix3<f64>, n: usize) 
             out[ATT + i][j] = -cbg;
         }
     }
-    out
 }
 
 /// Propagate `p` over `dt` seconds with attitude `c_nb` (body → NED DCM), mean specific
@@ -228,8 +233,8 @@ fn propagate_leading<const L: usize>(
         "the covariance is kept exactly symmetric"
     );
     // A = F P as rows, that is (F P)ᵀ = P Fᵀ as columns; F P Fᵀ = F (F P)ᵀ.
-    let fpt =
-        SMatrix::<f64, N, K>::from_data(nalgebra::ArrayStorage(fp_rows_symmetric(p, c_nb, &fx, n)));
+    let mut fpt = SMatrix::<f64, N, K>::zeros();
+    fp_rows_symmetric(&mut fpt.data.0, p, c_nb, &fx, n);
     let fpft: SMatrix<f64, K, K> = f_rows(&fpt, c_nb, &fx);
     let dt2 = dt * dt;
     // Q T on the diagonal, per state (0 where there is no random walk). The declination also
@@ -283,6 +288,7 @@ fn propagate_leading<const L: usize>(
     // F P above did not touch these rows, so only the decay of their rows/columns remains.
     // States sharing a time constant (the three GPS bias axes) share one exponential.
     let mut last: Option<(f64, f64)> = None;
+    const _: () = assert!(GPSB + 3 <= 20, "the Gauss–Markov states are always leading");
     for (i, tau_s, var) in q.gauss_markov() {
         let phi = match last {
             Some((t, phi)) if t == tau_s => phi,
@@ -291,13 +297,15 @@ fn propagate_leading<const L: usize>(
         last = Some((tau_s, phi));
         // Column i scaled (contiguous), its variance a second time, then copied into row i:
         // the same numbers as scaling row i and then column i of the symmetric P.
+        // Rows from `n` on are uncoupled: their entries in column i are zeros, which the
+        // scaling and the copy leave as they are, so both stop at `n`.
         let c = &mut p.data.0;
-        for v in c[i].iter_mut() {
+        for v in c[i][..n].iter_mut() {
             *v *= phi;
         }
         c[i][i] *= phi;
         #[allow(clippy::needless_range_loop)]
-        for j in 0..N {
+        for j in 0..n {
             let v = c[i][j];
             c[j][i] = v;
         }

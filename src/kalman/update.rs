@@ -191,11 +191,20 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
     let mut clear_corr2 = 0.0;
     if let (true, Some(b)) = (CHECK, bounds) {
         clear_corr2 = b.clear_corr2;
+        // Σ_m (K[(i, m)] A[(i, m)] + U[(i, m)] K[(i, m)]) for every i < n at once, m ascending:
+        // `entry`'s sum for (i, i), term by term in its order, along the contiguous columns.
+        let mut sum = [0.0; N];
+        for m in 0..M {
+            for (i, s) in sum.iter_mut().enumerate().take(n) {
+                let t = kc[m][i] * pc[m][i] + uc[m][i] * kc[m][i];
+                *s = if m == 0 { t } else { *s + t };
+            }
+        }
+        // From `n` on the variances are left as they are (their K and U rows are zero), and
+        // only tested.
         for (i, d) in diag.iter_mut().enumerate() {
-            let ai: [f64; M] = std::array::from_fn(|m| pc[m][i]);
-            let ki: [f64; M] = std::array::from_fn(|m| kc[m][i]);
-            *d = entry(pp[i][i], i, &ai, &ki);
-            healthy &= *d > 0.0 && *d <= b.max_var[i];
+            *d = if i < n { pp[i][i] - sum[i] } else { pp[i][i] };
+            healthy &= (*d > 0.0) & (*d <= b.max_var[i]);
         }
     }
     // Columns from `n` on are left as they are (their off-diagonal entries are zero and stay

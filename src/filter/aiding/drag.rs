@@ -116,6 +116,10 @@ impl AidingSource for DragSource {
         false
     }
 
+    fn takes_imu_steps(&self) -> bool {
+        true
+    }
+
     fn on_imu_step(&mut self, core: &mut FilterCore, t_us: u64) {
         if !self.cfg.enabled()
             || core.vehicle() != VehicleClass::Multirotor

@@ -57,6 +57,10 @@ impl AidingSource for SideslipSource {
         false
     }
 
+    fn takes_imu_steps(&self) -> bool {
+        true
+    }
+
     fn on_imu_step(&mut self, core: &mut FilterCore, t_us: u64) {
         if !self.enabled
             || core.vehicle() != VehicleClass::FixedWing

@@ -22,8 +22,14 @@ pub(crate) trait AidingSource: SourceClone + std::fmt::Debug + Send + Sync {
     /// Copy this source's status records into their slots (`AidKind::index`).
     fn status(&self, aid: &mut [AidStatus; 11]);
     /// An IMU step advanced the aligned solution to `t_us` (sources built on the IMU itself,
-    /// such as multirotor drag, drag.rs, take their measurement here).
+    /// such as multirotor drag, drag.rs, take their measurement here). Called only for a source
+    /// whose [`AidingSource::takes_imu_steps`] is true.
     fn on_imu_step(&mut self, _core: &mut FilterCore, _t_us: u64) {}
+    /// Whether this source implements [`AidingSource::on_imu_step`] (the estimator calls it on
+    /// every IMU step only for the sources that do).
+    fn takes_imu_steps(&self) -> bool {
+        false
+    }
     /// Set this source's health flags.
     fn health(&self, _h: &mut Health) {}
     /// The filter has just aligned: `how.adapted_still` when it adapted the IMU noise to the
