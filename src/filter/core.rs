@@ -616,10 +616,23 @@ impl FilterCore {
     /// than the history.
     pub(crate) fn state_at(&mut self, t_us: u64) -> Option<NavState> {
         let st = self.history.at(t_us);
-        if st.is_none() {
+        self.count_too_old(st)
+    }
+
+    /// The height (m) of [`Self::state_for_update`]`(t_us)`, the same number, without the rest
+    /// of the state; `None` (counted) when the time is older than the history.
+    pub(crate) fn height_for_update(&mut self, t_us: u64) -> Option<f64> {
+        self.flush_cov();
+        let h = self.history.height_at(t_us);
+        self.count_too_old(h)
+    }
+
+    /// Count a lookup older than the history.
+    fn count_too_old<T>(&mut self, v: Option<T>) -> Option<T> {
+        if v.is_none() {
             self.counters.samples_too_old += 1;
         }
-        st
+        v
     }
 
     /// The state at a measurement's time of validity, with the covariance brought up to date

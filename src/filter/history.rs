@@ -86,24 +86,13 @@ impl History {
     /// (attitude by slerp). `None` if `t_us` is older than the history; the newest state if
     /// `t_us` is at or after it.
     pub fn at(&self, t_us: u64) -> Option<NavState> {
-        let (t_last, last, c_last) = *self.entries.back()?;
-        if t_us >= t_last {
-            return Some(self.corrected(&last, &c_last));
-        }
-        let (t_first, _, _) = *self.entries.front()?;
-        if t_us < t_first {
-            return None;
-        }
-        // Binary search for the first entry with time > t_us.
-        let idx = self.entries.partition_point(|(t, _, _)| *t <= t_us);
-        let (ta, a, ca) = self.entries[idx - 1];
-        let (tb, b, cb) = self.entries[idx];
-        let (a, b) = (self.corrected(&a, &ca), self.corrected(&b, &cb));
-        let w = if tb > ta {
-            (t_us - ta) as f64 / (tb - ta) as f64
-        } else {
-            0.0
+        let (idx, w) = self.locate(t_us)?;
+        let (_, b, cb) = self.entries[idx];
+        let Some(w) = w else {
+            return Some(self.corrected(&b, &cb));
         };
+        let (_, a, ca) = self.entries[idx - 1];
+        let (a, b) = (self.corrected(&a, &ca), self.corrected(&b, &cb));
         Some(NavState {
             lat_rad: a.lat_rad + w * (b.lat_rad - a.lat_rad),
             lon_rad: a.lon_rad + w * (b.lon_rad - a.lon_rad),
@@ -111,6 +100,44 @@ impl History {
             v_ned: a.v_ned + (b.v_ned - a.v_ned) * w,
             q_nb: a.q_nb.slerp(&b.q_nb, w),
         })
+    }
+
+    /// The height (m) of [`History::at`]`(t_us)`, the same number, without interpolating the
+    /// rest of the state (the baro needs only the height).
+    pub fn height_at(&self, t_us: u64) -> Option<f64> {
+        let (idx, w) = self.locate(t_us)?;
+        let h = |k: usize| {
+            let (_, nav, c) = &self.entries[k];
+            nav.h_m + (self.total.h - c.h)
+        };
+        let Some(w) = w else {
+            return Some(h(idx));
+        };
+        let (ha, hb) = (h(idx - 1), h(idx));
+        Some(ha + w * (hb - ha))
+    }
+
+    /// Where `t_us` falls in the history: `None` before its oldest entry; `(k, None)` at or
+    /// after the newest entry k; `(k, Some(w))` between the entries k − 1 and k, at weight w
+    /// from k − 1 (linear in time).
+    fn locate(&self, t_us: u64) -> Option<(usize, Option<f64>)> {
+        let (t_last, _, _) = *self.entries.back()?;
+        if t_us >= t_last {
+            return Some((self.entries.len() - 1, None));
+        }
+        let (t_first, _, _) = *self.entries.front()?;
+        if t_us < t_first {
+            return None;
+        }
+        // Binary search for the first entry with time > t_us.
+        let idx = self.entries.partition_point(|(t, _, _)| *t <= t_us);
+        let (ta, tb) = (self.entries[idx - 1].0, self.entries[idx].0);
+        let w = if tb > ta {
+            (t_us - ta) as f64 / (tb - ta) as f64
+        } else {
+            0.0
+        };
+        Some((idx, Some(w)))
     }
 
     /// The NED velocities (m/s) at `t_newest_us − i·step_us` for every `i` of `out`, interpolated
@@ -198,6 +225,30 @@ mod tests {
         let s = h.at(2_492_500).expect("inside");
         assert!((s.h_m - 498.5).abs() < 1e-9);
         assert_eq!(h.at(9_999_999).map(|s| s.h_m), Some(499.0));
+    }
+
+    #[test]
+    fn height_at_is_the_height_of_at() {
+        let mut h = History::new(1.0);
+        let mut dx = ErrVec::zeros();
+        for k in 0..400u64 {
+            // Uneven spacing and a repeated time, so that every branch of the lookup is used.
+            let t = k * 5_000 + (k % 3) * 700 - u64::from(k == 17) * 5_700;
+            h.push(t, nav(0.37 * k as f64 - 11.0));
+            if k % 25 == 24 {
+                dx[POS + 2] = 0.013 * k as f64;
+                dx[ATT] = 1e-3;
+                h.correct(&dx, 0.1, 50.0);
+            }
+        }
+        for t in (0..2_100_000u64)
+            .step_by(1_337)
+            .chain([1_000_000, 1_995_700, u64::MAX])
+        {
+            let full = h.at(t).map(|s| s.h_m.to_bits());
+            assert_eq!(h.height_at(t).map(f64::to_bits), full, "t = {t}");
+        }
+        assert!(h.height_at(0).is_none() && h.height_at(1_995_700).is_some());
     }
 
     #[test]

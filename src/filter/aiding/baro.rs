@@ -47,10 +47,10 @@ impl BaroSource {
         if !core.is_aligned() || core.kind() != FilterKind::Eskf {
             return;
         }
-        let Some(nav) = core.state_for_update(t_us.saturating_sub(b.age_us)) else {
+        let Some(h_m) = core.height_for_update(t_us.saturating_sub(b.age_us)) else {
             return;
         };
-        let predicted = nav.h_m + core.nominal().baro_bias_m;
+        let predicted = h_m + core.nominal().baro_bias_m;
         let mut h = Hmat::<1>::zeros();
         h[(0, POS + 2)] = -1.0;
         h[(0, BARO)] = 1.0;
