@@ -104,17 +104,23 @@ pub fn gated_update_checked_leading<const N: usize, const M: usize>(
 ) -> (UpdateResult<M>, bool) {
     // `n` rounded up to one of a few fixed lengths (the aided INS's usual prefixes of coupled
     // states), so that every loop has a length known at compile time.
+    // Run with the wider vector instructions where the CPU has them (the same bits, wide.rs).
     let b = Some(bounds);
-    match n {
-        0..=20 => update::<N, M, true, 20>(x, p, innov, c, r, gate, b),
-        21..=23 => update::<N, M, true, 23>(x, p, innov, c, r, gate, b),
-        24..=26 => update::<N, M, true, 26>(x, p, innov, c, r, gate, b),
-        _ => update::<N, M, true, N>(x, p, innov, c, r, gate, b),
-    }
+    super::wide::run(
+        #[inline(always)]
+        move || match n {
+            0..=20 => update::<N, M, true, 20>(x, p, innov, c, r, gate, b),
+            21..=23 => update::<N, M, true, 23>(x, p, innov, c, r, gate, b),
+            24..=26 => update::<N, M, true, 26>(x, p, innov, c, r, gate, b),
+            _ => update::<N, M, true, N>(x, p, innov, c, r, gate, b),
+        },
+    )
 }
 
 /// The update behind [`gated_update`] and [`gated_update_checked`] (`CHECK`: run the quick test;
-/// states from `L` on uncoupled, [`gated_update_checked_leading`]).
+/// states from `L` on uncoupled, [`gated_update_checked_leading`]). Inlined into its callers,
+/// so that [`super::wide::run`] compiles it for the wider instructions.
+#[inline(always)]
 fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
     x: &mut SVector<f64, N>,
     p: &mut SMatrix<f64, N, N>,
@@ -185,11 +191,20 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
     let mut clear_corr2 = 0.0;
     if let (true, Some(b)) = (CHECK, bounds) {
         clear_corr2 = b.clear_corr2;
+        // Σ_m (K[(i, m)] A[(i, m)] + U[(i, m)] K[(i, m)]) for every i < n at once, m ascending:
+        // `entry`'s sum for (i, i), term by term in its order, along the contiguous columns.
+        let mut sum = [0.0; N];
+        for m in 0..M {
+            for (i, s) in sum.iter_mut().enumerate().take(n) {
+                let t = kc[m][i] * pc[m][i] + uc[m][i] * kc[m][i];
+                *s = if m == 0 { t } else { *s + t };
+            }
+        }
+        // From `n` on the variances are left as they are (their K and U rows are zero), and
+        // only tested.
         for (i, d) in diag.iter_mut().enumerate() {
-            let ai: [f64; M] = std::array::from_fn(|m| pc[m][i]);
-            let ki: [f64; M] = std::array::from_fn(|m| kc[m][i]);
-            *d = entry(pp[i][i], i, &ai, &ki);
-            healthy &= *d > 0.0 && *d <= b.max_var[i];
+            *d = if i < n { pp[i][i] - sum[i] } else { pp[i][i] };
+            healthy &= (*d > 0.0) & (*d <= b.max_var[i]);
         }
     }
     // Columns from `n` on are left as they are (their off-diagonal entries are zero and stay
@@ -242,6 +257,7 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
 ///
 /// Rows from `n` on (uncoupled states outside C's columns, [`gated_update_checked_leading`])
 /// are left zero: their entries would be products with P's zero off-diagonal entries.
+#[inline(always)]
 fn sparse_products<const N: usize, const M: usize>(
     p: &SMatrix<f64, N, N>,
     c: &SMatrix<f64, M, N>,
