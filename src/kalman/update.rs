@@ -15,6 +15,8 @@
 //! A measurement whose d² exceeds the gate threshold (a χ² quantile) is rejected and leaves
 //! x̂ and P untouched.
 
+use super::joseph_column::{self, Column};
+use super::wide::Avx2;
 use nalgebra::{SMatrix, SVector};
 
 /// Result of one gated update: everything a status record needs.
@@ -56,7 +58,7 @@ pub fn gated_update<const N: usize, const M: usize>(
     r: &SMatrix<f64, M, M>,
     gate: f64,
 ) -> UpdateResult<M> {
-    update::<N, M, false, N>(x, p, innov, c, r, gate, None).0
+    update::<N, M, false, N>(x, p, innov, c, r, gate, None, None).0
 }
 
 /// The bounds of a covariance health quick test (the filter's, filter/guard/cov_health.rs): the
@@ -82,7 +84,7 @@ pub fn gated_update_checked<const N: usize, const M: usize>(
     gate: f64,
     bounds: HealthBounds<'_, N>,
 ) -> (UpdateResult<M>, bool) {
-    update::<N, M, true, N>(x, p, innov, c, r, gate, Some(bounds))
+    update::<N, M, true, N>(x, p, innov, c, r, gate, Some(bounds), None)
 }
 
 /// [`gated_update_checked`] for a `p` whose states from `n` on are uncoupled: every
@@ -104,22 +106,25 @@ pub fn gated_update_checked_leading<const N: usize, const M: usize>(
 ) -> (UpdateResult<M>, bool) {
     // `n` rounded up to one of a few fixed lengths (the aided INS's usual prefixes of coupled
     // states), so that every loop has a length known at compile time.
-    // Run with the wider vector instructions where the CPU has them (the same bits, wide.rs).
+    // Run with the wider vector instructions where the CPU has them, the Joseph columns with
+    // explicit AVX2 ones (the same bits, wide.rs and joseph_column.rs).
     let b = Some(bounds);
-    super::wide::run(
+    super::wide::run_with_token(
         #[inline(always)]
-        move || match n {
-            0..=20 => update::<N, M, true, 20>(x, p, innov, c, r, gate, b),
-            21..=23 => update::<N, M, true, 23>(x, p, innov, c, r, gate, b),
-            24..=26 => update::<N, M, true, 26>(x, p, innov, c, r, gate, b),
-            _ => update::<N, M, true, N>(x, p, innov, c, r, gate, b),
+        move |t| match n {
+            0..=20 => update::<N, M, true, 20>(x, p, innov, c, r, gate, b, t),
+            21..=23 => update::<N, M, true, 23>(x, p, innov, c, r, gate, b, t),
+            24..=26 => update::<N, M, true, 26>(x, p, innov, c, r, gate, b, t),
+            _ => update::<N, M, true, N>(x, p, innov, c, r, gate, b, t),
         },
     )
 }
 
 /// The update behind [`gated_update`] and [`gated_update_checked`] (`CHECK`: run the quick test;
 /// states from `L` on uncoupled, [`gated_update_checked_leading`]). Inlined into its callers,
-/// so that [`super::wide::run`] compiles it for the wider instructions.
+/// so that [`super::wide::run`] compiles it for the wider instructions; `avx`: the Joseph
+/// columns with explicit AVX2 instructions (joseph_column.rs).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
     x: &mut SVector<f64, N>,
@@ -129,6 +134,7 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
     r: &SMatrix<f64, M, M>,
     gate: f64,
     bounds: Option<HealthBounds<'_, N>>,
+    avx: Option<Avx2>,
 ) -> (UpdateResult<M>, bool) {
     let n = if L < N { L } else { N };
     let (pct, cpct) = sparse_products(p, c, n);
@@ -173,15 +179,7 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
     let (kc, pc, uc) = (&k.data.0, &pct.data.0, &u.data.0);
     // The entry (i, j) of the Joseph sum: P[(i, j)] − Σ_m (K[(i, m)] A[(j, m)] + U[(i, m)] K[(j, m)]).
     let entry = |pij: f64, i: usize, aj: &[f64; M], kj: &[f64; M]| {
-        let mut d = if M > 0 {
-            kc[0][i] * aj[0] + uc[0][i] * kj[0]
-        } else {
-            0.0
-        };
-        for m in 1..M {
-            d += kc[m][i] * aj[m] + uc[m][i] * kj[m];
-        }
-        pij - d
+        joseph_column::entry(pij, i, kc, uc, aj, kj)
     };
     let pp = &mut p.data.0;
     // With the quick test: the new variances first (the same expression as in the loop below,
@@ -213,15 +211,16 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
         let aj: [f64; M] = std::array::from_fn(|m| pc[m][j]);
         let kj: [f64; M] = std::array::from_fn(|m| kc[m][j]);
         if CHECK {
-            let dj = clear_corr2 * diag[j];
-            let mut ok = true;
-            for (i, (pij, di)) in col[..j].iter_mut().zip(diag.iter()).enumerate() {
-                let v = entry(*pij, i, &aj, &kj);
-                *pij = v;
-                ok &= v * v <= dj * di;
-            }
+            let column = Column {
+                kc,
+                uc,
+                aj: &aj,
+                kj: &kj,
+                diag: &diag,
+                dj: clear_corr2 * diag[j],
+            };
+            healthy &= joseph_column::checked(avx, col, j, column);
             col[j] = diag[j];
-            healthy &= ok;
         } else {
             for (i, pij) in col[..=j].iter_mut().enumerate() {
                 *pij = entry(*pij, i, &aj, &kj);

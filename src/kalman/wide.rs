@@ -34,6 +34,44 @@ fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
     f()
 }
 
+/// Proof that the CPU has AVX2: made only by [`Avx2::detect`] after the CPU's report, so a
+/// kernel holding one may use AVX2 instructions.
+#[derive(Debug, Clone, Copy)]
+pub struct Avx2(());
+
+impl Avx2 {
+    /// The token, where the CPU reports AVX2.
+    #[inline(always)]
+    pub fn detect() -> Option<Self> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Some(Avx2(()));
+            }
+        }
+        None
+    }
+}
+
+/// [`run`] that hands `f` the [`Avx2`] token when it runs with AVX2, for kernels written with
+/// explicit AVX2 instructions.
+#[inline(always)]
+pub fn run_with_token<R>(f: impl FnOnce(Option<Avx2>) -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if let Some(t) = Avx2::detect() {
+            // SAFETY: as in `run`; the CPU has just reported AVX2.
+            return unsafe {
+                with_avx2(
+                    #[inline(always)]
+                    move || f(Some(t)),
+                )
+            };
+        }
+    }
+    f(None)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
