@@ -182,6 +182,15 @@ impl Endpoint {
     pub fn is_datagram(&self) -> bool {
         matches!(self, Endpoint::UdpIn(_) | Endpoint::UdpOut(_))
     }
+
+    /// Who sent a datagram received from `from` on this endpoint: the one fixed peer of a
+    /// `udpout` link, otherwise the address itself (a `udpin` link answers whoever wrote).
+    fn udp_source(&self, from: SocketAddr) -> Source {
+        match self {
+            Endpoint::UdpOut(_) => Source::Fixed,
+            _ => Source::Addr(from),
+        }
+    }
 }
 
 /// Bytes received on one link.
@@ -433,10 +442,7 @@ impl Link {
             return None;
         };
         let (n, from, kernel) = super::stamp::recv_from(socket.as_raw_fd(), buf, true).ok()?;
-        let source = match self.endpoint {
-            Endpoint::UdpOut(_) => Source::Fixed,
-            _ => Source::Addr(from),
-        };
+        let source = self.endpoint.udp_source(from);
         Some(stamped_inbound(link, source, buf[..n].to_vec(), kernel))
     }
 
@@ -560,7 +566,7 @@ fn udp_link(
         tracing::debug!("{endpoint}: no kernel receive timestamps (SO_TIMESTAMPNS refused)");
     }
     let peer = Arc::new(Mutex::new(fixed_peer));
-    let fixed = fixed_peer.is_some();
+    let rx_endpoint = endpoint.clone();
     let rx_socket = socket.clone();
     let name = endpoint.to_string();
     tokio::spawn(async move {
@@ -568,11 +574,7 @@ fn udp_link(
         loop {
             match recv_stamped(&rx_socket, &mut buf).await {
                 Ok((n, from, kernel)) => {
-                    let source = if fixed {
-                        Source::Fixed
-                    } else {
-                        Source::Addr(from)
-                    };
+                    let source = rx_endpoint.udp_source(from);
                     // The session was waiting for this datagram (nothing queued before it).
                     let idle = sink.capacity() == sink.max_capacity();
                     if sink

@@ -16,15 +16,10 @@
 /// that they are compiled into it) with AVX2 enabled when the CPU has it; plainly otherwise.
 #[inline(always)]
 pub fn run<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: `with_avx2` only enables AVX2 (and the AVX it implies), and the CPU has
-            // just reported that it supports it.
-            return unsafe { with_avx2(f) };
-        }
-    }
-    f()
+    run_with_token(
+        #[inline(always)]
+        move |_| f(),
+    )
 }
 
 /// `f` inlined into a function compiled for AVX2.
@@ -60,7 +55,8 @@ pub fn run_with_token<R>(f: impl FnOnce(Option<Avx2>) -> R) -> R {
     #[cfg(target_arch = "x86_64")]
     {
         if let Some(t) = Avx2::detect() {
-            // SAFETY: as in `run`; the CPU has just reported AVX2.
+            // SAFETY: `with_avx2` only enables AVX2 (and the AVX it implies), and the CPU has
+            // just reported that it supports it.
             return unsafe {
                 with_avx2(
                     #[inline(always)]
