@@ -16,17 +16,31 @@ use std::time::{Duration, Instant, SystemTime};
 /// it from a work item); datagrams received before that are stamped when they are read.
 #[cfg(target_os = "linux")]
 pub fn enable(fd: std::os::fd::RawFd) -> bool {
-    let on: libc::c_int = 1;
-    // SAFETY: setsockopt(2) reads `size_of::<c_int>()` bytes from `&on`, which lives across the
-    // call; an invalid fd only makes the call fail.
-    unsafe {
+    set_socket_option(fd, libc::SO_TIMESTAMPNS, 1).is_ok()
+}
+
+/// Set the `SOL_SOCKET`-level integer option `name` of `fd` to `value` (setsockopt(2)).
+#[cfg(target_os = "linux")]
+pub fn set_socket_option(
+    fd: std::os::fd::RawFd,
+    name: libc::c_int,
+    value: libc::c_int,
+) -> io::Result<()> {
+    // SAFETY: setsockopt(2) reads `size_of::<c_int>()` bytes from `&value`, which lives across
+    // the call; an invalid fd only makes the call fail.
+    let rc = unsafe {
         libc::setsockopt(
             fd,
             libc::SOL_SOCKET,
-            libc::SO_TIMESTAMPNS,
-            (&on as *const libc::c_int).cast(),
+            name,
+            (&value as *const libc::c_int).cast(),
             std::mem::size_of::<libc::c_int>() as libc::socklen_t,
-        ) == 0
+        )
+    };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(io::Error::last_os_error())
     }
 }
 

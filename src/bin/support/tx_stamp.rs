@@ -20,21 +20,7 @@ pub fn enable(fd: std::os::fd::RawFd) -> io::Result<()> {
         | libc::SOF_TIMESTAMPING_SOFTWARE
         | libc::SOF_TIMESTAMPING_OPT_TSONLY
         | libc::SOF_TIMESTAMPING_OPT_ID) as libc::c_int;
-    // SAFETY: setsockopt(2) reads `size_of::<c_int>()` bytes from `&flags`, a live local.
-    let rc = unsafe {
-        libc::setsockopt(
-            fd,
-            libc::SOL_SOCKET,
-            libc::SO_TIMESTAMPING,
-            (&flags as *const libc::c_int).cast(),
-            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
-        )
-    };
-    if rc == 0 {
-        Ok(())
-    } else {
-        Err(io::Error::last_os_error())
-    }
+    mavins::daemon::stamp::set_socket_option(fd, libc::SO_TIMESTAMPING, flags)
 }
 
 /// Every transmit stamp queued on `fd` now, as (send number, stamp); never waits.
