@@ -30,6 +30,13 @@ use crate::kalman::update::{gated_update_checked_leading, HealthBounds, UpdateRe
 use crate::sample::{Gps, Imu};
 use nalgebra::{SMatrix, SVector, Vector3};
 
+/// Every value is finite, without a branch per value or a serial chain of additions: x · 0 is
+/// ±0 (no bit but the sign) for a finite x and NaN for ±∞ or NaN, so the products' bits OR-ed
+/// together have a bit beside the sign exactly when a value is not finite.
+fn all_finite(values: &[f64]) -> bool {
+    values.iter().fold(0u64, |acc, x| acc | (x * 0.0).to_bits()) & !(1u64 << 63) == 0
+}
+
 /// Counters of what the estimator did with its input.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Counters {
@@ -437,9 +444,8 @@ impl FilterCore {
         let n = &self.nominal;
         let (v, q) = (&n.nav.v_ned, &n.nav.q_nb.coords);
         let (bg, ba, bgps) = (&n.gyro_bias, &n.accel_bias, &n.gps_bias_m);
-        // One flat array and a branch-free sum: x · 0 is ±0 for a finite x and NaN for ±∞ or
-        // NaN, so the sum is 0 exactly when every value is finite (an IMU step's hot path).
-        [
+        // One flat array, checked branch-free (an IMU step's hot path).
+        all_finite(&[
             n.nav.lat_rad,
             n.nav.lon_rad,
             n.nav.h_m,
@@ -463,10 +469,7 @@ impl FilterCore {
             bgps.z,
             n.wind_ne_mps.x,
             n.wind_ne_mps.y,
-        ]
-        .iter()
-        .fold(0.0, |acc, x| acc + x * 0.0)
-            == 0.0
+        ])
     }
 
     /// Check the covariance after a prediction or update, repair it and say so (at most one
@@ -665,11 +668,14 @@ impl FilterCore {
     ) -> UpdateResult<M> {
         let mut dx = ErrVec::zeros();
         // The states the measurement observes (H's non-zero columns) become coupled.
+        // (Column-major storage: column k is the slice's k-th run of M.)
         let support = h
-            .column_iter()
+            .as_slice()
+            .chunks_exact(M)
             .enumerate()
-            .filter(|(_, col)| col.iter().any(|v| *v != 0.0))
-            .fold(0u32, |m, (k, _)| m | 1 << k);
+            .fold(0u32, |m, (k, col)| {
+                m | u32::from(col.iter().fold(false, |nz, v| nz | (*v != 0.0))) << k
+            });
         let n = self.leading(support);
         // Hook (guard/cov_health.rs): the update runs the covariance quick test on the entries
         // as it makes them; only a covariance it does not clearly pass goes to the full check.
@@ -689,7 +695,7 @@ impl FilterCore {
         if res.fused() {
             self.couple(support);
             // Hook (guard/cov_health.rs): a non-finite correction is never injected.
-            if dx.iter().all(|v| v.is_finite()) {
+            if all_finite(dx.as_slice()) {
                 self.apply_correction(&dx);
             }
             if !healthy {
@@ -876,5 +882,24 @@ impl FilterCore {
         self.p = p;
         // Diagonal: nothing coupled yet.
         self.coupled = 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+
+    #[test]
+    fn all_finite_is_every_value_finite() {
+        let mut v = [0.0, -0.0, 1.5, -3e300, 5e-324, -5e-324, f64::MAX, f64::MIN];
+        assert!(all_finite(&v) && all_finite(&[]));
+        for bad in [f64::NAN, -f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for i in 0..v.len() {
+                let keep = v[i];
+                v[i] = bad;
+                assert!(!all_finite(&v), "{bad} at {i}");
+                v[i] = keep;
+            }
+        }
     }
 }

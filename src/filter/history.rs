@@ -132,12 +132,7 @@ impl History {
         // Binary search for the first entry with time > t_us.
         let idx = self.entries.partition_point(|(t, _, _)| *t <= t_us);
         let (ta, tb) = (self.entries[idx - 1].0, self.entries[idx].0);
-        let w = if tb > ta {
-            (t_us - ta) as f64 / (tb - ta) as f64
-        } else {
-            0.0
-        };
-        Some((idx, Some(w)))
+        Some((idx, Some(segment_weight(ta, t_us, tb))))
     }
 
     /// The NED velocities (m/s) at `t_newest_us − i·step_us` for every `i` of `out`, interpolated
@@ -149,16 +144,18 @@ impl History {
         step_us: u64,
         out: &mut [Vector3<f64>],
     ) -> bool {
-        let n = self.entries.len();
         let Some(&(t_first, _, _)) = self.entries.front() else {
             return false;
         };
-        let corrected = |k: usize| {
-            let (_, nav, c) = &self.entries[k];
-            nav.v_ned + (self.total.v - c.v)
-        };
-        // `idx`: the first entry with time > t (n if none); it only moves back as t decreases.
-        let mut idx = self.entries.partition_point(|(t, _, _)| *t <= t_newest_us);
+        let total_v = self.total.v;
+        let corrected = |(_, nav, c): &(u64, NavState, Correction)| nav.v_ned + (total_v - c.v);
+        // One merge of the decreasing times with the entries walked newest first: `older` is the
+        // newest entry at or before t, `newer` the one after it (`None`: t is at or after the
+        // newest entry). Iterating the deque backwards is cheaper than indexing it.
+        let idx = self.entries.partition_point(|(t, _, _)| *t <= t_newest_us);
+        let mut newer = self.entries.get(idx);
+        let mut back = self.entries.range(..idx).rev();
+        let mut older = back.next();
         for (i, o) in out.iter_mut().enumerate() {
             let Some(t) = t_newest_us.checked_sub(i as u64 * step_us) else {
                 return false;
@@ -166,20 +163,24 @@ impl History {
             if t < t_first {
                 return false;
             }
-            while idx > 0 && self.entries[idx - 1].0 > t {
-                idx -= 1;
-            }
-            *o = if idx >= n {
-                corrected(n - 1)
-            } else {
-                let (ta, tb) = (self.entries[idx - 1].0, self.entries[idx].0);
-                let w = if tb > ta {
-                    (t - ta) as f64 / (tb - ta) as f64
-                } else {
-                    0.0
-                };
-                let (va, vb) = (corrected(idx - 1), corrected(idx));
-                va + (vb - va) * w
+            let a = loop {
+                match older {
+                    Some(a) if a.0 > t => {
+                        newer = Some(a);
+                        older = back.next();
+                    }
+                    Some(a) => break a,
+                    // Not reached: the oldest entry is at or before t.
+                    None => return false,
+                }
+            };
+            *o = match newer {
+                None => corrected(a),
+                Some(b) => {
+                    let w = segment_weight(a.0, t, b.0);
+                    let (va, vb) = (corrected(a), corrected(b));
+                    va + (vb - va) * w
+                }
             };
         }
         true
@@ -196,6 +197,16 @@ impl History {
         t.v += dx.fixed_rows::<3>(VEL);
         let dth: Vector3<f64> = dx.fixed_rows::<3>(ATT).into_owned();
         t.q = quat_from_rotvec(&dth) * t.q;
+    }
+}
+
+/// Linear-interpolation weight of `t` between the entry times `ta` ≤ `t` < `tb` (µs), from `ta`:
+/// (t − ta)/(tb − ta), 0 for a repeated time.
+fn segment_weight(ta: u64, t: u64, tb: u64) -> f64 {
+    if tb > ta {
+        (t - ta) as f64 / (tb - ta) as f64
+    } else {
+        0.0
     }
 }
 
@@ -249,6 +260,51 @@ mod tests {
             assert_eq!(h.height_at(t).map(f64::to_bits), full, "t = {t}");
         }
         assert!(h.height_at(0).is_none() && h.height_at(1_995_700).is_some());
+    }
+
+    #[test]
+    fn velocities_back_are_the_velocities_of_at_bit_for_bit() {
+        let mut h = History::new(1.0);
+        let mut dx = ErrVec::zeros();
+        for k in 0..400u64 {
+            // Uneven spacing and a repeated time, so that every branch of the walk is used.
+            let t = k * 5_000 + (k % 3) * 700 - u64::from(k == 317) * 5_700;
+            let mut n = nav(0.37 * k as f64 - 11.0);
+            n.v_ned = Vector3::new(
+                (0.1 * k as f64).sin(),
+                0.3 * k as f64,
+                -1.0 / (1.0 + k as f64),
+            );
+            h.push(t, n);
+            if k % 25 == 24 {
+                dx[VEL] = 0.013 * k as f64;
+                dx[VEL + 2] = -0.7;
+                h.correct(&dx, 0.1, 50.0);
+            }
+        }
+        let mut v = [Vector3::zeros(); 41];
+        for (t_newest, step) in [
+            (1_995_700, 10_000),
+            (2_000_000, 7_300),
+            (1_400_000, 1),
+            (1_600_700, 500),
+            (9_999_999, 5_000),
+        ] {
+            assert!(h.velocities_back(t_newest, step, &mut v), "t = {t_newest}");
+            for (i, vi) in v.iter().enumerate() {
+                let full = h.at(t_newest - i as u64 * step).expect("inside").v_ned;
+                assert_eq!(
+                    full.map(f64::to_bits),
+                    vi.map(f64::to_bits),
+                    "t = {t_newest}, step {i}"
+                );
+            }
+        }
+        // Walking past the oldest entry, or before time zero, fails.
+        assert!(!h.velocities_back(1_995_700, 40_000, &mut v));
+        assert!(!h.velocities_back(100_000, 10_000, &mut v));
+        assert!(!h.velocities_back(1_995_700, 100_000, &mut v));
+        assert!(h.velocities_back(0, 10_000, &mut []), "nothing asked");
     }
 
     #[test]

@@ -28,6 +28,8 @@ impl AttitudeSource {
         }
     }
 
+    // Not inlined into `on_sample` (see `AidingSource::on_sample`).
+    #[inline(never)]
     fn on_attitude(&mut self, core: &mut FilterCore, t_us: u64, a: &Attitude) {
         if !core.cfg().use_attitude || !core.is_aligned() || core.kind() != FilterKind::Eskf {
             return;

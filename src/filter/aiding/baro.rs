@@ -36,6 +36,8 @@ impl BaroSource {
         }
     }
 
+    // Not inlined into `on_sample` (see `AidingSource::on_sample`).
+    #[inline(never)]
     fn on_baro(&mut self, core: &mut FilterCore, t_us: u64, b: &Baro) {
         if !(b.pressure_pa.is_finite() && b.pressure_pa > 1_000.0 && b.pressure_pa < 120_000.0) {
             tracing::warn!(t_us, p = b.pressure_pa, "baro sample out of range rejected");

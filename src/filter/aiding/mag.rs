@@ -226,6 +226,8 @@ impl MagSource {
         !disturbed
     }
 
+    // Not inlined into `on_sample` (see `AidingSource::on_sample`).
+    #[inline(never)]
     fn on_mag(&mut self, core: &mut FilterCore, t_us: u64, m_b: &Vector3<f64>) {
         let norm = m_b.norm();
         if !norm.is_finite() || !(0.05..5.0).contains(&norm) {

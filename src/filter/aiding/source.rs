@@ -17,7 +17,10 @@ pub(crate) struct Aligned {
 
 /// One aiding source, as the estimator sees it.
 pub(crate) trait AidingSource: SourceClone + std::fmt::Debug + Send + Sync {
-    /// Take `data` (stamped `t_us`) if it is this source's, returning whether it was.
+    /// Take `data` (stamped `t_us`) if it is this source's, returning whether it was. The
+    /// estimator offers every sample to the sources in turn, so most calls refuse: a source
+    /// that does real work keeps it in a method that is not inlined here, so that the refusal
+    /// (one test of the sample's kind) needs no stack frame.
     fn on_sample(&mut self, core: &mut FilterCore, t_us: u64, data: &SampleData) -> bool;
     /// Copy this source's status records into their slots (`AidKind::index`).
     fn status(&self, aid: &mut [AidStatus; 11]);

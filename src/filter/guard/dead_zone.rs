@@ -57,22 +57,26 @@ impl ZeroCountRun {
     /// count then hides its bias, and releases it on the first sample that is not at rest.
     pub fn push(&mut self, t_us: u64, imu: &Imu) {
         self.lsb_rps = imu.truncated_lsb.map(|l| l.gyro_rps);
-        let truncating = self.lsb_rps.is_some();
-        for (i, run) in self.steady.iter_mut().enumerate() {
-            let w = imu.gyro_rps[i];
-            *run = match *run {
-                Some((since, v)) if truncating && v == w => Some((since, v)),
-                _ if truncating => Some((t_us, w)),
-                _ => None,
-            };
+        if self.lsb_rps.is_none() {
+            // Not a truncating sender: no runs, nothing hidden, nothing released.
+            *self = Self::default();
+            return;
         }
-        let at_rest = self
-            .steady
-            .iter()
-            .all(|run| run.is_some_and(|(since, _)| t_us.saturating_sub(since) >= HIDDEN_RUN_US));
+        let mut at_rest = true;
+        for (run, &w) in self.steady.iter_mut().zip(imu.gyro_rps.iter()) {
+            let since = match *run {
+                Some((since, v)) if v == w => since,
+                _ => {
+                    *run = Some((t_us, w));
+                    t_us
+                }
+            };
+            at_rest &= t_us.saturating_sub(since) >= HIDDEN_RUN_US;
+        }
         for i in 0..3 {
-            let hidden = at_rest && self.steady[i].is_some_and(|(_, v)| v == 0.0);
-            self.released[i] = self.hidden[i] && !hidden && truncating;
+            // The run's value equals this reading (it continues only while they are equal).
+            let hidden = at_rest && imu.gyro_rps[i] == 0.0;
+            self.released[i] = self.hidden[i] && !hidden;
             self.hidden[i] = hidden;
         }
     }

@@ -110,8 +110,13 @@ impl GpsConsistency {
             return None;
         }
         let mut integral = Vector2::zeros();
-        for (a, b) in self.fixes.iter().zip(self.fixes.iter().skip(1)) {
-            integral += (a.2 + b.2) * (0.5 * (b.0 - a.0) as f64 * 1e-6);
+        // Each consecutive pair (a, b) in one walk (cheaper than zipping two deque iterators).
+        let mut fixes = self.fixes.iter();
+        if let Some(mut a) = fixes.next() {
+            for b in fixes {
+                integral += (a.2 + b.2) * (0.5 * (b.0 - a.0) as f64 * 1e-6);
+                a = b;
+            }
         }
         Some(((pos - p0) - integral, integral))
     }

@@ -76,6 +76,8 @@ impl GpsSource {
         }
     }
 
+    // Not inlined into `on_sample` (see `AidingSource::on_sample`).
+    #[inline(never)]
     fn on_fix(&mut self, core: &mut FilterCore, t_us: u64, g: &Gps) {
         if g.fix_type < core.cfg().gps_min_fix
             || !(g.lat_rad.is_finite() && g.lon_rad.is_finite() && g.alt_msl_m.is_finite())
