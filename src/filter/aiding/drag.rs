@@ -116,8 +116,10 @@ impl AidingSource for DragSource {
         false
     }
 
+    /// Only when configured (the configuration is fixed for the source's life; a disabled
+    /// source's step would do nothing).
     fn takes_imu_steps(&self) -> bool {
-        true
+        self.cfg.enabled()
     }
 
     fn on_imu_step(&mut self, core: &mut FilterCore, t_us: u64) {

@@ -71,6 +71,22 @@ impl AidingSource for SideslipSource {
             return;
         }
         self.next_us = t_us + INTERVAL_US;
+        self.fuse_sideslip(core, t_us);
+    }
+
+    fn status(&self, _aid: &mut [AidStatus; 11]) {}
+
+    fn on_unaligned(&mut self) {
+        self.next_us = 0;
+        self.airborne.reset();
+    }
+}
+
+impl SideslipSource {
+    /// Fuse zero sideslip at `t_us`. Not inlined into `on_imu_step`, so that the IMU steps that
+    /// fuse nothing (most: the wrong vehicle, on the ground, between fusions) need no stack frame.
+    #[inline(never)]
+    fn fuse_sideslip(&mut self, core: &mut FilterCore, t_us: u64) {
         let Some(nav) = core.state_for_update(t_us) else {
             return;
         };
@@ -97,12 +113,5 @@ impl AidingSource for SideslipSource {
         {
             core.mark_wind_aided();
         }
-    }
-
-    fn status(&self, _aid: &mut [AidStatus; 11]) {}
-
-    fn on_unaligned(&mut self) {
-        self.next_us = 0;
-        self.airborne.reset();
     }
 }
