@@ -225,6 +225,12 @@ mod tests {
         }
     }
 
+    /// Sample `k`'s time, µs: 5 ms steps moved by up to 1.4 ms, and sample `repeated` at the
+    /// time of the one before it, so that every branch of a lookup is used.
+    fn uneven_time(k: u64, repeated: u64) -> u64 {
+        k * 5_000 + (k % 3) * 700 - u64::from(k == repeated) * 5_700
+    }
+
     #[test]
     fn interpolates_and_bounds() {
         let mut h = History::new(1.0);
@@ -243,9 +249,7 @@ mod tests {
         let mut h = History::new(1.0);
         let mut dx = ErrVec::zeros();
         for k in 0..400u64 {
-            // Uneven spacing and a repeated time, so that every branch of the lookup is used.
-            let t = k * 5_000 + (k % 3) * 700 - u64::from(k == 17) * 5_700;
-            h.push(t, nav(0.37 * k as f64 - 11.0));
+            h.push(uneven_time(k, 17), nav(0.37 * k as f64 - 11.0));
             if k % 25 == 24 {
                 dx[POS + 2] = 0.013 * k as f64;
                 dx[ATT] = 1e-3;
@@ -267,15 +271,13 @@ mod tests {
         let mut h = History::new(1.0);
         let mut dx = ErrVec::zeros();
         for k in 0..400u64 {
-            // Uneven spacing and a repeated time, so that every branch of the walk is used.
-            let t = k * 5_000 + (k % 3) * 700 - u64::from(k == 317) * 5_700;
             let mut n = nav(0.37 * k as f64 - 11.0);
             n.v_ned = Vector3::new(
                 (0.1 * k as f64).sin(),
                 0.3 * k as f64,
                 -1.0 / (1.0 + k as f64),
             );
-            h.push(t, n);
+            h.push(uneven_time(k, 317), n);
             if k % 25 == 24 {
                 dx[VEL] = 0.013 * k as f64;
                 dx[VEL + 2] = -0.7;
