@@ -427,6 +427,20 @@ pub struct FilterConfig {
     /// timing uncertainty) must fit with margin; EKF3 keeps obs buffers sized for EK3_GPS_DELAY up
     /// to 250 ms the same way.
     pub history_s: f64,
+    /// Longest interval between two covariance predictions, s: the mechanization runs every IMU
+    /// step and accumulates the prediction, which runs when this much IMU time has passed, when
+    /// the body has turned through `cov_max_angle_rad`, and before every measurement update
+    /// (at a 50 Hz IMU, one step of 0.02 s may already exceed it: then every step predicts).
+    /// Source: ArduPilot EKF2/EKF3's covTimeStepMax (0.1 s, AP_NavEKF2.h/AP_NavEKF3.h), which
+    /// accumulates its covariance prediction the same way; @@INTERVAL_SOURCE@@
+    pub cov_max_interval_s: f64,
+    /// Largest body rotation between two covariance predictions, rad (|Δθ| of the bias-corrected
+    /// gyro increments summed, about all three axes): the prediction uses the end attitude for
+    /// the whole interval, so a fast turn predicts sooner.
+    /// Source: ArduPilot EKF2/EKF3's covDelAngMax (0.05 rad, AP_NavEKF2.h/AP_NavEKF3.h), which
+    /// bounds the length of the summed delta angle (the sum of magnitudes here is never smaller);
+    /// physical argument: 0.05 rad of rotation moves the C_nb · bias terms of F by 5 %.
+    pub cov_max_angle_rad: f64,
     /// Accelerometer/gyro thresholds for the stationary test used by alignment.
     /// Source: physical argument: a vehicle on the ground with motors off shows well under 0.05
     /// m/s² of accelerometer noise (a MEMS accelerometer's 100–400 µg/√Hz at a 100 Hz bandwidth);
@@ -522,6 +536,8 @@ impl Default for FilterConfig {
             flow_min_quality: 50,
             imu_max_gap_s: 0.25,
             history_s: 2.0,
+            cov_max_interval_s: 0.02,
+            cov_max_angle_rad: 0.05,
             static_accel_sd_mps2: 0.15,
             static_gyro_sd_rps: 0.02,
             align_timeout_s: 10.0,

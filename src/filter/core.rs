@@ -71,9 +71,6 @@ pub(crate) enum ImuStep {
     Lost,
 }
 
-/// Covariance prediction interval, s: the filter runs at 50 Hz, the mechanization every IMU
-/// step (as PX4 EKF2 runs its filter at a lower rate than its IMU; no accuracy lost on the logs).
-const COV_INTERVAL_S: f64 = 0.02;
 /// 1-σ of the unknown acceleration over an IMU gap, m/s² per axis.
 const GAP_ACCEL_SD_MPS2: f64 = 2.0;
 /// 1-σ of the unknown change of body rate over an IMU gap, rad/s per axis.
@@ -103,6 +100,8 @@ pub(crate) struct FilterCore {
     cov_fn_dt: Vector3<f64>,
     /// Heading turned through since the last covariance prediction, |Δψ| summed, rad.
     cov_turn_rad: f64,
+    /// Body rotation since the last covariance prediction, |Δθ| summed, rad.
+    cov_rot_rad: f64,
     /// When an absolute position (GPS, vision) was last fused, µs.
     last_pos_fused_us: u64,
     pub(crate) latest: Latest,
@@ -166,6 +165,7 @@ impl FilterCore {
             cov_dt: 0.0,
             cov_fn_dt: Vector3::zeros(),
             cov_turn_rad: 0.0,
+            cov_rot_rad: 0.0,
             last_pos_fused_us: 0,
             latest: Latest::default(),
             counters: Counters::default(),
@@ -417,8 +417,16 @@ impl FilterCore {
         self.cov_fn_dt += q_before * inc.f_mean * dt;
         // Heading change: the rotation increment's NED-down component (rad).
         self.cov_turn_rad += (q_before * inc.phi).z.abs();
+        // Body rotation: the magnitude of the rotation increment (rad, any axis).
+        self.cov_rot_rad += inc.phi.norm();
         self.cov_dt += dt;
-        if self.cov_dt >= COV_INTERVAL_S - 1e-9 {
+        // The covariance prediction runs when the interval or the rotation reaches its limit
+        // (config `cov_max_interval_s`, `cov_max_angle_rad`; EKF2's covTimeStepMax and
+        // covDelAngMax), and before every update (`flush_cov`). One IMU step longer than the
+        // interval (a 50 Hz IMU) predicts every step.
+        if self.cov_dt >= self.cfg.cov_max_interval_s - 1e-9
+            || self.cov_rot_rad >= self.cfg.cov_max_angle_rad
+        {
             self.flush_cov();
         }
         if !self.nav_finite() {
@@ -512,6 +520,7 @@ impl FilterCore {
         self.cov_dt = 0.0;
         self.cov_fn_dt = Vector3::zeros();
         self.cov_turn_rad = 0.0;
+        self.cov_rot_rad = 0.0;
         self.latest.gps = None;
         if !self.nav_finite() {
             self.nominal.gyro_bias = Vector3::zeros();
@@ -594,6 +603,7 @@ impl FilterCore {
         self.cov_dt = 0.0;
         self.cov_fn_dt = Vector3::zeros();
         self.cov_turn_rad = 0.0;
+        self.cov_rot_rad = 0.0;
         if let Some((t, _)) = self.last_imu {
             self.cov_guard(t);
         }

@@ -12,9 +12,16 @@
 //!   δṁ_e = white noise (earth field, NED, gauss/√s; EKF3's EK3_MAGE_P_NSE, PX4's EKF2_MAG_E_NOISE)
 //!   δẇ = white noise (horizontal wind, NED, m/s²/√Hz; EKF3's EK3_WIND_P_NSE, PX4's EKF2_WIND_NSE)
 //!   δk̇ = white noise (pitot airspeed scale, 1/√s; PX4's ASPD_SCALE_NSD)
-//! Discretised over T as Φ = I + F T and P ← Φ P Φᵀ + Q T with
+//! Discretised over T as Φ = I + F T + F² T²/2, the truncated series of e^(F T) (Groves §14.2.4,
+//! eq. 14.72 with the second-order terms; Titterton & Weston, *Strapdown Inertial Navigation
+//! Technology*, 2nd ed., §12.3.2), and P ← Φ P Φᵀ + Q T with
 //! Q = diag(0, σ_a² I, σ_g² I, σ_bg² I, σ_ba² I, σ_baro², σ_D²) (noise densities squared).
-//! Φ P Φᵀ = P + T (F P + (F P)ᵀ) + T² F P Fᵀ is computed block-sparse: F has four 3×3 blocks.
+//! The second-order terms matter once T is a tenth of a second (the adaptive interval, core.rs):
+//! F² has three 3×3 blocks, Φ_pos,att = −[f_n×] T²/2, Φ_pos,ba = −C_nb T²/2,
+//! Φ_vel,bg = [f_n×] C_nb T²/2 (about 5 cm of position per rad of tilt error over 0.1 s); F³
+//! (position × gyro bias, T³/6) is left out.
+//! With G = Φ − I, Φ P Φᵀ = P + G P + (G P)ᵀ + G P Gᵀ is computed block-sparse: G is zero
+//! outside rows 0..9.
 
 use super::config::FilterConfig;
 use super::state::{Cov, ASPD, ATT, BA, BARO, BG, DECL, GPSB, MAGB, MAGE, N, POS, VEL, WIND};
@@ -113,15 +120,20 @@ const _: () = assert!(POS == 0 && VEL == 3 && ATT == 6);
 pub const NAV_COUPLED: usize = 15;
 const _: () = assert!(BG + 3 <= NAV_COUPLED && BA + 3 == NAV_COUPLED);
 
-/// Rows POS..ATT+3 of F·M for the sparse F of this module (F is zero in every other row):
-/// rows POS = M[VEL], rows VEL = −[f×] M[ATT] − C M[BA], rows ATT = −C M[BG].
+/// Rows POS..ATT+3 of G·M, G = Φ − I = F T + F² T²/2 for the sparse F of this module (G is
+/// zero in every other row). With the rows of F·M, FM_POS = M[VEL], FM_VEL = −[f×] M[ATT] −
+/// C M[BA], FM_ATT = −C M[BG], those of F²·M = F·(F·M) are FM_VEL, −[f×] FM_ATT and 0 (F·M is
+/// zero in the bias rows), so with h = T²/2:
+///   rows POS = T FM_POS + h FM_VEL,  rows VEL = T FM_VEL − h [f×] FM_ATT,  rows ATT = T FM_ATT.
 #[inline(always)]
-fn f_rows<const C: usize>(
+fn g_rows<const C: usize>(
     m: &SMatrix<f64, N, C>,
     c_nb: &Matrix3<f64>,
     fx: &Matrix3<f64>,
+    dt: f64,
 ) -> SMatrix<f64, 9, C> {
     let mut out = SMatrix::<f64, 9, C>::zeros();
+    let h = 0.5 * dt * dt;
     // Column by column (column-major arrays, fixed sizes): three 3-vectors in, three out (3×3
     // products the compiler unrolls).
     for (o, col) in out.data.0.iter_mut().zip(m.data.0.iter()) {
@@ -131,41 +143,65 @@ fn f_rows<const C: usize>(
         let bg = Vector3::new(col[BG], col[BG + 1], col[BG + 2]);
         let dv = -(fx * a) - c_nb * ba;
         let dth = -(c_nb * bg);
+        let fdth = fx * dth;
         for i in 0..3 {
-            o[POS + i] = v[i];
-            o[VEL + i] = dv[i];
-            o[ATT + i] = dth[i];
+            o[POS + i] = v[i] * dt + dv[i] * h;
+            o[VEL + i] = dv[i] * dt - fdth[i] * h;
+            o[ATT + i] = dth[i] * dt;
         }
     }
     out
 }
 
-/// F·P, rows 0..9 (the only ones F has), for a symmetric P, as rows: out[r][j] = (F P)[(r, j)].
-/// Row r of P is its column r (P is kept exactly symmetric), so every row of F P is a sum of
-/// whole columns of P scaled by entries of F: contiguous loops over N the compiler vectorises.
-/// Per element the operations are those of [`f_rows`] in the same order (nalgebra's 3×3
+/// G·P, rows 0..9 (the only ones G = F T + F² T²/2 has, [`g_rows`]), for a symmetric P, as
+/// rows: out[r][j] = (G P)[(r, j)]. Row r of P is its column r (P is kept exactly symmetric),
+/// so every row of F P is a sum of whole columns of P scaled by entries of F: contiguous loops
+/// over N the compiler vectorises. The attitude rows of F P come first (the velocity rows'
+/// second-order term −h [f×] FP_ATT reads all three), then the position and velocity rows,
+/// then the attitude rows are scaled by T.
+/// Per element the operations are those of [`g_rows`] in the same order (nalgebra's 3×3
 /// product accumulates k = 0, 1, 2), so the result is the same to the bit.
 /// Columns from `n` on (uncoupled states, [`propagate_cov`]) are left as they are in `out`
 /// (zero). Written into `out` rather than returned, so that the 9×N array is not copied.
 #[inline(always)]
-fn fp_rows_symmetric(
+fn gp_rows_symmetric(
     out: &mut [[f64; N]; 9],
     p: &Cov,
     c_nb: &Matrix3<f64>,
     fx: &Matrix3<f64>,
+    dt: f64,
     n: usize,
 ) {
     let c = &p.data.0;
+    let h = 0.5 * dt * dt;
+    // Rows 0..6 (position, velocity) and 6..9 (attitude).
+    let (pv, att) = out.split_at_mut(ATT);
+    // (F P)_ATT = −C P[BG], unscaled until the velocity rows have read it.
+    for (i, row) in att.iter_mut().enumerate() {
+        let (c0, c1, c2) = (c_nb[(i, 0)], c_nb[(i, 1)], c_nb[(i, 2)]);
+        for j in 0..n {
+            let cbg = c2 * c[BG + 2][j] + (c1 * c[BG + 1][j] + c0 * c[BG][j]);
+            row[j] = -cbg;
+        }
+    }
+    let (pos, vel) = pv.split_at_mut(VEL);
     for i in 0..3 {
-        out[POS + i][..n].copy_from_slice(&c[VEL + i][..n]);
         let (f0, f1, f2) = (fx[(i, 0)], fx[(i, 1)], fx[(i, 2)]);
         let (c0, c1, c2) = (c_nb[(i, 0)], c_nb[(i, 1)], c_nb[(i, 2)]);
+        let (pos_i, vel_i) = (&mut pos[i], &mut vel[i]);
         for j in 0..n {
             let fa = f2 * c[ATT + 2][j] + (f1 * c[ATT + 1][j] + f0 * c[ATT][j]);
             let cba = c2 * c[BA + 2][j] + (c1 * c[BA + 1][j] + c0 * c[BA][j]);
-            let cbg = c2 * c[BG + 2][j] + (c1 * c[BG + 1][j] + c0 * c[BG][j]);
-            out[VEL + i][j] = -fa - cba;
-            out[ATT + i][j] = -cbg;
+            let fdth = f2 * att[2][j] + (f1 * att[1][j] + f0 * att[0][j]);
+            // (F P)_VEL; (F² P)_POS = (F P)_VEL, (F² P)_VEL = −[f×] (F P)_ATT.
+            let dv = -fa - cba;
+            pos_i[j] = c[VEL + i][j] * dt + dv * h;
+            vel_i[j] = dv * dt - fdth * h;
+        }
+    }
+    for row in att.iter_mut() {
+        for v in row[..n].iter_mut() {
+            *v *= dt;
         }
     }
 }
@@ -174,17 +210,18 @@ fn fp_rows_symmetric(
 /// force `f_n` (NED, m/s²) and the heading turned through `turn_rad` (|Δψ|, rad) over the
 /// interval.
 ///
-/// Cost linear in N: F is zero outside rows 0..9, so with A = F P (9 × N, from the P before the
-/// step) the new P is, block by block (nav = rows/columns 0..9, sensor = the rest),
-///   nav × nav:       P + T (A + Aᵀ) + T² F Aᵀ, symmetrised, + Q T on the diagonal
-///   nav × sensor:    P + T A (mirrored into sensor × nav)
+/// Cost linear in N: G = Φ − I = F T + F² T²/2 is zero outside rows 0..9, so with A = G P
+/// (9 × N, from the P before the step) the new P is, block by block (nav = rows/columns 0..9,
+/// sensor = the rest),
+///   nav × nav:       P + A + Aᵀ + G Aᵀ, symmetrised, + Q T on the diagonal
+///   nav × sensor:    P + A (mirrored into sensor × nav)
 ///   sensor × sensor: untouched but for Q T on the diagonal (random walks, [`ProcessNoise::random_walk`])
 ///                    and the decay of the Gauss–Markov rows/columns ([`ProcessNoise::gauss_markov`]).
 /// A sensor state appended with a random walk or a first-order Gauss–Markov model only needs
 /// its entry in one of those two tables; nothing here changes.
 ///
 /// The states from `n` on (at least [`NAV_COUPLED`]) are uncoupled: every off-diagonal entry of
-/// their rows is zero (a sensor state nothing has fused yet). F P is zero in their columns, so
+/// their rows is zero (a sensor state nothing has fused yet). G P is zero in their columns, so
 /// their rows stay as they are but for their variances: the loops over columns stop at `n`.
 /// `n` = N is the plain prediction.
 ///
@@ -232,11 +269,10 @@ fn propagate_leading<const L: usize>(
         p == &p.transpose(),
         "the covariance is kept exactly symmetric"
     );
-    // A = F P as rows, that is (F P)ᵀ = P Fᵀ as columns; F P Fᵀ = F (F P)ᵀ.
-    let mut fpt = SMatrix::<f64, N, K>::zeros();
-    fp_rows_symmetric(&mut fpt.data.0, p, c_nb, &fx, n);
-    let fpft: SMatrix<f64, K, K> = f_rows(&fpt, c_nb, &fx);
-    let dt2 = dt * dt;
+    // A = G P as rows, that is (G P)ᵀ = P Gᵀ as columns; G P Gᵀ = G (G P)ᵀ.
+    let mut gpt = SMatrix::<f64, N, K>::zeros();
+    gp_rows_symmetric(&mut gpt.data.0, p, c_nb, &fx, dt, n);
+    let gpgt: SMatrix<f64, K, K> = g_rows(&gpt, c_nb, &fx, dt);
     // Q T on the diagonal, per state (0 where there is no random walk). The declination also
     // takes the compass residual per radian turned through.
     let mut add = q.random_walk();
@@ -245,29 +281,29 @@ fn propagate_leading<const L: usize>(
     }
     add[DECL] += q.compass_residual_per_rad * turn_rad;
     // On the column-major arrays, x[j][i] = x[(i, j)]: fixed sizes, no bounds checks.
-    // a[i][j] = A[(i, j)] = (F P)[(i, j)], held as the columns of (F P)ᵀ.
-    let (a, f2) = (&fpt.data.0, &fpft.data.0);
+    // a[i][j] = A[(i, j)] = (G P)[(i, j)], held as the columns of (G P)ᵀ.
+    let (a, g2) = (&gpt.data.0, &gpgt.data.0);
     let c = &mut p.data.0;
     // Navigation block, upper triangle with its mirror: each pair read before it is written.
     for j in 0..K {
         for i in 0..j {
-            let vij = c[j][i] + (a[i][j] + a[j][i]) * dt + f2[j][i] * dt2;
-            let vji = c[i][j] + (a[j][i] + a[i][j]) * dt + f2[i][j] * dt2;
+            let vij = c[j][i] + (a[i][j] + a[j][i]) + g2[j][i];
+            let vji = c[i][j] + (a[j][i] + a[i][j]) + g2[i][j];
             let m = 0.5 * (vij + vji);
             c[j][i] = m;
             c[i][j] = m;
         }
-        let v = c[j][j] + (a[j][j] + a[j][j]) * dt + f2[j][j] * dt2;
+        let v = c[j][j] + (a[j][j] + a[j][j]) + g2[j][j];
         c[j][j] = if add[j] != 0.0 { v + add[j] } else { v };
     }
-    // Navigation × sensor blocks: P[(j, i)] = P[(i, j)] + T A[(i, j)] for navigation row i and
+    // Navigation × sensor blocks: P[(j, i)] = P[(i, j)] + A[(i, j)] for navigation row i and
     // sensor column j, along column i of the arrays (P[(j, i)] for all j, contiguous, as is
-    // A[(i, j)] in `a[i]`; P is exactly symmetric, so this is P[(i, j)] + T A[(i, j)] to the
+    // A[(i, j)] in `a[i]`; P is exactly symmetric, so this is P[(i, j)] + A[(i, j)] to the
     // bit), then mirrored into row i.
     for i in 0..K {
         let (ai, ci) = (&a[i], &mut c[i]);
         for (cij, aij) in ci[K..n].iter_mut().zip(ai[K..n].iter()) {
-            *cij += aij * dt;
+            *cij += aij;
         }
         // The mirror: reads column i and writes row i of the same array, so an index loop
         // (an iterator over `c` would hold it borrowed while column i is read).
@@ -285,7 +321,7 @@ fn propagate_leading<const L: usize>(
     }
     // First-order Gauss–Markov states: b ← φ b + w, φ = e^(−T/τ), Var w = σ² (1 − φ²)
     // (Brown & Hwang, *Introduction to Random Signals and Applied Kalman Filtering*, §4.2).
-    // F P above did not touch these rows, so only the decay of their rows/columns remains.
+    // G P above did not touch these rows, so only the decay of their rows/columns remains.
     // States sharing a time constant (the three GPS bias axes) share one exponential.
     let mut last: Option<(f64, f64)> = None;
     const _: () = assert!(GPSB + 3 <= 20, "the Gauss–Markov states are always leading");
@@ -313,16 +349,37 @@ fn propagate_leading<const L: usize>(
     }
 }
 
-/// The dense transition matrix Φ = I + F T (for tests and documentation).
+/// The dense transition matrix Φ = I + F T + F² T²/2 (for tests and documentation; Groves
+/// §14.2.4, Titterton & Weston §12.3.2): the first-order blocks of F T and the three blocks of
+/// F² T²/2, position × attitude −[f_n×] T²/2 (m/rad), position × accelerometer bias
+/// −C_nb T²/2 (s²) and velocity × gyro bias [f_n×] C_nb T²/2 (m/s per rad/s).
 pub fn transition(c_nb: &Matrix3<f64>, f_n: &Vector3<f64>, dt: f64) -> Cov {
+    let fx = skew(f_n);
+    let h = 0.5 * dt * dt;
     let mut phi = Cov::identity();
     phi.fixed_view_mut::<3, 3>(POS, VEL)
         .copy_from(&(Matrix3::identity() * dt));
-    phi.fixed_view_mut::<3, 3>(VEL, ATT)
-        .copy_from(&(-skew(f_n) * dt));
+    phi.fixed_view_mut::<3, 3>(VEL, ATT).copy_from(&(-fx * dt));
     phi.fixed_view_mut::<3, 3>(VEL, BA).copy_from(&(-c_nb * dt));
     phi.fixed_view_mut::<3, 3>(ATT, BG).copy_from(&(-c_nb * dt));
+    phi.fixed_view_mut::<3, 3>(POS, ATT).copy_from(&(-fx * h));
+    phi.fixed_view_mut::<3, 3>(POS, BA).copy_from(&(-c_nb * h));
+    phi.fixed_view_mut::<3, 3>(VEL, BG)
+        .copy_from(&(fx * c_nb * h));
     phi
+}
+
+/// The dense continuous-time error dynamics F of this module (for tests): Φ is its series
+/// e^(F T) to second order.
+#[cfg(test)]
+fn dynamics(c_nb: &Matrix3<f64>, f_n: &Vector3<f64>) -> Cov {
+    let mut f = Cov::zeros();
+    f.fixed_view_mut::<3, 3>(POS, VEL)
+        .copy_from(&Matrix3::identity());
+    f.fixed_view_mut::<3, 3>(VEL, ATT).copy_from(&(-skew(f_n)));
+    f.fixed_view_mut::<3, 3>(VEL, BA).copy_from(&(-c_nb));
+    f.fixed_view_mut::<3, 3>(ATT, BG).copy_from(&(-c_nb));
+    f
 }
 
 #[cfg(test)]
@@ -341,7 +398,6 @@ mod tests {
         let p0 = a * a.transpose() + Cov::identity();
         let c = Rotation3::from_euler_angles(0.2, -0.3, 1.1).into_inner();
         let f = Vector3::new(0.5, -0.2, -9.8);
-        let dt = 0.005;
         let zero = ProcessNoise {
             accel: 0.0,
             gyro: 0.0,
@@ -357,15 +413,41 @@ mod tests {
             wind: 0.0,
             airspeed_scale: 0.0,
         };
-        let mut p = p0;
-        propagate_cov(&mut p, &c, &f, dt, 0.3, &zero, N);
-        let phi = transition(&c, &f, dt);
-        let dense = phi * p0 * phi.transpose();
-        assert!(
-            (p - dense).norm() < 1e-10 * dense.norm(),
-            "{}",
-            (p - dense).norm()
-        );
+        // One IMU step, the shortest and the longest covariance intervals.
+        for dt in [0.005, 0.02, 0.1] {
+            let mut p = p0;
+            propagate_cov(&mut p, &c, &f, dt, 0.3, &zero, N);
+            let phi = transition(&c, &f, dt);
+            let dense = phi * p0 * phi.transpose();
+            assert!(
+                (p - dense).norm() < 1e-12 * dense.norm(),
+                "dt {dt}: {}",
+                (p - dense).norm()
+            );
+        }
+    }
+
+    #[test]
+    fn the_transition_is_the_exponential_to_second_order() {
+        // Φ = I + F T + F² T²/2: the series e^(F T) = Σ (F T)^k / k! truncated after k = 2, so
+        // Φ − e^(F T) is F³ T³/6 (position × gyro bias) and nothing of lower order.
+        let c = Rotation3::from_euler_angles(0.2, -0.3, 1.1).into_inner();
+        let f = Vector3::new(0.5, -0.2, -9.8);
+        let fm = dynamics(&c, &f);
+        for dt in [0.02, 0.1] {
+            let ft = fm * dt;
+            let (mut term, mut exp) = (Cov::identity(), Cov::identity());
+            for k in 1..12 {
+                term = term * ft / k as f64;
+                exp += term;
+            }
+            let third = ft * ft * ft / 6.0;
+            let d = transition(&c, &f, dt) + third - exp;
+            assert!(d.norm() < 1e-12, "dt {dt}: {}", d.norm());
+            // The first-order Φ misses the second-order blocks by ~|F|² T²/2.
+            let first = Cov::identity() + ft;
+            assert!((first - exp).norm() > 0.1 * (ft * ft).norm());
+        }
     }
 
     #[test]
