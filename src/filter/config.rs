@@ -432,7 +432,10 @@ pub struct FilterConfig {
     /// the body has turned through `cov_max_angle_rad`, and before every measurement update
     /// (at a 50 Hz IMU, one step of 0.02 s may already exceed it: then every step predicts).
     /// Source: ArduPilot EKF2/EKF3's covTimeStepMax (0.1 s, AP_NavEKF2.h/AP_NavEKF3.h), which
-    /// accumulates its covariance prediction the same way; @@INTERVAL_SOURCE@@
+    /// accumulates its covariance prediction the same way; physical argument: with the second-order
+    /// transition (predict.rs) the truncation error over 0.1 s is the third-order position ×
+    /// gyro-bias term, [f×] C T³/6 (1.6 mm of position per rad/s of gyro-bias error), and the shared logs and the
+    /// simulator suites score the same at 0.02, 0.05 and 0.1 s.
     pub cov_max_interval_s: f64,
     /// Largest body rotation between two covariance predictions, rad (|Δθ| of the bias-corrected
     /// gyro increments summed, about all three axes): the prediction uses the end attitude for
@@ -536,7 +539,7 @@ impl Default for FilterConfig {
             flow_min_quality: 50,
             imu_max_gap_s: 0.25,
             history_s: 2.0,
-            cov_max_interval_s: 0.02,
+            cov_max_interval_s: 0.1,
             cov_max_angle_rad: 0.05,
             static_accel_sd_mps2: 0.15,
             static_gyro_sd_rps: 0.02,

@@ -888,3 +888,7 @@ impl FilterCore {
         self.coupled = 0;
     }
 }
+
+#[cfg(test)]
+#[path = "core_schedule_tests.rs"]
+mod schedule_tests;

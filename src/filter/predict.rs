@@ -153,56 +153,64 @@ fn g_rows<const C: usize>(
     out
 }
 
-/// G·P, rows 0..9 (the only ones G = F T + F² T²/2 has, [`g_rows`]), for a symmetric P, as
-/// rows: out[r][j] = (G P)[(r, j)]. Row r of P is its column r (P is kept exactly symmetric),
-/// so every row of F P is a sum of whole columns of P scaled by entries of F: contiguous loops
-/// over N the compiler vectorises. The attitude rows of F P come first (the velocity rows'
-/// second-order term −h [f×] FP_ATT reads all three), then the position and velocity rows,
-/// then the attitude rows are scaled by T.
-/// Per element the operations are those of [`g_rows`] in the same order (nalgebra's 3×3
-/// product accumulates k = 0, 1, 2), so the result is the same to the bit.
+/// F·P, rows 0..9 (the only ones F has), for a symmetric P, as rows: out[r][j] = (F P)[(r, j)].
+/// Row r of P is its column r (P is kept exactly symmetric), so every row of F P is a sum of
+/// whole columns of P scaled by entries of F: contiguous loops over N the compiler vectorises.
+/// Per element the operations are those of [`g_rows`] before its scaling, in the same order
+/// (nalgebra's 3×3 product accumulates k = 0, 1, 2).
 /// Columns from `n` on (uncoupled states, [`propagate_cov`]) are left as they are in `out`
 /// (zero). Written into `out` rather than returned, so that the 9×N array is not copied.
 #[inline(always)]
-fn gp_rows_symmetric(
+fn fp_rows_symmetric(
     out: &mut [[f64; N]; 9],
     p: &Cov,
     c_nb: &Matrix3<f64>,
     fx: &Matrix3<f64>,
-    dt: f64,
     n: usize,
 ) {
     let c = &p.data.0;
-    let h = 0.5 * dt * dt;
-    // Rows 0..6 (position, velocity) and 6..9 (attitude).
-    let (pv, att) = out.split_at_mut(ATT);
-    // (F P)_ATT = −C P[BG], unscaled until the velocity rows have read it.
-    for (i, row) in att.iter_mut().enumerate() {
-        let (c0, c1, c2) = (c_nb[(i, 0)], c_nb[(i, 1)], c_nb[(i, 2)]);
-        for j in 0..n {
-            let cbg = c2 * c[BG + 2][j] + (c1 * c[BG + 1][j] + c0 * c[BG][j]);
-            row[j] = -cbg;
-        }
-    }
-    let (pos, vel) = pv.split_at_mut(VEL);
     for i in 0..3 {
+        out[POS + i][..n].copy_from_slice(&c[VEL + i][..n]);
         let (f0, f1, f2) = (fx[(i, 0)], fx[(i, 1)], fx[(i, 2)]);
         let (c0, c1, c2) = (c_nb[(i, 0)], c_nb[(i, 1)], c_nb[(i, 2)]);
-        let (pos_i, vel_i) = (&mut pos[i], &mut vel[i]);
         for j in 0..n {
             let fa = f2 * c[ATT + 2][j] + (f1 * c[ATT + 1][j] + f0 * c[ATT][j]);
             let cba = c2 * c[BA + 2][j] + (c1 * c[BA + 1][j] + c0 * c[BA][j]);
-            let fdth = f2 * att[2][j] + (f1 * att[1][j] + f0 * att[0][j]);
-            // (F P)_VEL; (F² P)_POS = (F P)_VEL, (F² P)_VEL = −[f×] (F P)_ATT.
-            let dv = -fa - cba;
-            pos_i[j] = c[VEL + i][j] * dt + dv * h;
-            vel_i[j] = dv * dt - fdth * h;
+            let cbg = c2 * c[BG + 2][j] + (c1 * c[BG + 1][j] + c0 * c[BG][j]);
+            out[VEL + i][j] = -fa - cba;
+            out[ATT + i][j] = -cbg;
         }
     }
-    for row in att.iter_mut() {
-        for v in row[..n].iter_mut() {
-            *v *= dt;
-        }
+}
+
+/// Turn the rows of F·P from [`fp_rows_symmetric`] into those of G·P in place, G = F T +
+/// F² T²/2 ([`g_rows`]: position T FP_POS + h FP_VEL, velocity T FP_VEL − h [f×] FP_ATT,
+/// attitude T FP_ATT, h = T²/2), column by column over the first `n`, with the operations of
+/// [`g_rows`] in its order, so the two agree to the bit.
+#[inline(always)]
+fn fp_to_gp_rows(a: &mut [[f64; N]; 9], fx: &Matrix3<f64>, dt: f64, n: usize) {
+    let h = 0.5 * dt * dt;
+    let f = |i: usize, k: usize| fx[(i, k)];
+    let (f00, f01, f02) = (f(0, 0), f(0, 1), f(0, 2));
+    let (f10, f11, f12) = (f(1, 0), f(1, 1), f(1, 2));
+    let (f20, f21, f22) = (f(2, 0), f(2, 1), f(2, 2));
+    for j in 0..n {
+        let (v0, v1, v2) = (a[POS][j], a[POS + 1][j], a[POS + 2][j]);
+        let (d0, d1, d2) = (a[VEL][j], a[VEL + 1][j], a[VEL + 2][j]);
+        let (t0, t1, t2) = (a[ATT][j], a[ATT + 1][j], a[ATT + 2][j]);
+        // [f×] (F P)_ATT, NED (m/s² · rad).
+        let fd0 = f02 * t2 + (f01 * t1 + f00 * t0);
+        let fd1 = f12 * t2 + (f11 * t1 + f10 * t0);
+        let fd2 = f22 * t2 + (f21 * t1 + f20 * t0);
+        a[POS][j] = v0 * dt + d0 * h;
+        a[POS + 1][j] = v1 * dt + d1 * h;
+        a[POS + 2][j] = v2 * dt + d2 * h;
+        a[VEL][j] = d0 * dt - fd0 * h;
+        a[VEL + 1][j] = d1 * dt - fd1 * h;
+        a[VEL + 2][j] = d2 * dt - fd2 * h;
+        a[ATT][j] = t0 * dt;
+        a[ATT + 1][j] = t1 * dt;
+        a[ATT + 2][j] = t2 * dt;
     }
 }
 
@@ -271,7 +279,8 @@ fn propagate_leading<const L: usize>(
     );
     // A = G P as rows, that is (G P)ᵀ = P Gᵀ as columns; G P Gᵀ = G (G P)ᵀ.
     let mut gpt = SMatrix::<f64, N, K>::zeros();
-    gp_rows_symmetric(&mut gpt.data.0, p, c_nb, &fx, dt, n);
+    fp_rows_symmetric(&mut gpt.data.0, p, c_nb, &fx, n);
+    fp_to_gp_rows(&mut gpt.data.0, &fx, dt, n);
     let gpgt: SMatrix<f64, K, K> = g_rows(&gpt, c_nb, &fx, dt);
     // Q T on the diagonal, per state (0 where there is no random walk). The declination also
     // takes the compass residual per radian turned through.
