@@ -58,15 +58,16 @@ fn a_still_200_hz_imu_predicts_at_the_interval() {
 
 #[test]
 fn a_turn_predicts_sooner() {
-    // 1 rad/s at 200 Hz: 0.005 rad per step, so 0.05 rad after 10 steps (0.05 s), before the
-    // 0.1 s interval.
+    // 1.1 rad/s at 200 Hz: 0.0055 rad per step (the first one, from the still sample before it,
+    // half that), so 0.05 rad is passed on the 10th step of each run (0.05 s), before the 0.1 s
+    // interval.
     let cfg = FilterConfig {
         cov_max_interval_s: 0.1,
         cov_max_angle_rad: 0.05,
         ..FilterConfig::default()
     };
     let mut core = aligned(cfg);
-    let at = predictions(&mut core, 5_000, 1.0, 40);
+    let at = predictions(&mut core, 5_000, 1.1, 40);
     assert_eq!(at, vec![10, 20, 30, 40]);
 }
 
