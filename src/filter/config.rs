@@ -444,6 +444,15 @@ pub struct FilterConfig {
     /// bounds the length of the summed delta angle (the sum of magnitudes here is never smaller);
     /// physical argument: 0.05 rad of rotation moves the C_nb · bias terms of F by 5 %.
     pub cov_max_angle_rad: f64,
+    /// Largest fraction of a position or velocity variance the pending covariance prediction
+    /// may hold back before it runs (the growth T² P_vel of position and T² [f×] P_att [f×]ᵀ of
+    /// velocity over the pending interval T, core.rs): what is read between predictions (the
+    /// 50 Hz outputs, their NEES) lacks at most this much of the growth.
+    /// Source: physical argument: a variance read up to 10 % short inflates the NEES by at most
+    /// 10 %; the simulator's reset scheme (tests/sim_cli.rs, a velocity uncertain to metres per
+    /// second) read 10× its position NEES with 0.1 s between predictions and no such bound,
+    /// while the aided filter never reaches it.
+    pub cov_max_growth: f64,
     /// Accelerometer/gyro thresholds for the stationary test used by alignment.
     /// Source: physical argument: a vehicle on the ground with motors off shows well under 0.05
     /// m/s² of accelerometer noise (a MEMS accelerometer's 100–400 µg/√Hz at a 100 Hz bandwidth);
@@ -541,6 +550,7 @@ impl Default for FilterConfig {
             history_s: 2.0,
             cov_max_interval_s: 0.1,
             cov_max_angle_rad: 0.05,
+            cov_max_growth: 0.1,
             static_accel_sd_mps2: 0.15,
             static_gyro_sd_rps: 0.02,
             align_timeout_s: 10.0,

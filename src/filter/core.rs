@@ -423,9 +423,11 @@ impl FilterCore {
         // The covariance prediction runs when the interval or the rotation reaches its limit
         // (config `cov_max_interval_s`, `cov_max_angle_rad`; EKF2's covTimeStepMax and
         // covDelAngMax), and before every update (`flush_cov`). One IMU step longer than the
-        // interval (a 50 Hz IMU) predicts every step.
+        // interval (a 50 Hz IMU) predicts every step. It also runs sooner when the growth it
+        // holds back would be a large part of the covariance read meanwhile (`cov_growth_due`).
         if self.cov_dt >= self.cfg.cov_max_interval_s - 1e-9
             || self.cov_rot_rad >= self.cfg.cov_max_angle_rad
+            || self.cov_growth_due()
         {
             self.flush_cov();
         }
@@ -436,6 +438,31 @@ impl FilterCore {
         self.history.push(t_us, self.nominal.nav);
         self.counters.imu_steps += 1;
         ImuStep::Advanced
+    }
+
+    /// The pending prediction holds back more than `cov_max_growth` of a position or velocity
+    /// variance: over the pending T, position grows by about T² P_vel (δṗ = δv) and velocity by
+    /// about T² diag([f_n×] P_att [f_n×]ᵀ) (δv̇ = −[f_n×] δθ; with the attitude variances only,
+    /// so that a heading nothing observes couples only through the horizontal specific force),
+    /// per NED axis (m², (m/s)²). An unaided or reset solution, whose velocity is uncertain to
+    /// metres per second, predicts every few steps; an aided one, brought up to date by each
+    /// update, does not reach the bound.
+    fn cov_growth_due(&self) -> bool {
+        let (p, r) = (&self.p, self.cfg.cov_max_growth);
+        let t2 = self.cov_dt * self.cov_dt;
+        // Mean specific force over the pending interval, NED, squared per axis ((m/s²)²).
+        let f = self.cov_fn_dt / self.cov_dt.max(1e-9);
+        let (fx2, fy2, fz2) = (f.x * f.x, f.y * f.y, f.z * f.z);
+        let (a0, a1, a2) = (p[(ATT, ATT)], p[(ATT + 1, ATT + 1)], p[(ATT + 2, ATT + 2)]);
+        let from_att = [
+            fz2 * a1 + fy2 * a2,
+            fz2 * a0 + fx2 * a2,
+            fy2 * a0 + fx2 * a1,
+        ];
+        (0..3).any(|i| {
+            let vv = p[(VEL + i, VEL + i)];
+            t2 * vv > r * p[(POS + i, POS + i)] || t2 * from_att[i] > r * vv
+        })
     }
 
     // ---- health (guard/cov_health.rs hooks) ----

@@ -111,3 +111,20 @@ fn the_schedule_does_not_change_the_covariance_beyond_the_truncation() {
         assert!(rel < 2e-3, "block ({r}, {c}): {rel:e}\n{a}{b}");
     }
 }
+
+#[test]
+fn an_uncertain_velocity_predicts_sooner() {
+    // Velocity uncertain to 10 m/s (an unaided or reset solution) against 2 m of horizontal
+    // position: the pending T² P_vel passes 10 % (`cov_max_growth`) of P_pos = 4 m² once
+    // T² > 0.004 s², on the 13th step of 5 ms (0.065 s), before the 0.1 s interval.
+    let cfg = FilterConfig::default();
+    assert_eq!(cfg.cov_max_growth, 0.1);
+    let mut core = aligned(cfg);
+    assert_eq!(core.p[(POS, POS)], 4.0);
+    for i in 0..3 {
+        core.p[(VEL + i, VEL + i)] = 100.0;
+    }
+    let at = predictions(&mut core, 5_000, 0.0, 60);
+    assert_eq!(at[0], 13);
+    assert!(at.windows(2).all(|w| w[1] - w[0] < 20), "{at:?}");
+}
