@@ -917,5 +917,4 @@ impl FilterCore {
 }
 
 #[cfg(test)]
-#[path = "core_schedule_tests.rs"]
 mod schedule_tests;

@@ -194,6 +194,9 @@ fn fp_to_gp_rows(a: &mut [[f64; N]; 9], fx: &Matrix3<f64>, dt: f64, n: usize) {
     let (f00, f01, f02) = (f(0, 0), f(0, 1), f(0, 2));
     let (f10, f11, f12) = (f(1, 0), f(1, 1), f(1, 2));
     let (f20, f21, f22) = (f(2, 0), f(2, 1), f(2, 2));
+    // Column j of all nine rows at once (each row is read before it is written), so an index
+    // loop rather than an iterator over one row.
+    #[allow(clippy::needless_range_loop)]
     for j in 0..n {
         let (v0, v1, v2) = (a[POS][j], a[POS + 1][j], a[POS + 2][j]);
         let (d0, d1, d2) = (a[VEL][j], a[VEL + 1][j], a[VEL + 2][j]);

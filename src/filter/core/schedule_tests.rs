@@ -1,4 +1,4 @@
-//! Tests of when the core runs the accumulated covariance prediction (core.rs `imu_step`): at
+//! Tests of when the core runs the accumulated covariance prediction (`imu_step`): at
 //! `cov_max_interval_s` of IMU time, at `cov_max_angle_rad` of body rotation, or every step when
 //! one IMU step is already longer than the interval (a 50 Hz or slower IMU).
 
