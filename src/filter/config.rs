@@ -427,6 +427,32 @@ pub struct FilterConfig {
     /// timing uncertainty) must fit with margin; EKF3 keeps obs buffers sized for EK3_GPS_DELAY up
     /// to 250 ms the same way.
     pub history_s: f64,
+    /// Longest interval between two covariance predictions, s: the mechanization runs every IMU
+    /// step and accumulates the prediction, which runs when this much IMU time has passed, when
+    /// the body has turned through `cov_max_angle_rad`, and before every measurement update
+    /// (at a 50 Hz IMU, one step of 0.02 s may already exceed it: then every step predicts).
+    /// Source: ArduPilot EKF2/EKF3's covTimeStepMax (0.1 s, AP_NavEKF2.h/AP_NavEKF3.h), which
+    /// accumulates its covariance prediction the same way; physical argument: with the second-order
+    /// transition (predict.rs) the truncation error over 0.1 s is the third-order position ×
+    /// gyro-bias term, [f×] C T³/6 (1.6 mm of position per rad/s of gyro-bias error), and the shared logs and the
+    /// simulator suites score the same at 0.02, 0.05 and 0.1 s.
+    pub cov_max_interval_s: f64,
+    /// Largest body rotation between two covariance predictions, rad (|Δθ| of the bias-corrected
+    /// gyro increments summed, about all three axes): the prediction uses the end attitude for
+    /// the whole interval, so a fast turn predicts sooner.
+    /// Source: ArduPilot EKF2/EKF3's covDelAngMax (0.05 rad, AP_NavEKF2.h/AP_NavEKF3.h), which
+    /// bounds the length of the summed delta angle (the sum of magnitudes here is never smaller);
+    /// physical argument: 0.05 rad of rotation moves the C_nb · bias terms of F by 5 %.
+    pub cov_max_angle_rad: f64,
+    /// Largest fraction of a position or velocity variance the pending covariance prediction
+    /// may hold back before it runs (the growth T² P_vel of position and T² [f×] P_att [f×]ᵀ of
+    /// velocity over the pending interval T, core.rs): what is read between predictions (the
+    /// 50 Hz outputs, their NEES) lacks at most this much of the growth.
+    /// Source: physical argument: a variance read up to 10 % short inflates the NEES by at most
+    /// 10 %; the simulator's reset scheme (tests/sim_cli.rs, a velocity uncertain to metres per
+    /// second) read 10× its position NEES with 0.1 s between predictions and no such bound,
+    /// while the aided filter never reaches it.
+    pub cov_max_growth: f64,
     /// Accelerometer/gyro thresholds for the stationary test used by alignment.
     /// Source: physical argument: a vehicle on the ground with motors off shows well under 0.05
     /// m/s² of accelerometer noise (a MEMS accelerometer's 100–400 µg/√Hz at a 100 Hz bandwidth);
@@ -522,6 +548,9 @@ impl Default for FilterConfig {
             flow_min_quality: 50,
             imu_max_gap_s: 0.25,
             history_s: 2.0,
+            cov_max_interval_s: 0.1,
+            cov_max_angle_rad: 0.05,
+            cov_max_growth: 0.1,
             static_accel_sd_mps2: 0.15,
             static_gyro_sd_rps: 0.02,
             align_timeout_s: 10.0,

@@ -78,9 +78,6 @@ pub(crate) enum ImuStep {
     Lost,
 }
 
-/// Covariance prediction interval, s: the filter runs at 50 Hz, the mechanization every IMU
-/// step (as PX4 EKF2 runs its filter at a lower rate than its IMU; no accuracy lost on the logs).
-const COV_INTERVAL_S: f64 = 0.02;
 /// 1-σ of the unknown acceleration over an IMU gap, m/s² per axis.
 const GAP_ACCEL_SD_MPS2: f64 = 2.0;
 /// 1-σ of the unknown change of body rate over an IMU gap, rad/s per axis.
@@ -110,6 +107,8 @@ pub(crate) struct FilterCore {
     cov_fn_dt: Vector3<f64>,
     /// Heading turned through since the last covariance prediction, |Δψ| summed, rad.
     cov_turn_rad: f64,
+    /// Body rotation since the last covariance prediction, |Δθ| summed, rad.
+    cov_rot_rad: f64,
     /// When an absolute position (GPS, vision) was last fused, µs.
     last_pos_fused_us: u64,
     pub(crate) latest: Latest,
@@ -173,6 +172,7 @@ impl FilterCore {
             cov_dt: 0.0,
             cov_fn_dt: Vector3::zeros(),
             cov_turn_rad: 0.0,
+            cov_rot_rad: 0.0,
             last_pos_fused_us: 0,
             latest: Latest::default(),
             counters: Counters::default(),
@@ -424,8 +424,18 @@ impl FilterCore {
         self.cov_fn_dt += q_before * inc.f_mean * dt;
         // Heading change: the rotation increment's NED-down component (rad).
         self.cov_turn_rad += (q_before * inc.phi).z.abs();
+        // Body rotation: the magnitude of the rotation increment (rad, any axis).
+        self.cov_rot_rad += inc.phi.norm();
         self.cov_dt += dt;
-        if self.cov_dt >= COV_INTERVAL_S - 1e-9 {
+        // The covariance prediction runs when the interval or the rotation reaches its limit
+        // (config `cov_max_interval_s`, `cov_max_angle_rad`; EKF2's covTimeStepMax and
+        // covDelAngMax), and before every update (`flush_cov`). One IMU step longer than the
+        // interval (a 50 Hz IMU) predicts every step. It also runs sooner when the growth it
+        // holds back would be a large part of the covariance read meanwhile (`cov_growth_due`).
+        if self.cov_dt >= self.cfg.cov_max_interval_s - 1e-9
+            || self.cov_rot_rad >= self.cfg.cov_max_angle_rad
+            || self.cov_growth_due()
+        {
             self.flush_cov();
         }
         if !self.nav_finite() {
@@ -435,6 +445,31 @@ impl FilterCore {
         self.history.push(t_us, self.nominal.nav);
         self.counters.imu_steps += 1;
         ImuStep::Advanced
+    }
+
+    /// The pending prediction holds back more than `cov_max_growth` of a position or velocity
+    /// variance: over the pending T, position grows by about T² P_vel (δṗ = δv) and velocity by
+    /// about T² diag([f_n×] P_att [f_n×]ᵀ) (δv̇ = −[f_n×] δθ; with the attitude variances only,
+    /// so that a heading nothing observes couples only through the horizontal specific force),
+    /// per NED axis (m², (m/s)²). An unaided or reset solution, whose velocity is uncertain to
+    /// metres per second, predicts every few steps; an aided one, brought up to date by each
+    /// update, does not reach the bound.
+    fn cov_growth_due(&self) -> bool {
+        let (p, r) = (&self.p, self.cfg.cov_max_growth);
+        let t2 = self.cov_dt * self.cov_dt;
+        // Mean specific force over the pending interval, NED, squared per axis ((m/s²)²).
+        let f = self.cov_fn_dt / self.cov_dt.max(1e-9);
+        let (fx2, fy2, fz2) = (f.x * f.x, f.y * f.y, f.z * f.z);
+        let (a0, a1, a2) = (p[(ATT, ATT)], p[(ATT + 1, ATT + 1)], p[(ATT + 2, ATT + 2)]);
+        let from_att = [
+            fz2 * a1 + fy2 * a2,
+            fz2 * a0 + fx2 * a2,
+            fy2 * a0 + fx2 * a1,
+        ];
+        (0..3).any(|i| {
+            let vv = p[(VEL + i, VEL + i)];
+            t2 * vv > r * p[(POS + i, POS + i)] || t2 * from_att[i] > r * vv
+        })
     }
 
     // ---- health (guard/cov_health.rs hooks) ----
@@ -515,6 +550,7 @@ impl FilterCore {
         self.cov_dt = 0.0;
         self.cov_fn_dt = Vector3::zeros();
         self.cov_turn_rad = 0.0;
+        self.cov_rot_rad = 0.0;
         self.latest.gps = None;
         if !self.nav_finite() {
             self.nominal.gyro_bias = Vector3::zeros();
@@ -597,6 +633,7 @@ impl FilterCore {
         self.cov_dt = 0.0;
         self.cov_fn_dt = Vector3::zeros();
         self.cov_turn_rad = 0.0;
+        self.cov_rot_rad = 0.0;
         if let Some((t, _)) = self.last_imu {
             self.cov_guard(t);
         }
@@ -903,3 +940,6 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod schedule_tests;
