@@ -90,6 +90,10 @@ const EXCEPTIONS: &[(&str, Allowed)] = &[
     ("filter.gps_reset_after_s", Allowed::NonNegative),
     // A time constant; 0 would be a division by zero.
     ("filter.gps_bias_tau_s", Allowed::Positive),
+    // The covariance prediction's rotation and growth limits (filter/core.rs): 0 or less would
+    // predict at every IMU step, which is a setting of `cov_max_interval_s`, not of these.
+    ("filter.cov_max_angle_rad", Allowed::Positive),
+    ("filter.cov_max_growth", Allowed::Positive),
 ];
 
 /// The rule for a key by its name.
@@ -212,6 +216,18 @@ mod tests {
                 "filter.accel_noise_mps2 = -0.1",
             ),
             ("[filter]\nbaro_sd_m = 0.0\n", "filter.baro_sd_m = 0"),
+            (
+                "[filter]\ncov_max_angle_rad = -0.05\n",
+                "filter.cov_max_angle_rad = -0.05",
+            ),
+            (
+                "[filter]\ncov_max_growth = 0.0\n",
+                "filter.cov_max_growth = 0",
+            ),
+            (
+                "[filter]\ncov_max_interval_s = 0.0\n",
+                "filter.cov_max_interval_s = 0",
+            ),
             (
                 "[filter]\ngps_gate_prob = 1.0\n",
                 "filter.gps_gate_prob = 1",
