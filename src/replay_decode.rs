@@ -10,6 +10,7 @@
 use crate::config::Config;
 use crate::link::decode::DecodeStats;
 use crate::link::tlog::{ReadStats, TlogReader};
+use crate::link::wanted::decoder_ids_for;
 use crate::pipeline::{MessageFacts, Pipeline};
 use crate::sample::Sample;
 use std::io::Read;
@@ -67,7 +68,10 @@ pub(crate) fn channels() -> (Channels, DecodeEnds) {
 }
 
 /// The thread's body: read and decode the whole log (or until the estimator's end hangs up),
-/// then return what was read and decoded. `size` and `bytes_read` drive the progress.
+/// then return what was read and decoded. `size` and `bytes_read` drive the progress. `reader`
+/// yields only the decoder's ids ([`crate::link::wanted::decoder_wants`]); once the autopilot's
+/// firmware is known it is narrowed further to the primary IMU stream's
+/// ([`decoder_ids_for`]).
 pub(crate) fn decode_all<R: Read>(
     mut reader: TlogReader<R>,
     cfg: &Config,
@@ -79,11 +83,24 @@ pub(crate) fn decode_all<R: Read>(
     let mut pipeline = Pipeline::new(cfg, 0.0);
     let mut progress = Progress::new(size, bytes_read);
     let mut batch = Batch::default();
+    let mut narrowed = false;
     while let Some(rec) = reader.next_record() {
         let before = batch.samples.len();
         let facts = pipeline.decode_epoch_into(rec.rx_us, &rec.header, rec.msg, &mut batch.samples);
         if batch.samples.len() > before {
             batch.messages.push((batch.samples.len(), facts));
+        }
+        if !narrowed
+            && pipeline
+                .decoder()
+                .autopilot()
+                .is_some_and(|a| a.kind.is_some())
+        {
+            // The firmware is known, so is the primary IMU stream for good: the other IMU
+            // messages would yield nothing (neither emitted nor placed), step over them.
+            let primary = pipeline.decoder().primary_imu();
+            reader.set_only(decoder_ids_for(primary, cfg.decode.emit_secondary_imus));
+            narrowed = true;
         }
         if batch.samples.len() >= BATCH_SAMPLES {
             let next = ends.empties.try_recv().unwrap_or_default();

@@ -85,6 +85,29 @@ pub fn imu_clock_ids(cfg: &super::decode::DecodeConfig) -> fn(u32) -> bool {
     }
 }
 
+/// [`decoder_wants`] without the IMU messages a decoder with this primary stream (resolved,
+/// [`super::decode::Decoder::primary_imu`]) neither emits nor places: the ids a replay's decoding
+/// thread reads once the autopilot's firmware (hence the primary stream) is known. With
+/// `emit_secondary_imus` every IMU message yields samples: then this is [`decoder_wants`].
+pub fn decoder_ids_for(primary: super::decode::ImuStream, emit_secondary: bool) -> fn(u32) -> bool {
+    use super::decode::ImuStream;
+    /// The IMU ids (SCALED_IMU, RAW_IMU, HIGHRES_IMU, SCALED_IMU2, SCALED_IMU3).
+    const fn is_imu(id: u32) -> bool {
+        matches!(id, 26 | 27 | 105 | 116 | 129)
+    }
+    if emit_secondary {
+        return decoder_wants;
+    }
+    match primary {
+        ImuStream::Auto => decoder_wants,
+        ImuStream::RawImu => |id| decoder_wants(id) && (id == 27 || !is_imu(id)),
+        ImuStream::ScaledImu => |id| decoder_wants(id) && (id == 26 || !is_imu(id)),
+        ImuStream::ScaledImu2 => |id| decoder_wants(id) && (id == 116 || !is_imu(id)),
+        ImuStream::ScaledImu3 => |id| decoder_wants(id) && (id == 129 || !is_imu(id)),
+        ImuStream::HighresImu => |id| decoder_wants(id) && (id == 105 || !is_imu(id)),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

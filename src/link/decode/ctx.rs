@@ -105,8 +105,8 @@ impl<'a> Ctx<'a> {
     }
 
     /// Place an IMU stamp: the primary stream defines reboots; secondaries are ordinary streams.
-    pub fn place_imu(&mut self, stream: ImuStream, key: StreamKey, raw_us: u64) -> Option<u64> {
-        if stream != self.dec.primary_imu() {
+    pub fn place_imu(&mut self, primary: bool, key: StreamKey, raw_us: u64) -> Option<u64> {
+        if !primary {
             return self.place(key, raw_us);
         }
         let placed = self.dec.timeline.place_imu(raw_us, self.rx_us);

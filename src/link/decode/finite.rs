@@ -1,16 +1,20 @@
 //! The last check before a sample leaves a decoder: every field the estimator reads is finite.
 //! Format-free (any log format's decoder uses it).
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 
 use crate::sample::{GpsVelocity, SampleData};
 
-fn finite3(v: &Vector3<f64>) -> bool {
-    v.iter().all(|x| x.is_finite())
+/// All of `xs` are finite, without a branch per value: x − x is +0 for a finite x and NaN for
+/// ±∞ or NaN (IEEE 754-2019 §6.1–6.2: ∞ − ∞ and any operation on NaN give NaN), and a sum of
+/// +0s is +0 while a NaN anywhere makes the sum NaN.
+#[inline]
+fn all_finite<const N: usize>(xs: [f64; N]) -> bool {
+    xs.iter().fold(0.0, |s, &x| s + (x - x)) == 0.0
 }
 
-fn finite_q(q: &UnitQuaternion<f64>) -> bool {
-    q.coords.iter().all(|x| x.is_finite())
+fn finite3(v: &Vector3<f64>) -> bool {
+    all_finite([v.x, v.y, v.z])
 }
 
 /// Every field the estimator reads is finite (truth may carry NaN altitude/velocity when unknown).
@@ -18,7 +22,8 @@ pub fn sample_is_finite(data: &SampleData) -> bool {
     let opt = |x: Option<f64>| x.is_none_or(f64::is_finite);
     match data {
         SampleData::Imu(i) => {
-            finite3(&i.gyro_rps) && finite3(&i.accel_mps2) && opt(i.temperature_c)
+            let (g, a) = (&i.gyro_rps, &i.accel_mps2);
+            all_finite([g.x, g.y, g.z, a.x, a.y, a.z, i.temperature_c.unwrap_or(0.0)])
         }
         SampleData::Mag(m) => finite3(&m.field_gauss),
         SampleData::Gps(g) => {
@@ -39,12 +44,13 @@ pub fn sample_is_finite(data: &SampleData) -> bool {
                 && opt(g.vel_acc_mps)
         }
         SampleData::Baro(b) => b.pressure_pa.is_finite() && opt(b.temperature_c),
-        SampleData::Attitude(a) => finite_q(&a.q_nb) && finite3(&a.rates_rps),
+        SampleData::Attitude(a) => {
+            let (q, r) = (&a.q_nb.coords, &a.rates_rps);
+            all_finite([q.x, q.y, q.z, q.w, r.x, r.y, r.z])
+        }
         SampleData::AutopilotPosition(p) => {
-            p.lat_rad.is_finite()
-                && p.lon_rad.is_finite()
-                && p.alt_msl_m.is_finite()
-                && finite3(&p.vel_ned_mps)
+            let v = &p.vel_ned_mps;
+            all_finite([p.lat_rad, p.lon_rad, p.alt_msl_m, v.x, v.y, v.z])
         }
         SampleData::Vision(v) => finite3(&v.pos_ned_m) && finite3(&v.sigma_m),
         SampleData::Flow(f) => {
@@ -56,14 +62,56 @@ pub fn sample_is_finite(data: &SampleData) -> bool {
         SampleData::Odometry(o) => finite3(&o.vel_body_mps) && o.sigma_mps.is_finite(),
         SampleData::WheelSpeed(w) => w.speed_mps.is_finite() && w.sigma_mps.is_finite(),
         SampleData::Airspeed(a) => a.diff_pressure_pa.is_finite(),
-        SampleData::Truth(t) => t.lat_rad.is_finite() && t.lon_rad.is_finite() && finite_q(&t.q_nb),
+        SampleData::Truth(t) => {
+            let q = &t.q_nb.coords;
+            all_finite([t.lat_rad, t.lon_rad, q.x, q.y, q.z, q.w])
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sample::{Baro, Truth};
+    use crate::sample::{Baro, Imu, Truth};
+    use nalgebra::UnitQuaternion;
+
+    #[test]
+    fn all_finite_agrees_with_is_finite_at_every_place() {
+        let odd = [
+            0.0,
+            -0.0,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            5e-324,
+            1.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ];
+        for &x in &odd {
+            for at in 0..7 {
+                let mut xs = [1.5, -2.0, 0.0, 1e300, -1e-300, 3.0, 7.0];
+                xs[at] = x;
+                assert_eq!(all_finite(xs), x.is_finite(), "{x} at {at}");
+            }
+        }
+        // Finite values whose sum would overflow are still finite.
+        assert!(all_finite([f64::MAX, f64::MAX, f64::MAX]));
+        let imu = |x: f64, t: Option<f64>| {
+            SampleData::Imu(Imu {
+                gyro_rps: Vector3::new(0.1, x, 0.0),
+                accel_mps2: Vector3::new(0.0, 0.0, -9.8),
+                temperature_c: t,
+                truncated_lsb: None,
+            })
+        };
+        assert!(sample_is_finite(&imu(0.2, None)));
+        assert!(sample_is_finite(&imu(0.2, Some(30.0))));
+        assert!(!sample_is_finite(&imu(f64::NAN, None)));
+        assert!(!sample_is_finite(&imu(0.2, Some(f64::INFINITY))));
+    }
 
     #[test]
     fn nan_is_rejected_but_truth_may_lack_altitude() {

@@ -25,11 +25,15 @@ use super::ctx::Ctx;
 use super::truncated::centre3;
 use super::units::{v3, STANDARD_GRAVITY};
 use super::{AutopilotKind, ImuStream};
+use crate::link::timeline::StreamKey;
 use crate::sample::{Imu, ImuLsb, Mag, SampleData};
 use nalgebra::Vector3;
 
 /// RAW_IMU (27): scales from `[decode] raw_imu_*_scale` (ArduPilot: mG, mrad/s, mGauss).
 pub fn raw_imu(ctx: &mut Ctx, d: &RAW_IMU_DATA) {
+    let Some(primary) = emitted(ctx, ImuStream::RawImu) else {
+        return;
+    };
     let c = ctx.cfg();
     let (a, g, m) = (
         c.raw_imu_accel_scale,
@@ -44,11 +48,14 @@ pub fn raw_imu(ctx: &mut Ctx, d: &RAW_IMU_DATA) {
         truncated_lsb: counts.lsb(a, g),
     };
     let mag = counts.mag([d.xmag, d.ymag, d.zmag], m);
-    emit(ctx, ImuStream::RawImu, 27, d.id, d.time_usec, imu, mag);
+    emit(ctx, primary, (27, d.id), d.time_usec, imu, mag);
 }
 
 /// HIGHRES_IMU (105): SI floats; the mag bits of `fields_updated` say whether mag is new.
 pub fn highres_imu(ctx: &mut Ctx, d: &HIGHRES_IMU_DATA) {
+    let Some(primary) = emitted(ctx, ImuStream::HighresImu) else {
+        return;
+    };
     let imu = Imu {
         accel_mps2: v3(d.xacc, d.yacc, d.zacc),
         gyro_rps: v3(d.xgyro, d.ygyro, d.zgyro),
@@ -56,7 +63,7 @@ pub fn highres_imu(ctx: &mut Ctx, d: &HIGHRES_IMU_DATA) {
         truncated_lsb: None,
     };
     let mag = highres_mag(ctx.kind(), ctx.cfg(), d);
-    emit(ctx, ImuStream::HighresImu, 105, d.id, d.time_usec, imu, mag);
+    emit(ctx, primary, (105, d.id), d.time_usec, imu, mag);
 }
 
 /// One SCALED_IMU, SCALED_IMU2 or SCALED_IMU3 (one field layout, three message types).
@@ -100,6 +107,9 @@ scaled_from!(
 
 /// SCALED_IMU* (mG, mrad/s, mGauss, cdegC per the spec) → SI.
 pub fn scaled(ctx: &mut Ctx, s: Scaled) {
+    let Some(primary) = emitted(ctx, s.stream) else {
+        return;
+    };
     let counts = Counts::read(ctx, s.acc, s.gyro);
     let (a, g) = (STANDARD_GRAVITY * 1e-3, 1e-3);
     let imu = Imu {
@@ -110,7 +120,7 @@ pub fn scaled(ctx: &mut Ctx, s: Scaled) {
     };
     let mag = counts.mag(s.mag, 1e-3);
     let raw_us = u64::from(s.time_boot_ms) * 1000;
-    emit(ctx, s.stream, s.msg_id, s.instance, raw_us, imu, mag);
+    emit(ctx, primary, (s.msg_id, s.instance), raw_us, imu, mag);
 }
 
 /// The int16 accel and gyro counts of RAW_IMU / SCALED_IMU* as expected values, counts; with
@@ -167,24 +177,20 @@ fn temperature_cdeg(t: i16) -> Option<f64> {
     (t != 0).then(|| f64::from(t) * 0.01)
 }
 
-/// Place and push an IMU sample (and its mag) when its stream is emitted.
-fn emit(
-    ctx: &mut Ctx,
-    stream: ImuStream,
-    msg_id: u32,
-    instance: u8,
-    raw_us: u64,
-    imu: Imu,
-    mag: Option<Mag>,
-) {
+/// Whether `stream`'s samples are emitted (`Some`), and if so whether it is the primary stream:
+/// asked before converting, since the others yield nothing (neither emitted nor placed).
+fn emitted(ctx: &Ctx, stream: ImuStream) -> Option<bool> {
     let primary = stream == ctx.primary_imu();
-    if !primary && !ctx.cfg().emit_secondary_imus {
-        return;
-    }
-    let Some(t) = ctx.place_imu(stream, (msg_id, instance), raw_us) else {
+    (primary || ctx.cfg().emit_secondary_imus).then_some(primary)
+}
+
+/// Place and push an IMU sample (and its mag) of an emitted stream ([`emitted`]); `key` is its
+/// message id and the instance it has as a secondary stream.
+fn emit(ctx: &mut Ctx, primary: bool, key: StreamKey, raw_us: u64, imu: Imu, mag: Option<Mag>) {
+    let Some(t) = ctx.place_imu(primary, key, raw_us) else {
         return;
     };
-    let instance = if primary { 0 } else { instance };
+    let instance = if primary { 0 } else { key.1 };
     ctx.push(t, instance, SampleData::Imu(imu));
     if let Some(m) = mag {
         ctx.push(t, instance, SampleData::Mag(m));
