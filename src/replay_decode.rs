@@ -25,12 +25,22 @@ const BATCH_SAMPLES: usize = 512;
 const IN_FLIGHT: usize = 4;
 
 /// The samples of consecutive messages.
-#[derive(Default)]
 pub(crate) struct Batch {
     pub(crate) samples: Vec<Sample>,
     /// Per message with samples: where its samples end in `samples`, and what the estimator
     /// hears of the decoder with them (a new epoch of the autopilot's clock, the vehicle type).
     pub(crate) messages: Vec<(usize, MessageFacts)>,
+}
+
+impl Default for Batch {
+    /// Room for a full batch from the start (a message yields at most a few samples past
+    /// [`BATCH_SAMPLES`]), so filling one never reallocates.
+    fn default() -> Self {
+        Self {
+            samples: Vec::with_capacity(BATCH_SAMPLES + 16),
+            messages: Vec::with_capacity(BATCH_SAMPLES),
+        }
+    }
 }
 
 impl Batch {

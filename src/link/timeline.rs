@@ -214,20 +214,28 @@ impl Timeline {
                 return Placed::Jumped;
             }
         }
-        if let Some(clock) = self.streams.get(&key).copied() {
+        if let Some(clock) = self.streams.get_mut(&key) {
             let jumped_back = raw_us.saturating_add(self.threshold_us) < clock.last_raw_us;
-            if jumped_back && clock.epoch == self.epoch {
-                if self.last_imu.is_some() {
-                    return Placed::Jumped;
-                }
-                // No IMU stream to confirm it: this stream's own jump is the reboot.
-                let last_mapped = self.latest_us.unwrap_or(0);
-                t = self.new_epoch(raw_us, last_mapped, 1, true);
-                tracing::warn!(
-                    "autopilot clock went back on stream {key:?} (no IMU stream): reboot assumed"
-                );
-                placed = Placed::AfterReboot(t);
+            if !(jumped_back && clock.epoch == self.epoch) {
+                // The usual case: this stream goes on on the current epoch (one map lookup).
+                *clock = StreamClock {
+                    last_raw_us: raw_us,
+                    epoch: self.epoch,
+                };
+                self.seen(t);
+                return placed;
             }
+            // Jumped back on this epoch.
+            if self.last_imu.is_some() {
+                return Placed::Jumped;
+            }
+            // No IMU stream to confirm it: this stream's own jump is the reboot.
+            let last_mapped = self.latest_us.unwrap_or(0);
+            t = self.new_epoch(raw_us, last_mapped, 1, true);
+            tracing::warn!(
+                "autopilot clock went back on stream {key:?} (no IMU stream): reboot assumed"
+            );
+            placed = Placed::AfterReboot(t);
         }
         self.streams.insert(
             key,
