@@ -2,8 +2,10 @@
 //! the settings, the autopilot kind, placing a stamp on the timeline (with the reboot, repeat and
 //! jump bookkeeping in [`DecodeStats`]), the per-boot memory, and pushing a sample.
 
+use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::MavHeader;
 
+use super::finite::sample_is_finite;
 use super::units::UNIX_TIME_US;
 use super::{AutopilotKind, DecodeConfig, DecodeStats, Decoder, ImuStream};
 use crate::link::timeline::{Placed, StreamKey};
@@ -24,6 +26,8 @@ pub struct Ctx<'a> {
     rx_us: u64,
     system: u8,
     component: u8,
+    /// The message being decoded (named when one of its samples is rejected).
+    msg: &'a MavMessage,
     out: &'a mut Vec<Sample>,
 }
 
@@ -32,6 +36,7 @@ impl<'a> Ctx<'a> {
         dec: &'a mut Decoder,
         rx_us: u64,
         header: &MavHeader,
+        msg: &'a MavMessage,
         out: &'a mut Vec<Sample>,
     ) -> Self {
         Self {
@@ -39,6 +44,7 @@ impl<'a> Ctx<'a> {
             rx_us,
             system: header.system_id as u8,
             component: header.component_id,
+            msg,
             out,
         }
     }
@@ -90,7 +96,15 @@ impl<'a> Ctx<'a> {
         }
     }
 
+    /// Push a sample when every field the estimator reads is finite (counted by kind), else
+    /// count and drop it ([`sample_is_finite`]).
+    #[inline(always)]
     pub fn push(&mut self, t_us: u64, instance: u8, data: SampleData) {
+        if !sample_is_finite(&data) {
+            self.dec.reject_non_finite(&data, self.msg);
+            return;
+        }
+        self.dec.stats.count(&data);
         let s = Sample::new(t_us, self.rx_us, self.source(instance), data);
         self.out.push(s);
     }

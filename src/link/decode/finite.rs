@@ -18,6 +18,7 @@ fn finite3(v: &Vector3<f64>) -> bool {
 }
 
 /// Every field the estimator reads is finite (truth may carry NaN altitude/velocity when unknown).
+#[inline(always)]
 pub fn sample_is_finite(data: &SampleData) -> bool {
     let opt = |x: Option<f64>| x.is_none_or(f64::is_finite);
     match data {

@@ -224,6 +224,7 @@ pub struct DecodeStats {
 
 impl DecodeStats {
     /// One more sample of `data`'s kind (the decoder's and the log mappers' common tally).
+    #[inline(always)]
     pub fn count(&mut self, data: &SampleData) {
         let c = match data {
             SampleData::Imu(_) => &mut self.imu,
@@ -343,26 +344,22 @@ impl Decoder {
             self.stats.before_heartbeat += 1;
             return;
         }
-        let start = out.len();
-        dispatch(&mut Ctx::new(self, rx_us, header, out), msg);
-        // Keep the finite samples in place (a rejection is rare: remove it where it is).
-        let mut i = start;
-        while i < out.len() {
-            if finite::sample_is_finite(&out[i].data) {
-                self.stats.count(&out[i].data);
-                i += 1;
-                continue;
-            }
-            let s = out.remove(i);
-            self.stats.non_finite += 1;
-            if self.stats.non_finite.is_power_of_two() {
-                tracing::warn!(
-                    "rejected {} sample with a NaN/infinite field from {} ({} so far)",
-                    kind_name(&s.data),
-                    msg_name(msg),
-                    self.stats.non_finite
-                );
-            }
+        // Each sample is checked for NaN/∞ and counted as it is pushed (`Ctx::push`).
+        dispatch(&mut Ctx::new(self, rx_us, header, msg, out), msg);
+    }
+
+    /// A sample with a NaN or infinite field, from `msg`: counted and dropped (logged at the
+    /// 1st, 2nd, 4th, … time).
+    #[cold]
+    fn reject_non_finite(&mut self, data: &SampleData, msg: &MavMessage) {
+        self.stats.non_finite += 1;
+        if self.stats.non_finite.is_power_of_two() {
+            tracing::warn!(
+                "rejected {} sample with a NaN/infinite field from {} ({} so far)",
+                kind_name(data),
+                msg_name(msg),
+                self.stats.non_finite
+            );
         }
     }
 
