@@ -158,15 +158,14 @@ impl Counts {
         })
     }
 
-    /// The mag counts → gauss (`scale` gauss per count); all zero = no compass.
+    /// The mag counts → gauss (`scale` gauss per count); all zero = no compass
+    /// ([`mag_counts`], here read as interval centres when the sender truncates).
     fn mag(&self, q: [i16; 3], scale: f64) -> Option<Mag> {
-        let m = mag_counts(q, scale)?;
-        Some(if self.truncating {
-            Mag {
-                field_gauss: Vector3::from(centre3(q)) * scale,
-            }
-        } else {
-            m
+        if !self.truncating {
+            return mag_counts(q, scale);
+        }
+        (q != [0, 0, 0]).then(|| Mag {
+            field_gauss: Vector3::from(centre3(q)) * scale,
         })
     }
 }
@@ -186,6 +185,7 @@ fn emitted(ctx: &Ctx, stream: ImuStream) -> Option<bool> {
 
 /// Place and push an IMU sample (and its mag) of an emitted stream ([`emitted`]); `key` is its
 /// message id and the instance it has as a secondary stream.
+#[inline(always)]
 fn emit(ctx: &mut Ctx, primary: bool, key: StreamKey, raw_us: u64, imu: Imu, mag: Option<Mag>) {
     let Some(t) = ctx.place_imu(primary, key, raw_us) else {
         return;
