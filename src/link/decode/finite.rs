@@ -5,12 +5,12 @@ use nalgebra::Vector3;
 
 use crate::sample::{GpsVelocity, SampleData};
 
-/// All of `xs` are finite, without a branch per value: x − x is +0 for a finite x and NaN for
-/// ±∞ or NaN (IEEE 754-2019 §6.1–6.2: ∞ − ∞ and any operation on NaN give NaN), and a sum of
-/// +0s is +0 while a NaN anywhere makes the sum NaN.
+/// All of `xs` are finite, without a branch per value: x · 0 is ±0 for a finite x and NaN for
+/// ±∞ or NaN (IEEE 754-2019 §6.1–6.2, §7.2: 0 · ∞ and any operation on NaN give NaN), and a sum
+/// of ±0s is ±0 (= 0) while a NaN anywhere makes the sum NaN.
 #[inline]
 fn all_finite<const N: usize>(xs: [f64; N]) -> bool {
-    xs.iter().fold(0.0, |s, &x| s + (x - x)) == 0.0
+    xs.iter().fold(0.0, |s, &x| s + x * 0.0) == 0.0
 }
 
 fn finite3(v: &Vector3<f64>) -> bool {
