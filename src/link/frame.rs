@@ -85,13 +85,18 @@ impl<'a> RawFrame<'a> {
 
     /// Decode the payload with the `ardupilotmega` dialect (which includes `common`).
     pub fn decode(&self) -> Result<MavMessage, FrameError> {
-        MavMessage::parse(self.version, self.msg_id, self.payload()).map_err(|e| {
-            FrameError::Payload {
-                msg_id: self.msg_id,
-                frame_len: self.bytes.len(),
-                reason: parser_error_kind(&e),
-            }
-        })
+        MavMessage::parse(self.version, self.msg_id, self.payload())
+            .map_err(|e| payload_error(self.msg_id, self.bytes.len(), &e))
+    }
+}
+
+/// Why the payload of a `frame_len`-byte frame of `msg_id` did not decode, from the dialect's
+/// parser error.
+pub fn payload_error(msg_id: u32, frame_len: usize, e: &mavlink::error::ParserError) -> FrameError {
+    FrameError::Payload {
+        msg_id,
+        frame_len,
+        reason: parser_error_kind(e),
     }
 }
 
@@ -109,11 +114,19 @@ fn parser_error_kind(e: &mavlink::error::ParserError) -> &'static str {
 ///
 /// Ids below [`EXTRA_TABLE_IDS`] (every id a flight log is made of) are answered from a table
 /// built once from the dialect; the others from the dialect itself.
+#[inline]
 pub fn crc_extra(msg_id: u32) -> Option<u8> {
     match extra_table().get(msg_id as usize) {
         Some(&e) => u8::try_from(e).ok(),
-        None => dialect_crc_extra(msg_id),
+        None => rare_crc_extra(msg_id),
     }
+}
+
+/// [`dialect_crc_extra`] out of line: ids past the table are rare, and its frame is large.
+#[cold]
+#[inline(never)]
+fn rare_crc_extra(msg_id: u32) -> Option<u8> {
+    dialect_crc_extra(msg_id)
 }
 
 /// Ids answered by the CRC_EXTRA table (the `common` set and ArduPilot's own are below 512).
@@ -178,11 +191,11 @@ const CRC_TABLES: [[u16; 256]; 8] = {
     t
 };
 
-/// The CRC register after `data`, from `crc`: eight bytes per step, then byte by byte.
-fn crc_update(mut crc: u16, data: &[u8]) -> u16 {
+/// The CRC register after whole eight-byte chunks, from `crc`.
+#[inline(always)]
+fn crc_chunks(mut crc: u16, chunks: std::slice::ChunksExact<'_, u8>) -> u16 {
     let t = &CRC_TABLES;
-    let mut chunks = data.chunks_exact(8);
-    for c in &mut chunks {
+    for c in chunks {
         let lo = c[0] ^ (crc & 0xFF) as u8;
         let hi = c[1] ^ (crc >> 8) as u8;
         crc = t[7][usize::from(lo)]
@@ -194,16 +207,41 @@ fn crc_update(mut crc: u16, data: &[u8]) -> u16 {
             ^ t[1][usize::from(c[6])]
             ^ t[0][usize::from(c[7])];
     }
-    for &b in chunks.remainder() {
-        crc = (crc >> 8) ^ t[0][usize::from(b ^ (crc & 0xFF) as u8)];
-    }
     crc
 }
 
 /// MAVLink checksum of `data` (every frame byte after the magic up to the end of the payload)
-/// followed by the message's CRC_EXTRA.
+/// followed by the message's CRC_EXTRA: whole eight-byte chunks, then the last 0 to 7 bytes
+/// and CRC_EXTRA as one slicing step of their length.
 pub fn checksum(data: &[u8], extra: u8) -> u16 {
-    crc_update(crc_update(0xFFFF, data), &[extra])
+    let chunks = data.chunks_exact(8);
+    let tail = chunks.remainder();
+    let crc = crc_chunks(0xFFFF, chunks);
+    crc_last(crc, tail, extra)
+}
+
+/// One slicing step over the block `tail ++ [extra]` (1 to 8 bytes): the register folds into
+/// its first two bytes, and byte `j` of an `m`-byte block goes through `CRC_TABLES[m - 1 - j]`.
+#[inline(always)]
+fn crc_last(crc: u16, tail: &[u8], extra: u8) -> u16 {
+    let t = &CRC_TABLES;
+    let (lo, hi) = ((crc & 0xFF) as u8, (crc >> 8) as u8);
+    let n = tail.len().min(7);
+    let Some((&first, rest)) = tail[..n].split_first() else {
+        return (crc >> 8) ^ t[0][usize::from(extra ^ lo)];
+    };
+    let mut r = t[n][usize::from(first ^ lo)];
+    match rest.split_first() {
+        None => r ^= t[0][usize::from(extra ^ hi)],
+        Some((&second, middle)) => {
+            r ^= t[n - 1][usize::from(second ^ hi)];
+            for (k, &b) in middle.iter().enumerate() {
+                r ^= t[n - 2 - k][usize::from(b)];
+            }
+            r ^= t[0][usize::from(extra)];
+        }
+    }
+    r
 }
 
 /// What a frame's header says, before any checksum: version, message id, and where things are.
@@ -220,7 +258,52 @@ pub struct FrameHead {
 /// Read the header of the frame at the start of `buf` without checking its CRC: enough to step
 /// over a frame by its length, or to decide whether it is worth checking. `Err(Incomplete)` when
 /// even the header is not there (the frame itself may still be cut off: compare `len`).
+#[inline]
 pub fn peek_frame(buf: &[u8]) -> Result<FrameHead, FrameError> {
+    match buf.first_chunk::<HEADER_V2>() {
+        Some(h) => peek_header(h),
+        None => peek_short(buf),
+    }
+}
+
+/// [`peek_frame`] when the buffer holds at least a MAVLink 2 header (every record but the
+/// last few bytes of a file): one bounds check for the lot.
+#[inline(always)]
+fn peek_header(h: &[u8; HEADER_V2]) -> Result<FrameHead, FrameError> {
+    let payload_len = usize::from(h[1]);
+    match h[0] {
+        MAGIC_V2 => {
+            let incompat = h[2];
+            if incompat & !IFLAG_SIGNED != 0 {
+                return Err(FrameError::UnsupportedFlags(incompat));
+            }
+            let signature = if incompat & IFLAG_SIGNED != 0 {
+                SIGNATURE_LEN
+            } else {
+                0
+            };
+            Ok(FrameHead {
+                version: MavlinkVersion::V2,
+                msg_id: u32::from_le_bytes([h[7], h[8], h[9], 0]),
+                len: HEADER_V2 + payload_len + CRC_LEN + signature,
+                payload_start: HEADER_V2,
+                payload_len,
+            })
+        }
+        MAGIC_V1 => Ok(FrameHead {
+            version: MavlinkVersion::V1,
+            msg_id: u32::from(h[5]),
+            len: HEADER_V1 + payload_len + CRC_LEN,
+            payload_start: HEADER_V1,
+            payload_len,
+        }),
+        other => Err(FrameError::BadMagic(other)),
+    }
+}
+
+/// [`peek_frame`] for a buffer shorter than a MAVLink 2 header.
+#[cold]
+fn peek_short(buf: &[u8]) -> Result<FrameHead, FrameError> {
     let len = frame_len(buf)?;
     let payload_len = usize::from(buf[1]);
     let (version, header) = if buf[0] == MAGIC_V1 {
@@ -250,6 +333,7 @@ pub fn peek_frame(buf: &[u8]) -> Result<FrameHead, FrameError> {
 
 /// Length of the frame at the start of `buf` as its header states it, without checking the CRC.
 /// `Err(Incomplete)` when even the header is not there.
+#[inline]
 pub fn frame_len(buf: &[u8]) -> Result<usize, FrameError> {
     let magic = *buf.first().ok_or(FrameError::Incomplete {
         needed: HEADER_V1 + CRC_LEN,
@@ -290,6 +374,7 @@ pub fn split_frame(buf: &[u8]) -> Result<RawFrame<'_>, FrameError> {
 }
 
 /// [`split_frame`] for a frame whose header [`peek_frame`] has already read from the same `buf`.
+#[inline]
 pub fn check_frame(buf: &[u8], head: FrameHead) -> Result<RawFrame<'_>, FrameError> {
     borrow_frame(buf, head, true)
 }
@@ -297,6 +382,7 @@ pub fn check_frame(buf: &[u8], head: FrameHead) -> Result<RawFrame<'_>, FrameErr
 /// [`check_frame`] without computing the checksum, for a frame whose exact bytes have already
 /// passed it (a second reader of the same file, `super::tlog`): length, flags and message id are
 /// still checked.
+#[inline]
 pub fn checked_frame(buf: &[u8], head: FrameHead) -> Result<RawFrame<'_>, FrameError> {
     borrow_frame(buf, head, false)
 }
@@ -505,6 +591,26 @@ mod tests {
                 checksum(&data[..n], 0x5A),
                 mavlink::calculate_crc(&data[..n], 0x5A)
             );
+        }
+    }
+
+    #[test]
+    fn peek_of_a_whole_header_equals_the_byte_by_byte_reading() {
+        let mut x = 0x2545_F491_u32;
+        for magic in [MAGIC_V1, MAGIC_V2, 0x00, 0xFC] {
+            for incompat in 0..=255_u8 {
+                for _ in 0..8 {
+                    let mut h = [0_u8; 16];
+                    for b in &mut h {
+                        x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                        *b = (x >> 24) as u8;
+                    }
+                    h[0] = magic;
+                    h[2] = incompat;
+                    assert_eq!(peek_frame(&h), peek_short(&h), "{h:02X?}");
+                    assert_eq!(peek_frame(&h[..HEADER_V2]), peek_short(&h), "{h:02X?}");
+                }
+            }
         }
     }
 

@@ -4,6 +4,7 @@
 //! - [`frame`]: MAVLink 1/2 framing — magic, header, CRC-16/MCRF4XX with CRC_EXTRA, signatures,
 //!   payload truncation; parse one frame (or every frame of a UDP datagram) from a byte buffer
 //!   without copying; serialise a message into a MAVLink 2 frame.
+//! - [`parse_in_place`]: a frame's payload decoded straight into the reader's message slot.
 //! - [`tlog`]: `.tlog` reader (keeps each record's receive time, resynchronises after corruption,
 //!   counts what it skipped in [`tlog::ReadStats`]) and writer.
 //! - [`decode`]: [`decode::Decoder`] turns messages from the autopilot into SI-unit samples on one
@@ -29,6 +30,7 @@ pub mod encode;
 pub mod flight_file;
 pub mod frame;
 pub mod logbuf;
+pub mod parse_in_place;
 pub mod signing;
 pub mod small_hash;
 pub mod timeline;

@@ -149,10 +149,15 @@ pub struct TlogReader<R> {
     io_error: Option<io::Error>,
     /// Message ids worth checking and decoding; `None` = every frame.
     wanted: Option<Wanted>,
-    /// The last frame's decoded message (lent by `next_record`): decoded in place, no copy.
-    msg: Result<MavMessage, FrameError>,
+    /// The last yielded frame's message (lent by `next_record`), decoded in place
+    /// ([`super::parse_in_place`]); after a payload that did not decode it is stale, and not
+    /// lent.
+    msg: MavMessage,
     /// Checksums shared with another reader of the same file.
     share: Option<Share>,
+    /// File offset from which [`Self::publish`] has something to do on an accepted record
+    /// (`u64::MAX`: never, not publishing or the sequence was lost).
+    publish_at: u64,
 }
 
 /// A reader's side of shared checksums: the mark is the file offset up to which the publishing
@@ -178,11 +183,14 @@ enum Share {
 const PUBLISH_STEP: u64 = 16 * 1024;
 
 /// The ids a reader yields: the caller's predicate, answered from a bit table for the ids below
-/// [`Wanted::TABLE_IDS`] (asked once per id when the predicate is set).
+/// [`Wanted::TABLE_IDS`] (asked once per id when the predicate is set); with a second table of
+/// the ids that may be stepped over unchecked (not wanted, and in the dialect: unknown ids keep
+/// their own accounting).
 #[derive(Debug, Clone, Copy)]
 struct Wanted {
     pred: fn(u32) -> bool,
     table: [u64; Wanted::TABLE_IDS / 64],
+    step: [u64; Wanted::TABLE_IDS / 64],
 }
 
 impl Wanted {
@@ -191,12 +199,16 @@ impl Wanted {
 
     fn new(pred: fn(u32) -> bool) -> Self {
         let mut table = [0_u64; Self::TABLE_IDS / 64];
+        let mut step = [0_u64; Self::TABLE_IDS / 64];
         for id in 0..Self::TABLE_IDS {
+            let bit = 1 << (id % 64);
             if pred(id as u32) {
-                table[id / 64] |= 1 << (id % 64);
+                table[id / 64] |= bit;
+            } else if frame::crc_extra(id as u32).is_some() {
+                step[id / 64] |= bit;
             }
         }
-        Self { pred, table }
+        Self { pred, table, step }
     }
 
     #[inline]
@@ -207,13 +219,17 @@ impl Wanted {
             None => (self.pred)(msg_id),
         }
     }
-}
 
-/// What `msg` holds before the first frame.
-const NO_MESSAGE: FrameError = FrameError::Incomplete {
-    needed: 0,
-    available: 0,
-};
+    /// Not wanted, and in the dialect.
+    #[inline]
+    fn steps_over(&self, msg_id: u32) -> bool {
+        let id = msg_id as usize;
+        match self.step.get(id / 64) {
+            Some(bits) => bits & (1 << (id % 64)) != 0,
+            None => !(self.pred)(msg_id) && frame::crc_extra(msg_id).is_some(),
+        }
+    }
+}
 
 impl TlogReader<File> {
     /// Open a tlog file.
@@ -241,8 +257,9 @@ impl<R: Read> TlogReader<R> {
             stats: ReadStats::default(),
             io_error: None,
             wanted: None,
-            msg: Err(NO_MESSAGE),
+            msg: super::parse_in_place::empty_slot(),
             share: None,
+            publish_at: u64::MAX,
         }
     }
 
@@ -265,6 +282,7 @@ impl<R: Read> TlogReader<R> {
     #[must_use]
     pub fn publish_checks(mut self, mark: Arc<AtomicU64>) -> Self {
         self.share = Some(Share::Publish { mark, published: 0 });
+        self.publish_at = PUBLISH_STEP;
         self
     }
 
@@ -287,6 +305,7 @@ impl<R: Read> TlogReader<R> {
     }
 
     /// Whether the frame at `at` (header `head`) was checked by the publishing reader.
+    #[inline(always)]
     fn checked_elsewhere(&mut self, at: usize, head: &frame::FrameHead) -> bool {
         let frame_end = self.offset_of(at + head.len);
         let Some(Share::Trust { mark, seen, ids }) = &mut self.share else {
@@ -312,10 +331,16 @@ impl<R: Read> TlogReader<R> {
     }
 
     /// Make at least `LOOKAHEAD` bytes available from `pos`, unless the source ends first.
+    #[inline(always)]
     fn fill(&mut self) {
-        if self.eof || self.end - self.pos >= LOOKAHEAD {
-            return;
+        if !self.eof && self.end - self.pos < LOOKAHEAD {
+            self.refill();
         }
+    }
+
+    /// [`Self::fill`] when a read is due (once per most of the window).
+    #[inline(never)]
+    fn refill(&mut self) {
         // Move the few unread bytes to the front only when a read is due: at most LOOKAHEAD
         // bytes are copied per read of most of the window.
         if self.pos > 0 {
@@ -339,10 +364,12 @@ impl<R: Read> TlogReader<R> {
     }
 
     /// The bytes read and not yet consumed start at `pos`; this is all of them from `at`.
+    #[inline(always)]
     fn data(&self, at: usize) -> &[u8] {
         self.buf.get(at..self.end).unwrap_or(&[])
     }
 
+    #[inline(always)]
     fn plausible_stamp(&self, stamp: u64) -> bool {
         if !(MIN_PLAUSIBLE_US..MAX_PLAUSIBLE_US).contains(&stamp) {
             return false;
@@ -383,16 +410,17 @@ impl<R: Read> TlogReader<R> {
     }
 
     /// Does a record plausibly start at `at` (stamp + magic), or does the data end exactly there?
+    #[inline(always)]
     fn record_or_end_at(&self, at: usize) -> bool {
         let rest = self.end.saturating_sub(at);
         if rest == 0 {
             return self.eof;
         }
-        if rest < STAMP_LEN + 1 {
+        let Some(next) = self.buf.get(at..self.end).and_then(|b| b.get(..=STAMP_LEN)) else {
             return false;
-        }
-        let magic = self.buf[at + STAMP_LEN];
-        (magic == MAGIC_V1 || magic == MAGIC_V2) && self.plausible_stamp(read_stamp(self.data(at)))
+        };
+        let magic = next[STAMP_LEN];
+        (magic == MAGIC_V1 || magic == MAGIC_V2) && self.plausible_stamp(read_stamp(next))
     }
 
     /// The record at `pos` is bad: count it and move one byte on.
@@ -419,16 +447,22 @@ impl<R: Read> TlogReader<R> {
         let offset = self.offset_of(self.pos);
         if let Some(Share::Publish { mark, published }) = &mut self.share {
             // Never lost the sequence: every record so far split as any other reader splits it.
-            if self.stats.resyncs == 0 && (last || offset >= *published + PUBLISH_STEP) {
+            if self.stats.resyncs != 0 {
+                self.publish_at = u64::MAX;
+            } else if last || offset >= *published + PUBLISH_STEP {
                 mark.store(offset, Ordering::Release);
                 *published = offset;
+                self.publish_at = offset + PUBLISH_STEP;
             }
         }
     }
 
+    #[inline(always)]
     fn accept(&mut self, len: usize, stamp: u64) {
         self.pos += len;
-        self.publish(false);
+        if self.offset_of(self.pos) >= self.publish_at {
+            self.publish(false);
+        }
         self.stats.record_bytes += len as u64;
         self.synced = true;
         self.skipping = 0;
@@ -436,21 +470,23 @@ impl<R: Read> TlogReader<R> {
     }
 }
 
+/// The big-endian stamp at the start of `b` (0, an implausible stamp, if `b` is shorter).
+#[inline(always)]
 fn read_stamp(b: &[u8]) -> u64 {
-    let mut s = [0_u8; STAMP_LEN];
-    s.copy_from_slice(&b[..STAMP_LEN]);
-    u64::from_be_bytes(s)
+    b.first_chunk::<STAMP_LEN>()
+        .map_or(0, |s| u64::from_be_bytes(*s))
 }
 
 impl<R: Read> TlogReader<R> {
     /// A frame of an unwanted id at `at` (its header `head`) that can be stepped over without a
     /// check: in sync, the id is in the dialect (unknown ids keep their own accounting), and a
     /// record (or the end of the data) follows right after it.
+    #[inline(always)]
     fn can_step_over(&self, at: usize, head: &frame::FrameHead) -> bool {
         let Some(wanted) = &self.wanted else {
             return false;
         };
-        if !self.synced || wanted.wants(head.msg_id) || frame::crc_extra(head.msg_id).is_none() {
+        if !self.synced || !wanted.steps_over(head.msg_id) {
             return false;
         }
         let end = at + head.len;
@@ -464,7 +500,7 @@ impl<R: Read> TlogReader<R> {
             rx_us: stamp,
             header,
             version,
-            msg: self.msg.as_ref().ok()?,
+            msg: &self.msg,
             raw: &self.buf[at..at + len],
         })
     }
@@ -514,17 +550,23 @@ impl<R: Read> TlogReader<R> {
             match checked {
                 Ok(raw) => {
                     let len = raw.bytes.len();
-                    if self.wanted.is_some_and(|w| !w.wants(raw.msg_id)) {
+                    if self.wanted.as_ref().is_some_and(|w| !w.wants(raw.msg_id)) {
                         // Checked (the stream was out of sync) but not wanted: not decoded.
                         self.accept(STAMP_LEN + len, stamp);
                         self.stats.stepped_over += 1;
                         continue;
                     }
                     let (header, version, signed) = (raw.header, raw.version, raw.is_signed());
+                    let msg_id = raw.msg_id;
                     // Straight into the lent slot (a message is a few hundred bytes).
-                    self.msg = raw.decode();
+                    let parsed = super::parse_in_place::parse_into(
+                        &mut self.msg,
+                        raw.version,
+                        raw.msg_id,
+                        raw.payload(),
+                    );
                     self.accept(STAMP_LEN + len, stamp);
-                    match &self.msg {
+                    match &parsed {
                         Ok(_) => {
                             let s = &mut self.stats;
                             s.frames += 1;
@@ -536,7 +578,7 @@ impl<R: Read> TlogReader<R> {
                             return Some((at, len, stamp, header, version));
                         }
                         Err(e) => {
-                            tracing::debug!("tlog: {e}");
+                            tracing::debug!("tlog: {}", frame::payload_error(msg_id, len, e));
                             self.stats.undecodable += 1;
                         }
                     }
@@ -575,7 +617,7 @@ impl<R: Read> Iterator for TlogReader<R> {
             rx_us,
             header,
             version,
-            msg: std::mem::replace(&mut self.msg, Err(NO_MESSAGE)).ok()?,
+            msg: self.msg.clone(),
             raw: self.buf[at..at + len].to_vec(),
         })
     }
