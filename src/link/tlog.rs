@@ -423,6 +423,27 @@ impl<R: Read> TlogReader<R> {
         (magic == MAGIC_V1 || magic == MAGIC_V2) && self.plausible_stamp(read_stamp(next))
     }
 
+    /// Does a whole record with a valid checksum start anywhere in `from..to`? An id this reader
+    /// cannot check is stepped over by its stated length only when it would swallow no such
+    /// record: a header cut by damage reads as an unknown id whose length may happen to end on a
+    /// real record, and the good records inside it must not be lost. Unknown ids are rare on a
+    /// healthy stream, so the scan costs nothing there.
+    #[cold]
+    fn checked_record_inside(&self, from: usize, to: usize) -> bool {
+        (from..to).any(|p| {
+            let Some(b) = self.buf.get(p..self.end) else {
+                return false;
+            };
+            let Some(head) = b.get(..=STAMP_LEN) else {
+                return false;
+            };
+            let magic = head[STAMP_LEN];
+            (magic == MAGIC_V1 || magic == MAGIC_V2)
+                && (MIN_PLAUSIBLE_US..MAX_PLAUSIBLE_US).contains(&read_stamp(head))
+                && frame::split_frame(&b[STAMP_LEN..]).is_ok()
+        })
+    }
+
     /// The record at `pos` is bad: count it and move one byte on.
     fn skip_byte(&mut self, was_crc_error: bool) {
         if self.synced {
@@ -585,7 +606,10 @@ impl<R: Read> TlogReader<R> {
                 }
                 Err(FrameError::UnknownId { msg_id, frame_len }) => {
                     let end = at + frame_len;
-                    if end <= self.end && self.record_or_end_at(end) {
+                    if end <= self.end
+                        && self.record_or_end_at(end)
+                        && !self.checked_record_inside(self.pos + 1, end)
+                    {
                         self.accept(STAMP_LEN + frame_len, stamp);
                         self.stats.unknown_ids += 1;
                         *self.stats.unknown_id_counts.entry(msg_id).or_insert(0) += 1;
