@@ -64,8 +64,35 @@ const DIGIT_PAIRS: &[u8; 200] = b"\
     6061626364656667686970717273747576777879\
     8081828384858687888990919293949596979899";
 
-/// Room for a sign, 20 integer digits, the point and 12 decimals (also for `d.ddde-308`).
-const SCRATCH: usize = 34;
+/// Room for a sign, 20 integer digits, the point and 12 decimals (also for `d.ddde-308`), and
+/// for the 8-byte stores of [`eight_digits`] that run up to 7 bytes past a number's end.
+const SCRATCH: usize = 48;
+
+/// ASCII '0' in every byte of a word.
+const ZEROS: u64 = 0x3030_3030_3030_3030;
+
+/// The 8 decimal digits of `n` < 10^8, zero-padded, one digit value (0–9, not yet ASCII) per
+/// byte, the first digit in the lowest byte (memory order on a little-endian store). SWAR: the
+/// number is split into two 4-digit lanes of 32 bits, each into two 2-digit lanes of 16 bits,
+/// each into two digits, by multiply-shift reciprocals that are exact on those ranges
+/// (⌊x·10486/2^20⌋ = ⌊x/100⌋ for x < 10^4, ⌊x·103/2^10⌋ = ⌊x/10⌋ for x < 100; checked
+/// exhaustively in the tests), with no carry between lanes (10^4·10486 < 2^27, 100·103 < 2^14).
+#[inline(always)]
+fn eight_digits(n: u64) -> u64 {
+    let v = n / 10_000 | (n % 10_000) << 32;
+    let hundreds = ((v * 10_486) >> 20) & 0x0000_007F_0000_007F;
+    let v = hundreds | (v - hundreds * 100) << 16;
+    let tens = ((v * 103) >> 10) & 0x000F_000F_000F_000F;
+    tens | (v - tens * 10) << 8
+}
+
+/// Store the last `width` (1–8) digits of [`eight_digits`]' `raw` as ASCII at `dst[at..]` (8
+/// bytes written; those past `width` are for the next number to overwrite).
+#[inline(always)]
+fn store_digits(dst: &mut [u8], at: usize, raw: u64, width: usize) {
+    let ascii = (raw | ZEROS) >> (8 * (8 - width));
+    dst[at..at + 8].copy_from_slice(&ascii.to_le_bytes());
+}
 
 /// Write the lowest `width` decimal digits of `n`, zero-padded, ending just before `buf[end]`,
 /// two digits per look-up. With a constant `width` the loop unrolls.
@@ -204,10 +231,45 @@ impl Line {
         self.spill = spill;
     }
 
-    /// Append the sign, then `n` / 10^P with `P` (≤ 12) decimals, written left to right at their
-    /// final places (widths first, then the digits from the right).
+    /// Append the sign, then `n` / 10^P with `P` (≤ 12) decimals: eight digits at a time when
+    /// the integer part has at most eight, else [`Self::scaled_long`].
     #[inline(always)]
     fn scaled<const P: usize>(&mut self, negative: bool, n: u64) {
+        let unit = POW10_U64[P];
+        let int = n / unit;
+        if int >= 100_000_000 {
+            return self.scaled_long::<P>(negative, n);
+        }
+        let frac = n % unit;
+        let sign = usize::from(negative);
+        let raw = eight_digits(int);
+        // Leading zero digits are the low zero bytes; 0 still prints one digit.
+        let int_width = (8 - (raw.trailing_zeros() / 8) as usize).max(1);
+        let dst = self.room(SCRATCH);
+        dst[0] = b'-';
+        store_digits(dst, sign, raw, int_width);
+        let mut at = sign + int_width;
+        if P > 0 {
+            dst[at] = b'.';
+            at += 1;
+            if P > 8 {
+                // The first P − 8 decimals, then eight.
+                let unit8 = POW10_U64[8];
+                store_digits(dst, at, eight_digits(frac / unit8), P - 8);
+                store_digits(dst, at + P - 8, eight_digits(frac % unit8), 8);
+            } else {
+                store_digits(dst, at, eight_digits(frac), P);
+            }
+            at += P;
+        }
+        self.len += at;
+    }
+
+    /// [`Self::scaled`] for an integer part of more than eight digits, written left to right at
+    /// their final places (widths first, then the digits from the right).
+    #[cold]
+    #[inline(never)]
+    fn scaled_long<const P: usize>(&mut self, negative: bool, n: u64) {
         let unit = POW10_U64[P];
         let int = n / unit;
         let int_width = decimal_width(int);
@@ -301,6 +363,39 @@ mod tests {
 
     fn exp(v: f64, p: usize) -> String {
         with_prec(v, p, true)
+    }
+
+    #[test]
+    fn eight_digits_is_exact_and_its_reciprocals_hold() {
+        for x in 0..10_000u64 {
+            assert_eq!((x * 10_486) >> 20, x / 100, "{x}");
+        }
+        for x in 0..100u64 {
+            assert_eq!((x * 103) >> 10, x / 10, "{x}");
+        }
+        // Every n < 10^8: eight digits 0–9 that read back as n.
+        for n in 0..100_000_000u64 {
+            let digits = eight_digits(n).to_le_bytes();
+            let back = digits.iter().fold(0u64, |acc, &d| acc * 10 + u64::from(d));
+            assert!(back == n && digits.iter().all(|&d| d < 10), "{n}");
+        }
+        for n in [0, 1, 9, 10, 99_999_999, 12_345_678, 10_000_000, 9_999] {
+            let ascii = (eight_digits(n) | ZEROS).to_le_bytes();
+            assert_eq!(ascii.as_slice(), format!("{n:08}").as_bytes(), "{n}");
+        }
+    }
+
+    #[test]
+    fn every_integer_width_and_sign_matches_std() {
+        for p in [0, 3, 4, 5, 6, 8, 9, 12] {
+            let mut v = 0.0_f64;
+            for _ in 0..40 {
+                for x in [v, -v, v + 0.123_456_789_012, -(v + 0.987_654_321)] {
+                    assert_eq!(fixed(x, p), format!("{x:.p$}"), "{x} .{p}");
+                }
+                v = v * 10.0 + 7.0;
+            }
+        }
     }
 
     #[test]

@@ -123,8 +123,9 @@ const MAX_TRUTH_GAP_US: f64 = 5e5;
 
 /// Interpolate truth at receipt time `rx` (µs) between the rows `a` ≤ rx < `b`; `None` across a
 /// hole.
-fn interpolate(a: &TruthRow, b: &TruthRow, rx: f64) -> Option<TruthRow> {
-    interpolate_within(a, b, rx, MAX_TRUTH_GAP_US)
+/// `with_q`: whether the attitude is wanted (slerp); without it `q_nb` is `a`'s, unused.
+fn interpolate(a: &TruthRow, b: &TruthRow, rx: f64, with_q: bool) -> Option<TruthRow> {
+    interpolate_rows(a, b, rx, MAX_TRUTH_GAP_US, with_q)
 }
 
 /// Interpolate receipt-time-ordered truth `rows` at receipt time `rx` (µs) between rows at most
@@ -134,10 +135,16 @@ pub(crate) fn truth_at_within(rows: &[TruthRow], rx: f64, max_span_us: f64) -> O
     if idx == 0 {
         return None;
     }
-    interpolate_within(&rows[idx - 1], rows.get(idx)?, rx, max_span_us)
+    interpolate_rows(&rows[idx - 1], rows.get(idx)?, rx, max_span_us, true)
 }
 
-fn interpolate_within(a: &TruthRow, b: &TruthRow, rx: f64, max_span_us: f64) -> Option<TruthRow> {
+fn interpolate_rows(
+    a: &TruthRow,
+    b: &TruthRow,
+    rx: f64,
+    max_span_us: f64,
+    with_q: bool,
+) -> Option<TruthRow> {
     let span = (b.rx_us - a.rx_us) as f64;
     if span > max_span_us {
         return None;
@@ -153,7 +160,11 @@ fn interpolate_within(a: &TruthRow, b: &TruthRow, rx: f64, max_span_us: f64) -> 
         lon_rad: a.lon_rad + w * (b.lon_rad - a.lon_rad),
         alt_msl_m: a.alt_msl_m + w * (b.alt_msl_m - a.alt_msl_m),
         vel_ned: a.vel_ned + (b.vel_ned - a.vel_ned) * w,
-        q_nb: a.q_nb.slerp(&b.q_nb, w),
+        q_nb: if with_q {
+            a.q_nb.slerp(&b.q_nb, w)
+        } else {
+            a.q_nb
+        },
     })
 }
 
@@ -183,10 +194,22 @@ fn euler_errors_from(est: (f64, f64, f64), q_true: &UnitQuaternion<f64>) -> (f64
     let (r1, p1, y1) = est;
     let (r0, p0, y0) = q_true.euler_angles();
     (
-        wrap_pi(r1 - r0).to_degrees(),
-        wrap_pi(p1 - p0).to_degrees(),
-        wrap_pi(y1 - y0).to_degrees(),
+        wrap(r1 - r0).to_degrees(),
+        wrap(p1 - p0).to_degrees(),
+        wrap(y1 - y0).to_degrees(),
     )
+}
+
+/// [`wrap_pi`] without its `fmod` for an angle already in (−π, π], which it returns unchanged
+/// (fmod of a value smaller than the divisor is that value, and neither correction applies).
+#[inline]
+fn wrap(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    if a > -PI && a <= PI {
+        a
+    } else {
+        wrap_pi(a)
+    }
 }
 
 /// Height above the first truth sample (m) beyond which, or ground speed (m/s) beyond which,
@@ -232,20 +255,21 @@ pub fn score(track: &Track) -> Option<Score> {
     stream.finish()
 }
 
-/// An item waiting for the truth around its receipt time. Only the few items within a clock
-/// residual of the newest truth wait at a time, so the estimate's size in every slot is cheap.
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, Copy)]
-enum Item {
-    Estimate(EstRow),
-    Attitude(UnitQuaternion<f64>),
-    Position(AutopilotPos),
-}
+/// Items of one stream (mavins' estimates, the autopilot's attitude, its position) waiting for
+/// the truth around their receipt time (µs, the first of each pair): time-ordered, so the front
+/// is always the one to resolve next. One queue per kind, so a small item never moves in an
+/// estimate-sized slot.
+type Pending<T> = VecDeque<(f64, T)>;
 
-/// One stream of items (mavins' estimates, the autopilot's attitude, its position): time-ordered,
-/// so the front is always the one to resolve next.
-#[derive(Debug, Default)]
-struct Pending(VecDeque<(f64, Item)>);
+/// What to do with the item at the front of a stream.
+enum Settle {
+    /// A truth row after it has arrived: score it.
+    Score,
+    /// No truth can come that would bracket it within a hole: drop it.
+    Drop,
+    /// Wait for more truth.
+    Wait,
+}
 
 /// Scoring on the fly: truth is kept for a sliding window only, each estimate is scored as soon
 /// as the truth after it has arrived, and only running sums are kept — memory does not grow with
@@ -268,7 +292,9 @@ pub struct ScoreStream {
     ground_alt: Option<f64>,
     /// Newest sample receipt time seen: truth still to come is not older.
     now_rx: u64,
-    pending: [Pending; 3],
+    pending_est: Pending<EstRow>,
+    pending_att: Pending<UnitQuaternion<f64>>,
+    pending_pos: Pending<AutopilotPos>,
     mavins: RmsePair,
     autopilot: RmsePair,
     cons_n: usize,
@@ -295,7 +321,9 @@ impl ScoreStream {
             window_us: TRUTH_WINDOW_US,
             ground_alt: None,
             now_rx: 0,
-            pending: Default::default(),
+            pending_est: VecDeque::new(),
+            pending_att: VecDeque::new(),
+            pending_pos: VecDeque::new(),
             mavins: RmsePair::default(),
             autopilot: RmsePair::default(),
             cons_n: 0,
@@ -332,7 +360,16 @@ impl ScoreStream {
     pub fn advance(&mut self, rx_us: u64) {
         if rx_us > self.now_rx {
             self.now_rx = rx_us;
-            self.resolve_all();
+            // Every front item was found waiting after the last truth row or push, and truth
+            // has not changed since: only the hole test can turn with `now_rx`, and only once
+            // the newest truth is a hole behind it (or there is none yet).
+            let stale = self
+                .truth
+                .back()
+                .is_none_or(|n| self.now_rx as f64 - n.rx_us as f64 > MAX_TRUTH_GAP_US);
+            if stale {
+                self.resolve_all();
+            }
         }
     }
 
@@ -348,8 +385,16 @@ impl ScoreStream {
         self.resolve_all();
         // Drop rows no item can still need: everything before the last row at or before the
         // window's start.
-        let oldest = self.pending.iter().filter_map(|p| p.0.front().map(|f| f.0));
-        let floor = oldest.fold(self.now_rx as f64, f64::min) - self.window_us;
+        let oldest = [
+            self.pending_est.front().map(|f| f.0),
+            self.pending_att.front().map(|f| f.0),
+            self.pending_pos.front().map(|f| f.0),
+        ];
+        let floor = oldest
+            .into_iter()
+            .flatten()
+            .fold(self.now_rx as f64, f64::min)
+            - self.window_us;
         while self.truth.len() >= 2 && (self.truth[1].rx_us as f64) <= floor {
             self.truth.pop_front();
             self.pruned = true;
@@ -361,12 +406,16 @@ impl ScoreStream {
         self.estimates += 1;
         self.first_est_us.get_or_insert(e.t_us);
         self.last_est_us = e.t_us;
-        self.push(0, e.t_us, Item::Estimate(e));
+        let rx = self.clock.rx_of(e.t_us);
+        self.pending_est.push_back((rx, e));
+        self.resolve_est();
     }
 
     /// The autopilot's own attitude (ATTITUDE) at autopilot time `t_us`.
     pub fn autopilot_attitude(&mut self, t_us: u64, q: UnitQuaternion<f64>) {
-        self.push(1, t_us, Item::Attitude(q));
+        let rx = self.clock.rx_of(t_us);
+        self.pending_att.push_back((rx, q));
+        self.resolve_att();
     }
 
     /// The autopilot's own position (GLOBAL_POSITION_INT).
@@ -375,48 +424,111 @@ impl ScoreStream {
         if p.lat_rad == 0.0 && p.lon_rad == 0.0 {
             return;
         }
-        self.push(2, p.t_us, Item::Position(p));
-    }
-
-    fn push(&mut self, stream: usize, t_us: u64, item: Item) {
-        let rx = self.clock.rx_of(t_us);
-        self.pending[stream].0.push_back((rx, item));
-        self.resolve(stream);
+        let rx = self.clock.rx_of(p.t_us);
+        self.pending_pos.push_back((rx, p));
+        self.resolve_pos();
     }
 
     fn resolve_all(&mut self) {
-        for i in 0..3 {
-            self.resolve(i);
+        self.resolve_est();
+        self.resolve_att();
+        self.resolve_pos();
+    }
+
+    /// Whether the item at receipt time `rx` can be settled now: a truth row after it has
+    /// arrived, or none can come that would bracket it within 0.5 s.
+    #[inline]
+    fn settle(&self, rx: f64) -> Settle {
+        let newest = self.truth.back().map(|t| t.rx_us as f64);
+        if newest.is_some_and(|n| n > rx) {
+            return Settle::Score;
+        }
+        // Truth still to come is not older than `now_rx`: an item before it with no truth
+        // yet, or with the last truth more than a hole away, gets none.
+        let hopeless = rx < self.now_rx as f64
+            && newest.is_none_or(|n| self.now_rx as f64 - n > MAX_TRUTH_GAP_US);
+        if hopeless {
+            Settle::Drop
+        } else {
+            Settle::Wait
         }
     }
 
-    /// Score the items of a stream whose truth is settled: a truth row after them has arrived,
-    /// or none can come that would bracket them within 0.5 s.
-    fn resolve(&mut self, stream: usize) {
-        // Only the time is looked at before the item is taken: an estimate item is ~0.8 kB.
-        while let Some(rx) = self.pending[stream].0.front().map(|f| f.0) {
-            let newest = self.truth.back().map(|t| t.rx_us as f64);
-            let bracketed = newest.is_some_and(|n| n > rx);
-            // Truth still to come is not older than `now_rx`: an item before it with no truth
-            // yet, or with the last truth more than a hole away, gets none.
-            let hopeless = rx < self.now_rx as f64
-                && newest.is_none_or(|n| self.now_rx as f64 - n > MAX_TRUTH_GAP_US);
-            if !bracketed && !hopeless {
+    /// Score the settled estimates at the front of their stream.
+    fn resolve_est(&mut self) {
+        while let Some(rx) = self.pending_est.front().map(|f| f.0) {
+            let settle = self.settle(rx);
+            if matches!(settle, Settle::Wait) {
                 return;
             }
-            let Some((_, item)) = self.pending[stream].0.pop_front() else {
+            let Some((_, e)) = self.pending_est.pop_front() else {
                 return;
             };
-            if bracketed {
-                if let Some(t) = self.truth_at(rx) {
-                    self.score_item(&t, &item);
+            if matches!(settle, Settle::Score) {
+                if let Some((t, air)) = self.truth_at(rx, true) {
+                    self.score_estimate(&t, air, &e);
                 }
             }
         }
     }
 
-    /// Truth at receipt time `rx`, which lies before the newest truth row.
-    fn truth_at(&mut self, rx: f64) -> Option<TruthRow> {
+    /// Score the settled autopilot attitudes at the front of their stream.
+    fn resolve_att(&mut self) {
+        while let Some(&(rx, q)) = self.pending_att.front() {
+            let settle = self.settle(rx);
+            if matches!(settle, Settle::Wait) {
+                return;
+            }
+            self.pending_att.pop_front();
+            if matches!(settle, Settle::Score) {
+                if let Some((t, air)) = self.truth_at(rx, true) {
+                    let (roll, pitch, yaw) = euler_errors(&q, &t.q_nb);
+                    self.autopilot.add(&ErrRow {
+                        airborne: air,
+                        roll,
+                        pitch,
+                        yaw,
+                        horiz: f64::NAN,
+                        vert: f64::NAN,
+                        vel_h: f64::NAN,
+                        vel_d: f64::NAN,
+                    });
+                }
+            }
+        }
+    }
+
+    /// Score the settled autopilot positions at the front of their stream.
+    fn resolve_pos(&mut self) {
+        while let Some(&(rx, p)) = self.pending_pos.front() {
+            let settle = self.settle(rx);
+            if matches!(settle, Settle::Wait) {
+                return;
+            }
+            self.pending_pos.pop_front();
+            if matches!(settle, Settle::Score) {
+                // Only position and velocity are compared: truth's attitude is not needed.
+                if let Some((t, air)) = self.truth_at(rx, false) {
+                    let (dp, dv) =
+                        pos_vel_errors(&t, p.lat_rad, p.lon_rad, p.alt_msl_m, &p.vel_ned);
+                    self.autopilot.add(&ErrRow {
+                        airborne: air,
+                        roll: f64::NAN,
+                        pitch: f64::NAN,
+                        yaw: f64::NAN,
+                        horiz: (dp.x * dp.x + dp.y * dp.y).sqrt(),
+                        vert: dp.z,
+                        vel_h: (dv.x * dv.x + dv.y * dv.y).sqrt(),
+                        vel_d: dv.z,
+                    });
+                }
+            }
+        }
+    }
+
+    /// Truth at receipt time `rx`, which lies before the newest truth row, and whether the
+    /// vehicle is airborne there; `with_q`: whether truth's attitude is wanted.
+    fn truth_at(&mut self, rx: f64, with_q: bool) -> Option<(TruthRow, bool)> {
         // The first row after `rx`: items are scored soon after their truth arrives, so look
         // back from the newest few rows before searching the whole window.
         let n = self.truth.len();
@@ -430,43 +542,9 @@ impl ScoreStream {
             self.late += usize::from(self.pruned);
             return None;
         }
-        interpolate(&self.truth[idx - 1], self.truth.get(idx)?, rx)
-    }
-
-    fn score_item(&mut self, t: &TruthRow, item: &Item) {
-        let Some(ground_alt) = self.ground_alt else {
-            return;
-        };
-        let air = airborne(t, ground_alt);
-        match item {
-            Item::Estimate(e) => self.score_estimate(t, air, e),
-            Item::Attitude(q) => {
-                let (roll, pitch, yaw) = euler_errors(q, &t.q_nb);
-                self.autopilot.add(&ErrRow {
-                    airborne: air,
-                    roll,
-                    pitch,
-                    yaw,
-                    horiz: f64::NAN,
-                    vert: f64::NAN,
-                    vel_h: f64::NAN,
-                    vel_d: f64::NAN,
-                });
-            }
-            Item::Position(p) => {
-                let (dp, dv) = pos_vel_errors(t, p.lat_rad, p.lon_rad, p.alt_msl_m, &p.vel_ned);
-                self.autopilot.add(&ErrRow {
-                    airborne: air,
-                    roll: f64::NAN,
-                    pitch: f64::NAN,
-                    yaw: f64::NAN,
-                    horiz: (dp.x * dp.x + dp.y * dp.y).sqrt(),
-                    vert: dp.z,
-                    vel_h: (dv.x * dv.x + dv.y * dv.y).sqrt(),
-                    vel_d: dv.z,
-                });
-            }
-        }
+        let t = interpolate(&self.truth[idx - 1], self.truth.get(idx)?, rx, with_q)?;
+        let air = airborne(&t, self.ground_alt?);
+        Some((t, air))
     }
 
     fn score_estimate(&mut self, t: &TruthRow, air: bool, e: &EstRow) {
@@ -510,9 +588,9 @@ impl ScoreStream {
     /// The score; `None` when no truth came.
     pub fn finish(mut self) -> Option<Score> {
         // The rest has no truth after it.
-        for p in &mut self.pending {
-            p.0.clear();
-        }
+        self.pending_est.clear();
+        self.pending_att.clear();
+        self.pending_pos.clear();
         self.ground_alt?;
         if self.late > 0 {
             tracing::warn!(
