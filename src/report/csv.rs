@@ -41,12 +41,10 @@ impl<W: Write> CsvWriter<W> {
         line.clear();
         // One column, in HEADER order: `{:.P}` fixed, or `{:.3e}`.
         fn fixed<const P: usize>(line: &mut Line, v: f64) {
-            line.fixed::<P>(v);
-            line.push(b',');
+            line.fixed_then::<P>(v, b',');
         }
         fn exp3(line: &mut Line, v: f64) {
-            line.exp::<3>(v);
-            line.push(b',');
+            line.exp_then::<3>(v, b',');
         }
         fixed::<6>(line, e.t_us as f64 * 1e-6);
         fixed::<9>(line, e.lat_rad.to_degrees());

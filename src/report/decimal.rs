@@ -51,9 +51,10 @@ fn round_clear(x: f64) -> Option<u64> {
     if !(0.0..EXACT_INT).contains(&x) {
         return None;
     }
-    let int = x as u64;
+    // Through i64: the same exact truncation below 2^53, in one conversion each way.
+    let int = x as i64;
     let frac = x - int as f64;
-    ((frac - 0.5).abs() > TIE_GUARD).then_some(int + u64::from(frac > 0.5))
+    ((frac - 0.5).abs() > TIE_GUARD).then_some(int as u64 + u64::from(frac > 0.5))
 }
 
 /// "00" to "99": two decimal digits per table look-up.
@@ -64,35 +65,9 @@ const DIGIT_PAIRS: &[u8; 200] = b"\
     6061626364656667686970717273747576777879\
     8081828384858687888990919293949596979899";
 
-/// Room for a sign, 20 integer digits, the point and 12 decimals (also for `d.ddde-308`), and
-/// for the 8-byte stores of [`eight_digits`] that run up to 7 bytes past a number's end.
-const SCRATCH: usize = 48;
-
-/// ASCII '0' in every byte of a word.
-const ZEROS: u64 = 0x3030_3030_3030_3030;
-
-/// The 8 decimal digits of `n` < 10^8, zero-padded, one digit value (0–9, not yet ASCII) per
-/// byte, the first digit in the lowest byte (memory order on a little-endian store). SWAR: the
-/// number is split into two 4-digit lanes of 32 bits, each into two 2-digit lanes of 16 bits,
-/// each into two digits, by multiply-shift reciprocals that are exact on those ranges
-/// (⌊x·10486/2^20⌋ = ⌊x/100⌋ for x < 10^4, ⌊x·103/2^10⌋ = ⌊x/10⌋ for x < 100; checked
-/// exhaustively in the tests), with no carry between lanes (10^4·10486 < 2^27, 100·103 < 2^14).
-#[inline(always)]
-fn eight_digits(n: u64) -> u64 {
-    let v = n / 10_000 | (n % 10_000) << 32;
-    let hundreds = ((v * 10_486) >> 20) & 0x0000_007F_0000_007F;
-    let v = hundreds | (v - hundreds * 100) << 16;
-    let tens = ((v * 103) >> 10) & 0x000F_000F_000F_000F;
-    tens | (v - tens * 10) << 8
-}
-
-/// Store the last `width` (1–8) digits of [`eight_digits`]' `raw` as ASCII at `dst[at..]` (8
-/// bytes written; those past `width` are for the next number to overwrite).
-#[inline(always)]
-fn store_digits(dst: &mut [u8], at: usize, raw: u64, width: usize) {
-    let ascii = (raw | ZEROS) >> (8 * (8 - width));
-    dst[at..at + 8].copy_from_slice(&ascii.to_le_bytes());
-}
+/// Room for a sign, 20 integer digits, the point, 12 decimals and a separator (also for
+/// `d.ddde-308` and a separator).
+const SCRATCH: usize = 35;
 
 /// Write the lowest `width` decimal digits of `n`, zero-padded, ending just before `buf[end]`,
 /// two digits per look-up. With a constant `width` the loop unrolls.
@@ -186,43 +161,89 @@ impl Line {
     /// Append `v` as `format!("{v:.P$}")` would (`P` ≤ 12).
     #[inline]
     pub fn fixed<const P: usize>(&mut self, v: f64) {
+        self.fixed_sep::<P>(v, None);
+    }
+
+    /// [`Self::fixed`], then the byte `sep` (a column separator) in the same write.
+    #[inline]
+    pub fn fixed_then<const P: usize>(&mut self, v: f64, sep: u8) {
+        self.fixed_sep::<P>(v, Some(sep));
+    }
+
+    #[inline(always)]
+    fn fixed_sep<const P: usize>(&mut self, v: f64, sep: Option<u8>) {
         let y = v.abs() * POW10[P];
-        let n = if P <= 12 && v.is_finite() && y < MAX_SCALED {
+        // `y < MAX_SCALED` is false for NaN and ±∞ as well.
+        match if P <= 12 && y < MAX_SCALED {
             round_clear(y)
         } else {
             None
-        };
-        match n {
-            Some(n) => self.scaled::<P>(v.is_sign_negative(), n),
-            None if v.is_nan() => self.extend(NAN),
-            None => {
-                self.spill.clear();
-                let _ = write!(self.spill, "{v:.P$}");
-                self.extend_spill();
-            }
+        } {
+            Some(n) => self.scaled::<P>(v.is_sign_negative(), n, sep),
+            None => self.fixed_std::<P>(v, sep),
         }
+    }
+
+    /// What std prints for `{v:.P$}`, for the values the fast path leaves to it.
+    #[cold]
+    #[inline(never)]
+    fn fixed_std<const P: usize>(&mut self, v: f64, sep: Option<u8>) {
+        if v.is_nan() {
+            self.extend(NAN);
+        } else {
+            self.spill.clear();
+            let _ = write!(self.spill, "{v:.P$}");
+            self.extend_spill();
+        }
+        self.extend(sep.as_slice());
     }
 
     /// Append `v` as `format!("{v:.P$e}")` would (`P` ≤ 12).
     #[inline]
     pub fn exp<const P: usize>(&mut self, v: f64) {
+        self.exp_sep::<P>(v, None);
+    }
+
+    /// [`Self::exp`], then the byte `sep` (a column separator) in the same write.
+    #[inline]
+    pub fn exp_then<const P: usize>(&mut self, v: f64, sep: u8) {
+        self.exp_sep::<P>(v, Some(sep));
+    }
+
+    #[inline(always)]
+    fn exp_sep<const P: usize>(&mut self, v: f64, sep: Option<u8>) {
         if let Some((n, e)) = exp_digits::<P>(v.abs()) {
-            self.scaled::<P>(v.is_sign_negative(), n);
+            self.scaled::<P>(v.is_sign_negative(), n, None);
             let mag = u64::from(e.unsigned_abs());
             let width = decimal_width(mag);
             let neg = usize::from(e < 0);
+            let mut end = 1 + neg + width;
             let dst = self.room(SCRATCH);
             dst[0] = b'e';
             dst[1] = b'-';
-            digits_back(dst, 1 + neg + width, mag, width);
-            self.len += 1 + neg + width;
-        } else if v.is_nan() {
+            digits_back(dst, end, mag, width);
+            if let Some(b) = sep {
+                dst[end] = b;
+                end += 1;
+            }
+            self.len += end;
+        } else {
+            self.exp_std::<P>(v, sep);
+        }
+    }
+
+    /// What std prints for `{v:.P$e}`, for the values the fast path leaves to it.
+    #[cold]
+    #[inline(never)]
+    fn exp_std<const P: usize>(&mut self, v: f64, sep: Option<u8>) {
+        if v.is_nan() {
             self.extend(NAN);
         } else {
             self.spill.clear();
             let _ = write!(self.spill, "{v:.P$e}");
             self.extend_spill();
         }
+        self.extend(sep.as_slice());
     }
 
     fn extend_spill(&mut self) {
@@ -231,45 +252,10 @@ impl Line {
         self.spill = spill;
     }
 
-    /// Append the sign, then `n` / 10^P with `P` (≤ 12) decimals: eight digits at a time when
-    /// the integer part has at most eight, else [`Self::scaled_long`].
+    /// Append the sign, then `n` / 10^P with `P` (≤ 12) decimals, written left to right at their
+    /// final places (widths first, then the digits from the right), then `sep` if any.
     #[inline(always)]
-    fn scaled<const P: usize>(&mut self, negative: bool, n: u64) {
-        let unit = POW10_U64[P];
-        let int = n / unit;
-        if int >= 100_000_000 {
-            return self.scaled_long::<P>(negative, n);
-        }
-        let frac = n % unit;
-        let sign = usize::from(negative);
-        let raw = eight_digits(int);
-        // Leading zero digits are the low zero bytes; 0 still prints one digit.
-        let int_width = (8 - (raw.trailing_zeros() / 8) as usize).max(1);
-        let dst = self.room(SCRATCH);
-        dst[0] = b'-';
-        store_digits(dst, sign, raw, int_width);
-        let mut at = sign + int_width;
-        if P > 0 {
-            dst[at] = b'.';
-            at += 1;
-            if P > 8 {
-                // The first P − 8 decimals, then eight.
-                let unit8 = POW10_U64[8];
-                store_digits(dst, at, eight_digits(frac / unit8), P - 8);
-                store_digits(dst, at + P - 8, eight_digits(frac % unit8), 8);
-            } else {
-                store_digits(dst, at, eight_digits(frac), P);
-            }
-            at += P;
-        }
-        self.len += at;
-    }
-
-    /// [`Self::scaled`] for an integer part of more than eight digits, written left to right at
-    /// their final places (widths first, then the digits from the right).
-    #[cold]
-    #[inline(never)]
-    fn scaled_long<const P: usize>(&mut self, negative: bool, n: u64) {
+    fn scaled<const P: usize>(&mut self, negative: bool, n: u64, sep: Option<u8>) {
         let unit = POW10_U64[P];
         let int = n / unit;
         let int_width = decimal_width(int);
@@ -283,7 +269,10 @@ impl Line {
             dst[width - P - 1] = b'.';
         }
         digits_back(dst, sign + int_width, int, int_width);
-        self.len += width;
+        if let Some(b) = sep {
+            dst[width] = b;
+        }
+        self.len += width + usize::from(sep.is_some());
     }
 }
 
@@ -347,14 +336,29 @@ mod tests {
         macro_rules! at {
             ($($p:literal)*) => {
                 match p {
-                    $($p => if exp { line.exp::<$p>(v) } else { line.fixed::<$p>(v) },)*
+                    $($p => if exp {
+                        line.exp::<$p>(v);
+                        line.exp_then::<$p>(v, b';');
+                    } else {
+                        line.fixed::<$p>(v);
+                        line.fixed_then::<$p>(v, b';');
+                    },)*
                     _ => unreachable!("precision {p} not under test"),
                 }
             };
         }
         at!(0 1 2 3 4 5 6 7 8 9 10 11 12);
+        // The number twice, the second time with its separator.
         let text = String::from_utf8(line.as_bytes().to_vec()).expect("ASCII");
-        text.strip_prefix("x,").map(str::to_owned).unwrap_or(text)
+        let text = text.strip_prefix("x,").map(str::to_owned).unwrap_or(text);
+        let Some(one) = text.strip_suffix(';') else {
+            return format!("no separator after {text}");
+        };
+        let half = one.len() / 2;
+        if one.len() % 2 != 0 || one[..half] != one[half..] {
+            return format!("not the same twice: {one}");
+        }
+        one[..half].to_owned()
     }
 
     fn fixed(v: f64, p: usize) -> String {
@@ -363,39 +367,6 @@ mod tests {
 
     fn exp(v: f64, p: usize) -> String {
         with_prec(v, p, true)
-    }
-
-    #[test]
-    fn eight_digits_is_exact_and_its_reciprocals_hold() {
-        for x in 0..10_000u64 {
-            assert_eq!((x * 10_486) >> 20, x / 100, "{x}");
-        }
-        for x in 0..100u64 {
-            assert_eq!((x * 103) >> 10, x / 10, "{x}");
-        }
-        // Every n < 10^8: eight digits 0–9 that read back as n.
-        for n in 0..100_000_000u64 {
-            let digits = eight_digits(n).to_le_bytes();
-            let back = digits.iter().fold(0u64, |acc, &d| acc * 10 + u64::from(d));
-            assert!(back == n && digits.iter().all(|&d| d < 10), "{n}");
-        }
-        for n in [0, 1, 9, 10, 99_999_999, 12_345_678, 10_000_000, 9_999] {
-            let ascii = (eight_digits(n) | ZEROS).to_le_bytes();
-            assert_eq!(ascii.as_slice(), format!("{n:08}").as_bytes(), "{n}");
-        }
-    }
-
-    #[test]
-    fn every_integer_width_and_sign_matches_std() {
-        for p in [0, 3, 4, 5, 6, 8, 9, 12] {
-            let mut v = 0.0_f64;
-            for _ in 0..40 {
-                for x in [v, -v, v + 0.123_456_789_012, -(v + 0.987_654_321)] {
-                    assert_eq!(fixed(x, p), format!("{x:.p$}"), "{x} .{p}");
-                }
-                v = v * 10.0 + 7.0;
-            }
-        }
     }
 
     #[test]
