@@ -249,8 +249,17 @@ impl Worker {
                     Item::Sample(rx_us, scored) => self.score(Waiting::Sample(rx_us, scored)),
                     Item::Decoded(from, to) => {
                         let samples = batch.decoded.as_ref().and_then(|d| d.samples.get(from..to));
-                        for s in samples.unwrap_or_default() {
-                            self.score(Waiting::Sample(s.rx_us, ScoredSample::of(s)));
+                        let samples = samples.unwrap_or_default();
+                        if self.fit.is_some() {
+                            for s in samples {
+                                self.score(Waiting::Sample(s.rx_us, ScoredSample::of(s)));
+                            }
+                        } else if let Some(st) = self.stream.as_mut() {
+                            // The fit is in and nothing waits: straight to the stream, as
+                            // `score` would send them (without truth there is nothing to do).
+                            for s in samples {
+                                feed(st, Waiting::Sample(s.rx_us, ScoredSample::of(s)));
+                            }
                         }
                     }
                     Item::Estimate(i) => {

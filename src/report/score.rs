@@ -341,6 +341,7 @@ impl ScoreStream {
     }
 
     /// What scoring takes from one decoded sample.
+    #[inline]
     pub fn add(&mut self, s: ScoredSample) {
         match s {
             ScoredSample::ClockPair(t, r) => self.clock_residual(t, r),

@@ -85,6 +85,7 @@ pub enum ScoredSample {
 }
 
 impl ScoredSample {
+    #[inline]
     pub fn of(s: &Sample) -> Option<Self> {
         Some(match &s.data {
             SampleData::Imu(_) => Self::ClockPair(s.t_us, s.rx_us),
