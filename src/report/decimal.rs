@@ -69,8 +69,8 @@ const DIGIT_PAIRS: &[u8; 200] = b"\
 /// `d.ddde-308` and a separator).
 const SCRATCH: usize = 35;
 
-/// Write the lowest `width` decimal digits of `n`, zero-padded, ending just before `buf[end]`,
-/// two digits per look-up. With a constant `width` the loop unrolls.
+/// Write the `width` decimal digits of `n` < 10^`width`, zero-padded, ending just before
+/// `buf[end]`, two digits per look-up. With a constant `width` the loop unrolls.
 #[inline(always)]
 fn digits_back(buf: &mut [u8], mut end: usize, mut n: u64, width: usize) {
     let mut left = width;
@@ -83,7 +83,9 @@ fn digits_back(buf: &mut [u8], mut end: usize, mut n: u64, width: usize) {
         left -= 2;
     }
     if left == 1 {
-        buf[end - 1] = b'0' + (n % 10) as u8;
+        // What is left of n < 10^width is its first digit (< 10).
+        debug_assert!(n < 10);
+        buf[end - 1] = b'0' + n as u8;
     }
 }
 

@@ -121,6 +121,20 @@ const TRUTH_WINDOW_US: f64 = 30e6;
 /// Truth comes at ~50–100 Hz: a hole longer than 0.5 s is not interpolated across, µs.
 const MAX_TRUTH_GAP_US: f64 = 5e5;
 
+/// Whether receipt time `now` (µs) is more than a hole after `then`, as `now as f64 − then as
+/// f64 > MAX_TRUTH_GAP_US` says it: in integers below 2^53, where both conversions and the
+/// difference are exact.
+#[inline]
+fn hole_after(then: u64, now: u64) -> bool {
+    const EXACT: u64 = 1 << 53;
+    if now < EXACT && then < EXACT {
+        now.checked_sub(then)
+            .is_some_and(|d| d > MAX_TRUTH_GAP_US as u64)
+    } else {
+        now as f64 - then as f64 > MAX_TRUTH_GAP_US
+    }
+}
+
 /// Interpolate truth at receipt time `rx` (µs) between the rows `a` ≤ rx < `b`; `None` across a
 /// hole.
 /// `with_q`: whether the attitude is wanted (slerp); without it `q_nb` is `a`'s, unused.
@@ -367,7 +381,7 @@ impl ScoreStream {
             let stale = self
                 .truth
                 .back()
-                .is_none_or(|n| self.now_rx as f64 - n.rx_us as f64 > MAX_TRUTH_GAP_US);
+                .is_none_or(|n| hole_after(n.rx_us, self.now_rx));
             if stale {
                 self.resolve_all();
             }
@@ -684,5 +698,65 @@ impl Score {
             100.0 * c.nees_below_975[2]
         );
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hole_after_is_the_float_test() {
+        let float = |then: u64, now: u64| now as f64 - then as f64 > MAX_TRUTH_GAP_US;
+        let big = 1u64 << 53;
+        let unix = 1_700_000_000_000_000u64;
+        for base in [
+            0,
+            1,
+            unix,
+            big - 600_000,
+            big - 1,
+            big,
+            big + 3,
+            u64::MAX - 1_000_000,
+        ] {
+            for d in [0, 1, 499_999, 500_000, 500_001, 500_002, 10_000_000] {
+                let pairs = [
+                    (base, base.saturating_add(d)),
+                    (base.saturating_add(d), base),
+                ];
+                for (then, now) in pairs {
+                    assert_eq!(hole_after(then, now), float(then, now), "{then} {now}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn wrap_is_wrap_pi() {
+        use std::f64::consts::PI;
+        let mut a = -20.0_f64;
+        while a < 20.0 {
+            assert_eq!(wrap(a).to_bits(), wrap_pi(a).to_bits(), "{a}");
+            a += 0.001_234_567;
+        }
+        for a in [
+            PI,
+            -PI,
+            0.0,
+            -0.0,
+            2.0 * PI,
+            -2.0 * PI,
+            3.0 * PI,
+            f64::NAN,
+            1e300,
+        ] {
+            assert_eq!(wrap(a).to_bits(), wrap_pi(a).to_bits(), "{a}");
+        }
+        for a in [PI, -PI] {
+            for b in [a.next_up(), a.next_down()] {
+                assert_eq!(wrap(b).to_bits(), wrap_pi(b).to_bits(), "{b}");
+            }
+        }
     }
 }
