@@ -51,9 +51,10 @@ fn round_clear(x: f64) -> Option<u64> {
     if !(0.0..EXACT_INT).contains(&x) {
         return None;
     }
-    let int = x as u64;
+    // Through i64: the same exact truncation below 2^53, in one conversion each way.
+    let int = x as i64;
     let frac = x - int as f64;
-    ((frac - 0.5).abs() > TIE_GUARD).then_some(int + u64::from(frac > 0.5))
+    ((frac - 0.5).abs() > TIE_GUARD).then_some(int as u64 + u64::from(frac > 0.5))
 }
 
 /// "00" to "99": two decimal digits per table look-up.
@@ -64,11 +65,12 @@ const DIGIT_PAIRS: &[u8; 200] = b"\
     6061626364656667686970717273747576777879\
     8081828384858687888990919293949596979899";
 
-/// Room for a sign, 20 integer digits, the point and 12 decimals (also for `d.ddde-308`).
-const SCRATCH: usize = 34;
+/// Room for a sign, 20 integer digits, the point, 12 decimals and a separator (also for
+/// `d.ddde-308` and a separator).
+const SCRATCH: usize = 35;
 
-/// Write the lowest `width` decimal digits of `n`, zero-padded, ending just before `buf[end]`,
-/// two digits per look-up. With a constant `width` the loop unrolls.
+/// Write the `width` decimal digits of `n` < 10^`width`, zero-padded, ending just before
+/// `buf[end]`, two digits per look-up. With a constant `width` the loop unrolls.
 #[inline(always)]
 fn digits_back(buf: &mut [u8], mut end: usize, mut n: u64, width: usize) {
     let mut left = width;
@@ -81,7 +83,9 @@ fn digits_back(buf: &mut [u8], mut end: usize, mut n: u64, width: usize) {
         left -= 2;
     }
     if left == 1 {
-        buf[end - 1] = b'0' + (n % 10) as u8;
+        // What is left of n < 10^width is its first digit (< 10).
+        debug_assert!(n < 10);
+        buf[end - 1] = b'0' + n as u8;
     }
 }
 
@@ -159,43 +163,89 @@ impl Line {
     /// Append `v` as `format!("{v:.P$}")` would (`P` ≤ 12).
     #[inline]
     pub fn fixed<const P: usize>(&mut self, v: f64) {
+        self.fixed_sep::<P>(v, None);
+    }
+
+    /// [`Self::fixed`], then the byte `sep` (a column separator) in the same write.
+    #[inline]
+    pub fn fixed_then<const P: usize>(&mut self, v: f64, sep: u8) {
+        self.fixed_sep::<P>(v, Some(sep));
+    }
+
+    #[inline(always)]
+    fn fixed_sep<const P: usize>(&mut self, v: f64, sep: Option<u8>) {
         let y = v.abs() * POW10[P];
-        let n = if P <= 12 && v.is_finite() && y < MAX_SCALED {
+        // `y < MAX_SCALED` is false for NaN and ±∞ as well.
+        match if P <= 12 && y < MAX_SCALED {
             round_clear(y)
         } else {
             None
-        };
-        match n {
-            Some(n) => self.scaled::<P>(v.is_sign_negative(), n),
-            None if v.is_nan() => self.extend(NAN),
-            None => {
-                self.spill.clear();
-                let _ = write!(self.spill, "{v:.P$}");
-                self.extend_spill();
-            }
+        } {
+            Some(n) => self.scaled::<P>(v.is_sign_negative(), n, sep),
+            None => self.fixed_std::<P>(v, sep),
         }
+    }
+
+    /// What std prints for `{v:.P$}`, for the values the fast path leaves to it.
+    #[cold]
+    #[inline(never)]
+    fn fixed_std<const P: usize>(&mut self, v: f64, sep: Option<u8>) {
+        if v.is_nan() {
+            self.extend(NAN);
+        } else {
+            self.spill.clear();
+            let _ = write!(self.spill, "{v:.P$}");
+            self.extend_spill();
+        }
+        self.extend(sep.as_slice());
     }
 
     /// Append `v` as `format!("{v:.P$e}")` would (`P` ≤ 12).
     #[inline]
     pub fn exp<const P: usize>(&mut self, v: f64) {
+        self.exp_sep::<P>(v, None);
+    }
+
+    /// [`Self::exp`], then the byte `sep` (a column separator) in the same write.
+    #[inline]
+    pub fn exp_then<const P: usize>(&mut self, v: f64, sep: u8) {
+        self.exp_sep::<P>(v, Some(sep));
+    }
+
+    #[inline(always)]
+    fn exp_sep<const P: usize>(&mut self, v: f64, sep: Option<u8>) {
         if let Some((n, e)) = exp_digits::<P>(v.abs()) {
-            self.scaled::<P>(v.is_sign_negative(), n);
+            self.scaled::<P>(v.is_sign_negative(), n, None);
             let mag = u64::from(e.unsigned_abs());
             let width = decimal_width(mag);
             let neg = usize::from(e < 0);
+            let mut end = 1 + neg + width;
             let dst = self.room(SCRATCH);
             dst[0] = b'e';
             dst[1] = b'-';
-            digits_back(dst, 1 + neg + width, mag, width);
-            self.len += 1 + neg + width;
-        } else if v.is_nan() {
+            digits_back(dst, end, mag, width);
+            if let Some(b) = sep {
+                dst[end] = b;
+                end += 1;
+            }
+            self.len += end;
+        } else {
+            self.exp_std::<P>(v, sep);
+        }
+    }
+
+    /// What std prints for `{v:.P$e}`, for the values the fast path leaves to it.
+    #[cold]
+    #[inline(never)]
+    fn exp_std<const P: usize>(&mut self, v: f64, sep: Option<u8>) {
+        if v.is_nan() {
             self.extend(NAN);
         } else {
             self.spill.clear();
             let _ = write!(self.spill, "{v:.P$e}");
             self.extend_spill();
         }
+        self.extend(sep.as_slice());
     }
 
     fn extend_spill(&mut self) {
@@ -205,9 +255,9 @@ impl Line {
     }
 
     /// Append the sign, then `n` / 10^P with `P` (≤ 12) decimals, written left to right at their
-    /// final places (widths first, then the digits from the right).
+    /// final places (widths first, then the digits from the right), then `sep` if any.
     #[inline(always)]
-    fn scaled<const P: usize>(&mut self, negative: bool, n: u64) {
+    fn scaled<const P: usize>(&mut self, negative: bool, n: u64, sep: Option<u8>) {
         let unit = POW10_U64[P];
         let int = n / unit;
         let int_width = decimal_width(int);
@@ -221,7 +271,10 @@ impl Line {
             dst[width - P - 1] = b'.';
         }
         digits_back(dst, sign + int_width, int, int_width);
-        self.len += width;
+        if let Some(b) = sep {
+            dst[width] = b;
+        }
+        self.len += width + usize::from(sep.is_some());
     }
 }
 
@@ -285,14 +338,29 @@ mod tests {
         macro_rules! at {
             ($($p:literal)*) => {
                 match p {
-                    $($p => if exp { line.exp::<$p>(v) } else { line.fixed::<$p>(v) },)*
+                    $($p => if exp {
+                        line.exp::<$p>(v);
+                        line.exp_then::<$p>(v, b';');
+                    } else {
+                        line.fixed::<$p>(v);
+                        line.fixed_then::<$p>(v, b';');
+                    },)*
                     _ => unreachable!("precision {p} not under test"),
                 }
             };
         }
         at!(0 1 2 3 4 5 6 7 8 9 10 11 12);
+        // The number twice, the second time with its separator.
         let text = String::from_utf8(line.as_bytes().to_vec()).expect("ASCII");
-        text.strip_prefix("x,").map(str::to_owned).unwrap_or(text)
+        let text = text.strip_prefix("x,").map(str::to_owned).unwrap_or(text);
+        let Some(one) = text.strip_suffix(';') else {
+            return format!("no separator after {text}");
+        };
+        let half = one.len() / 2;
+        if one.len() % 2 != 0 || one[..half] != one[half..] {
+            return format!("not the same twice: {one}");
+        }
+        one[..half].to_owned()
     }
 
     fn fixed(v: f64, p: usize) -> String {
