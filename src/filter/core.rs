@@ -19,7 +19,7 @@ use super::events::{Event, Severity, LOG_TARGET};
 use super::fuse::record_status;
 use super::history::History;
 use super::nominal::Nominal;
-use super::predict::{propagate_cov, ProcessNoise, NAV_COUPLED};
+use super::predict::{propagate_cov_in, PredictScratch, ProcessNoise, NAV_COUPLED};
 use super::state::{
     Cov, ErrVec, Hmat, ASPD, ATT, BA, BARO, BG, DECL, GND, GPSB, MAGB, MAGE, POS, VEL, WIND,
 };
@@ -88,6 +88,8 @@ pub(crate) struct FilterCore {
     cfg: FilterConfig,
     mech: MechanizationOptions,
     noise: ProcessNoise,
+    /// The covariance prediction's work space (predict.rs), kept so it is not zeroed each time.
+    predict_scratch: PredictScratch,
     nominal: Nominal,
     p: Cov,
     /// Error states whose rows of `p` may hold a non-zero off-diagonal entry (bit i for state
@@ -146,6 +148,7 @@ impl FilterCore {
         };
         Self {
             noise: ProcessNoise::from_config(&cfg),
+            predict_scratch: PredictScratch::default(),
             history: History::new(cfg.history_s),
             cfg,
             mech,
@@ -422,8 +425,9 @@ impl FilterCore {
         self.nominal.nav = propagate(&self.nominal.nav, &inc, &self.mech);
         // Specific force in NED for the covariance prediction (interval-mean attitude).
         self.cov_fn_dt += q_before * inc.f_mean * dt;
-        // Heading change: the rotation increment's NED-down component (rad).
-        self.cov_turn_rad += (q_before * inc.phi).z.abs();
+        // Heading change: the rotation increment's NED-down component (rad; only that
+        // component of the rotation, the same number as `(q_before * inc.phi).z`).
+        self.cov_turn_rad += crate::ins::rotation::rotate_z(&q_before, &inc.phi).abs();
         // Body rotation: the magnitude of the rotation increment (rad, any axis).
         self.cov_rot_rad += inc.phi.norm();
         self.cov_dt += dt;
@@ -577,7 +581,8 @@ impl FilterCore {
         let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
         let turn = (self.nominal.nav.q_nb * self.body_rate()).z.abs() * dt;
         let n = self.leading((1 << NAV_COUPLED) - 1);
-        propagate_cov(
+        propagate_cov_in(
+            &mut self.predict_scratch,
             &mut self.p,
             &c_nb,
             &Vector3::zeros(),
@@ -617,7 +622,8 @@ impl FilterCore {
         let f_n = self.cov_fn_dt / self.cov_dt;
         let c_nb = self.nominal.nav.q_nb.to_rotation_matrix().into_inner();
         let n = self.leading((1 << NAV_COUPLED) - 1);
-        propagate_cov(
+        propagate_cov_in(
+            &mut self.predict_scratch,
             &mut self.p,
             &c_nb,
             &f_n,

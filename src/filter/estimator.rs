@@ -6,6 +6,7 @@
 //! succeeds; every aiding sample goes to the one aiding source that takes it (aiding/). The
 //! estimate is the core's state with the sources' status records and health flags.
 
+use super::aiding::source::SampleKind;
 use super::aiding::{self, AidingSource};
 use super::align::{try_align, Leveller};
 use super::config::FilterConfig;
@@ -37,6 +38,9 @@ pub struct Estimator {
     /// The indices in `sources` of those that take IMU steps (`AidingSource::takes_imu_steps`),
     /// ascending.
     imu_sources: Vec<usize>,
+    /// For each sample kind (`SampleKind as usize`), the indices in `sources` of those that take
+    /// it (`AidingSource::takes`), ascending.
+    by_kind: [Vec<usize>; SampleKind::COUNT],
 }
 
 /// No accepted absolute position for this long (µs) means dead reckoning.
@@ -45,12 +49,19 @@ const DEAD_RECKONING_US: u64 = 2_000_000;
 impl Estimator {
     pub fn new(cfg: FilterConfig) -> Self {
         let sources = aiding::all(&cfg);
+        let mut by_kind: [Vec<usize>; SampleKind::COUNT] = Default::default();
+        for (k, src) in sources.iter().enumerate() {
+            if let Some(kind) = src.takes() {
+                by_kind[kind as usize].push(k);
+            }
+        }
         let imu_sources = (0..sources.len())
             .filter(|&k| sources[k].takes_imu_steps())
             .collect();
         Self {
             sources,
             imu_sources,
+            by_kind,
             leveller: Leveller::new(1.0),
             motion: MotionAligner::new(),
             dead_zone: ZeroCountRun::default(),
@@ -107,11 +118,11 @@ impl Estimator {
             // Truth and the autopilot's own estimate are for scoring only.
             SampleData::Truth(_) | SampleData::AutopilotPosition(_) => self.core.ignored(),
             data => {
-                let core = &mut self.core;
-                if !self
-                    .sources
-                    .iter_mut()
-                    .any(|src| src.on_sample(core, s.t_us, data))
+                let (core, sources) = (&mut self.core, &mut self.sources);
+                // Offered only to the sources of its kind (every other one would refuse it).
+                if !self.by_kind[SampleKind::of(data) as usize]
+                    .iter()
+                    .any(|&k| sources[k].on_sample(core, s.t_us, data))
                 {
                     core.ignored();
                 }

@@ -125,18 +125,19 @@ const _: () = assert!(BG + 3 <= NAV_COUPLED && BA + 3 == NAV_COUPLED);
 /// C M[BA], FM_ATT = −C M[BG], those of F²·M = F·(F·M) are FM_VEL, −[f×] FM_ATT and 0 (F·M is
 /// zero in the bias rows), so with h = T²/2:
 ///   rows POS = T FM_POS + h FM_VEL,  rows VEL = T FM_VEL − h [f×] FM_ATT,  rows ATT = T FM_ATT.
+/// Written into `out` (every entry of it), so that no 9×C temporary is zeroed and copied.
 #[inline(always)]
 fn g_rows<const C: usize>(
+    out: &mut [[f64; 9]; C],
     m: &SMatrix<f64, N, C>,
     c_nb: &Matrix3<f64>,
     fx: &Matrix3<f64>,
     dt: f64,
-) -> SMatrix<f64, 9, C> {
-    let mut out = SMatrix::<f64, 9, C>::zeros();
+) {
     let h = 0.5 * dt * dt;
     // Column by column (column-major arrays, fixed sizes): three 3-vectors in, three out (3×3
     // products the compiler unrolls).
-    for (o, col) in out.data.0.iter_mut().zip(m.data.0.iter()) {
+    for (o, col) in out.iter_mut().zip(m.data.0.iter()) {
         let v = Vector3::new(col[VEL], col[VEL + 1], col[VEL + 2]);
         let a = Vector3::new(col[ATT], col[ATT + 1], col[ATT + 2]);
         let ba = Vector3::new(col[BA], col[BA + 1], col[BA + 2]);
@@ -150,7 +151,6 @@ fn g_rows<const C: usize>(
             o[ATT + i] = dth[i] * dt;
         }
     }
-    out
 }
 
 /// F·P, rows 0..9 (the only ones F has), for a symmetric P, as rows: out[r][j] = (F P)[(r, j)].
@@ -159,7 +159,7 @@ fn g_rows<const C: usize>(
 /// Per element the operations are those of [`g_rows`] before its scaling, in the same order
 /// (nalgebra's 3×3 product accumulates k = 0, 1, 2).
 /// Columns from `n` on (uncoupled states, [`propagate_cov`]) are left as they are in `out`
-/// (zero). Written into `out` rather than returned, so that the 9×N array is not copied.
+/// (nothing reads them). Written into `out` rather than returned, so that the 9×N array is not copied.
 #[inline(always)]
 fn fp_rows_symmetric(
     out: &mut [[f64; N]; 9],
@@ -248,15 +248,58 @@ pub fn propagate_cov(
     q: &ProcessNoise,
     n: usize,
 ) {
+    propagate_cov_in(
+        &mut PredictScratch::default(),
+        p,
+        c_nb,
+        f_n,
+        dt,
+        turn_rad,
+        q,
+        n,
+    );
+}
+
+/// The work space of [`propagate_cov_in`]: G P (as the columns of (G P)ᵀ) and G P Gᵀ. Kept by
+/// the caller from one prediction to the next so that it is not zeroed each time: every entry a
+/// prediction reads it has written first (the rows of (G P)ᵀ from `n` on are neither written
+/// nor read).
+#[derive(Debug, Clone)]
+pub struct PredictScratch {
+    gpt: SMatrix<f64, N, 9>,
+    gpgt: [[f64; 9]; 9],
+}
+
+impl Default for PredictScratch {
+    fn default() -> Self {
+        Self {
+            gpt: SMatrix::zeros(),
+            gpgt: [[0.0; 9]; 9],
+        }
+    }
+}
+
+/// [`propagate_cov`] with the caller's work space `s` (the same numbers).
+#[allow(clippy::too_many_arguments)]
+pub fn propagate_cov_in(
+    s: &mut PredictScratch,
+    p: &mut Cov,
+    c_nb: &Matrix3<f64>,
+    f_n: &Vector3<f64>,
+    dt: f64,
+    turn_rad: f64,
+    q: &ProcessNoise,
+    n: usize,
+) {
     // Run with the wider vector instructions where the CPU has them (the same bits,
     // kalman/wide.rs).
     crate::kalman::wide::run(
         #[inline(always)]
         move || match n {
-            0..=20 => propagate_leading::<20>(p, c_nb, f_n, dt, turn_rad, q),
-            21..=23 => propagate_leading::<23>(p, c_nb, f_n, dt, turn_rad, q),
-            24..=26 => propagate_leading::<26>(p, c_nb, f_n, dt, turn_rad, q),
-            _ => propagate_leading::<N>(p, c_nb, f_n, dt, turn_rad, q),
+            0..=20 => propagate_leading::<20>(s, p, c_nb, f_n, dt, turn_rad, q),
+            21..=23 => propagate_leading::<23>(s, p, c_nb, f_n, dt, turn_rad, q),
+            24..=26 => propagate_leading::<26>(s, p, c_nb, f_n, dt, turn_rad, q),
+            _ => propagate_leading::<N>(s, p, c_nb, f_n, dt, turn_rad, q),
         },
     )
 }
@@ -265,6 +308,7 @@ pub fn propagate_cov(
 /// that `wide::run` compiles for the wider instructions).
 #[inline(always)]
 fn propagate_leading<const L: usize>(
+    s: &mut PredictScratch,
     p: &mut Cov,
     c_nb: &Matrix3<f64>,
     f_n: &Vector3<f64>,
@@ -281,10 +325,9 @@ fn propagate_leading<const L: usize>(
         "the covariance is kept exactly symmetric"
     );
     // A = G P as rows, that is (G P)ᵀ = P Gᵀ as columns; G P Gᵀ = G (G P)ᵀ.
-    let mut gpt = SMatrix::<f64, N, K>::zeros();
-    fp_rows_symmetric(&mut gpt.data.0, p, c_nb, &fx, n);
-    fp_to_gp_rows(&mut gpt.data.0, &fx, dt, n);
-    let gpgt: SMatrix<f64, K, K> = g_rows(&gpt, c_nb, &fx, dt);
+    fp_rows_symmetric(&mut s.gpt.data.0, p, c_nb, &fx, n);
+    fp_to_gp_rows(&mut s.gpt.data.0, &fx, dt, n);
+    g_rows(&mut s.gpgt, &s.gpt, c_nb, &fx, dt);
     // Q T on the diagonal, per state (0 where there is no random walk). The declination also
     // takes the compass residual per radian turned through.
     let mut add = q.random_walk();
@@ -294,7 +337,7 @@ fn propagate_leading<const L: usize>(
     add[DECL] += q.compass_residual_per_rad * turn_rad;
     // On the column-major arrays, x[j][i] = x[(i, j)]: fixed sizes, no bounds checks.
     // a[i][j] = A[(i, j)] = (G P)[(i, j)], held as the columns of (G P)ᵀ.
-    let (a, g2) = (&gpt.data.0, &gpgt.data.0);
+    let (a, g2) = (&s.gpt.data.0, &s.gpgt);
     let c = &mut p.data.0;
     // Navigation block, upper triangle with its mirror: each pair read before it is written.
     for j in 0..K {

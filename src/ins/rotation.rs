@@ -27,6 +27,18 @@ pub fn quat_from_rotvec(phi: &Vector3<f64>) -> UnitQuaternion<f64> {
     }
 }
 
+/// The third (z; NED down for `q_nb`) component of q · v, the same number to the bit as
+/// `(q * v).z`: nalgebra's rotation of a vector, v' = v + w t + q⃗ × t with t = 2 q⃗ × v (its
+/// evaluation order, (t w + q⃗ × t) + v), with only the cross-product terms z needs.
+#[inline]
+pub fn rotate_z(q: &UnitQuaternion<f64>, v: &Vector3<f64>) -> f64 {
+    let (x, y, z, w) = (q.i, q.j, q.k, q.w);
+    let tx = (y * v.z - z * v.y) * 2.0;
+    let ty = (z * v.x - x * v.z) * 2.0;
+    let tz = (x * v.y - y * v.x) * 2.0;
+    (tz * w + (x * ty - y * tx)) + v.z
+}
+
 /// Rotation vector of a unit quaternion (the inverse of `quat_from_rotvec`), rad.
 pub fn rotvec_from_quat(q: &UnitQuaternion<f64>) -> Vector3<f64> {
     q.scaled_axis()
@@ -76,6 +88,20 @@ pub fn dcm_from_euler(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rotate_z_is_the_z_of_the_rotation_to_the_bit() {
+        for k in 0..200 {
+            let t = k as f64;
+            let q = quat_from_euler(
+                0.3 * (0.7 * t).sin(),
+                -0.4 * (0.3 * t).cos(),
+                0.05 * t - 3.0,
+            );
+            let v = Vector3::new((1.3 * t).sin() * 1e-2, -(0.9 * t).cos(), 0.2 * t - 7.0);
+            assert_eq!(rotate_z(&q, &v).to_bits(), (q * v).z.to_bits(), "k = {k}");
+        }
+    }
 
     #[test]
     fn rotvec_round_trip() {

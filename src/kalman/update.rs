@@ -152,7 +152,10 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
     let Some(chol) = s.cholesky() else {
         return (invalid, false);
     };
-    let s_inv_nu = chol.solve(innov);
+    // `solve_mut` on a copy: what `solve` does (nalgebra's Cholesky::solve clones and solves
+    // in place), without its second copy.
+    let mut s_inv_nu = *innov;
+    chol.solve_mut(&mut s_inv_nu);
     let nis = innov.dot(&s_inv_nu);
     let test_ratio = nis / gate;
     if test_ratio > 1.0 {
@@ -166,7 +169,9 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
         return (gated, false);
     }
     // K = P Cᵀ S⁻¹, computed as (S⁻¹ (P Cᵀ)ᵀ)ᵀ since S is symmetric.
-    let k: SMatrix<f64, N, M> = chol.solve(&pct.transpose()).transpose();
+    let mut kt: SMatrix<f64, M, N> = pct.transpose();
+    chol.solve_mut(&mut kt);
+    let k: SMatrix<f64, N, M> = kt.transpose();
     *x += k * innov;
     // (I − K C) P (I − K C)ᵀ + K R Kᵀ = P − K Aᵀ − A Kᵀ + K S Kᵀ = P − K Aᵀ − U Kᵀ with
     // A = P Cᵀ, U = A − K S (N×M, formed once): two products per entry and measurement row

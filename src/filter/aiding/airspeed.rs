@@ -17,7 +17,7 @@
 //! Fused while airborne (airborne.rs) and above `MIN_TAS_MPS`.
 
 use super::airborne::Airborne;
-use super::source::AidingSource;
+use super::source::{AidingSource, SampleKind};
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::aiding::drag::isa_density;
 use crate::filter::config::{FilterConfig, FilterKind};
@@ -110,6 +110,10 @@ impl AidingSource for AirspeedSource {
         };
         self.on_airspeed(core, t_us, a);
         true
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        Some(SampleKind::Airspeed)
     }
 
     fn status(&self, aid: &mut [AidStatus; 11]) {

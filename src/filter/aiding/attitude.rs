@@ -3,7 +3,7 @@
 //!
 //! With q_true = exp(δθ) ⊗ q̂: ν = rotvec(q_meas ⊗ q̂⁻¹) (NED, rad), H = [I₃ on δθ], R = σ² I.
 
-use super::source::AidingSource;
+use super::source::{AidingSource, SampleKind};
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::{FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;
@@ -66,6 +66,10 @@ impl AidingSource for AttitudeSource {
         };
         self.on_attitude(core, t_us, a);
         true
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        Some(SampleKind::Attitude)
     }
 
     fn status(&self, aid: &mut [AidStatus; 11]) {

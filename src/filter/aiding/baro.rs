@@ -7,7 +7,7 @@
 //! The reading is valid `age_us` before its stamp (the sender's baro filtering, stamped by the
 //! decoder from the `[delays]` table).
 
-use super::source::AidingSource;
+use super::source::{AidingSource, SampleKind};
 use crate::estimate::{AidKind, AidStatus, Health};
 use crate::filter::config::{FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;
@@ -76,6 +76,10 @@ impl AidingSource for BaroSource {
         };
         self.on_baro(core, t_us, b);
         true
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        Some(SampleKind::Baro)
     }
 
     fn status(&self, aid: &mut [AidStatus; 11]) {

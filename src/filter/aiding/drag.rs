@@ -21,7 +21,7 @@
 
 use super::airborne::Airborne;
 use super::body_velocity;
-use super::source::AidingSource;
+use super::source::{AidingSource, SampleKind};
 use crate::estimate::AidStatus;
 use crate::filter::config::{DragConfig, FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;
@@ -114,6 +114,10 @@ impl DragSource {
 impl AidingSource for DragSource {
     fn on_sample(&mut self, _core: &mut FilterCore, _t_us: u64, _data: &SampleData) -> bool {
         false
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        None
     }
 
     /// Only when configured (the configuration is fixed for the source's life; a disabled

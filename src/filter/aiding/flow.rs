@@ -8,7 +8,7 @@
 //!   H = (1/d) M [Ĉ_bn on δv, Ĉ_bn [v̂×] on δθ] (the distance's own error is left out).
 //! The distance comes from the message, else from the rangefinder's ground or the origin height.
 
-use super::source::AidingSource;
+use super::source::{AidingSource, SampleKind};
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;
@@ -93,6 +93,10 @@ impl AidingSource for FlowSource {
         };
         self.on_flow(core, t_us, f);
         true
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        Some(SampleKind::Flow)
     }
 
     fn status(&self, aid: &mut [AidStatus; 11]) {

@@ -48,7 +48,7 @@
 use super::mag_anomaly::{Anomaly, AnomalyCheck};
 use super::mag_field;
 use super::mag_motors::FlightPhase;
-use super::source::{AidingSource, Aligned};
+use super::source::{AidingSource, Aligned, SampleKind};
 use crate::estimate::{AidKind, AidStatus, Health};
 use crate::filter::config::{FilterConfig, FilterKind, MagFusion};
 use crate::filter::core::FilterCore;
@@ -347,6 +347,10 @@ impl AidingSource for MagSource {
         };
         self.on_mag(core, t_us, &m.field_gauss);
         true
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        Some(SampleKind::Mag)
     }
 
     fn status(&self, aid: &mut [AidStatus; 11]) {

@@ -68,3 +68,41 @@ pub(crate) fn all(cfg: &FilterConfig) -> Vec<Box<dyn AidingSource>> {
         Box::new(airspeed::AirspeedSource::new(cfg)),
     ]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::source::SampleKind;
+    use super::*;
+
+    /// Every aided sample kind has exactly one registered source that declares it; the IMU
+    /// (the estimator's own), truth and the autopilot's position (never fused) have none.
+    #[test]
+    fn every_aided_kind_has_one_source() {
+        let sources = all(&FilterConfig::default());
+        let count = |kind: SampleKind| sources.iter().filter(|s| s.takes() == Some(kind)).count();
+        for kind in [
+            SampleKind::Gps,
+            SampleKind::Baro,
+            SampleKind::Mag,
+            SampleKind::Attitude,
+            SampleKind::Vision,
+            SampleKind::Flow,
+            SampleKind::Range,
+            SampleKind::Odometry,
+            SampleKind::WheelSpeed,
+            SampleKind::Airspeed,
+        ] {
+            assert_eq!(count(kind), 1, "{kind:?}");
+        }
+        for kind in [
+            SampleKind::Imu,
+            SampleKind::AutopilotPosition,
+            SampleKind::Truth,
+        ] {
+            assert_eq!(count(kind), 0, "{kind:?}");
+        }
+        assert!(sources
+            .iter()
+            .all(|s| (s.takes().map_or(0, |k| k as usize)) < SampleKind::COUNT));
+    }
+}

@@ -2,7 +2,7 @@
 //! (body_velocity.rs): ν = z − Ĉ_bn v̂, H = [Ĉ_bn on δv, Ĉ_bn [v̂×] on δθ], R = σ² I.
 
 use super::body_velocity;
-use super::source::AidingSource;
+use super::source::{AidingSource, SampleKind};
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;
@@ -54,6 +54,10 @@ impl AidingSource for OdometrySource {
         };
         self.on_odometry(core, t_us, o);
         true
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        Some(SampleKind::Odometry)
     }
 
     fn status(&self, aid: &mut [AidStatus; 11]) {

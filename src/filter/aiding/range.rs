@@ -7,7 +7,7 @@
 //! (`FilterCore::set_ground_d`): so z = r cos φ cos θ, ν = z − (ĝ_D − p̂_D),
 //! H = [−1 on δp_D, +1 on δg] (the tilt's own error is second order and left out).
 
-use super::source::AidingSource;
+use super::source::{AidingSource, SampleKind};
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;
@@ -98,6 +98,10 @@ impl AidingSource for RangeSource {
         };
         self.on_range(core, t_us, r);
         true
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        Some(SampleKind::Range)
     }
 
     fn status(&self, aid: &mut [AidStatus; 11]) {

@@ -12,7 +12,7 @@
 
 use super::airborne::Airborne;
 use super::body_velocity;
-use super::source::AidingSource;
+use super::source::{AidingSource, SampleKind};
 use crate::estimate::AidStatus;
 use crate::filter::config::{FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;
@@ -55,6 +55,10 @@ impl SideslipSource {
 impl AidingSource for SideslipSource {
     fn on_sample(&mut self, _core: &mut FilterCore, _t_us: u64, _data: &SampleData) -> bool {
         false
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        None
     }
 
     fn takes_imu_steps(&self) -> bool {

@@ -15,13 +15,58 @@ pub(crate) struct Aligned {
     pub in_motion: bool,
 }
 
+/// The kind of a sample, one per `SampleData` variant: the estimator offers a sample only to
+/// the sources that take its kind ([`AidingSource::takes`]), from a table indexed by it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum SampleKind {
+    Imu,
+    Gps,
+    Baro,
+    Mag,
+    Attitude,
+    AutopilotPosition,
+    Vision,
+    Flow,
+    Range,
+    Odometry,
+    WheelSpeed,
+    Airspeed,
+    Truth,
+}
+
+impl SampleKind {
+    /// Number of kinds (the length of a table indexed by `kind as usize`).
+    pub(crate) const COUNT: usize = 13;
+
+    pub(crate) fn of(data: &SampleData) -> Self {
+        match data {
+            SampleData::Imu(_) => Self::Imu,
+            SampleData::Gps(_) => Self::Gps,
+            SampleData::Baro(_) => Self::Baro,
+            SampleData::Mag(_) => Self::Mag,
+            SampleData::Attitude(_) => Self::Attitude,
+            SampleData::AutopilotPosition(_) => Self::AutopilotPosition,
+            SampleData::Vision(_) => Self::Vision,
+            SampleData::Flow(_) => Self::Flow,
+            SampleData::Range(_) => Self::Range,
+            SampleData::Odometry(_) => Self::Odometry,
+            SampleData::WheelSpeed(_) => Self::WheelSpeed,
+            SampleData::Airspeed(_) => Self::Airspeed,
+            SampleData::Truth(_) => Self::Truth,
+        }
+    }
+}
+
 /// One aiding source, as the estimator sees it.
 pub(crate) trait AidingSource: SourceClone + std::fmt::Debug + Send + Sync {
     /// Take `data` (stamped `t_us`) if it is this source's, returning whether it was. The
-    /// estimator offers every sample to the sources in turn, so most calls refuse: a source
-    /// that does real work keeps it in a method that is not inlined here, so that the refusal
-    /// (one test of the sample's kind) needs no stack frame.
+    /// estimator offers a sample only to the sources whose [`AidingSource::takes`] is its kind,
+    /// in registration order, until one takes it.
     fn on_sample(&mut self, core: &mut FilterCore, t_us: u64, data: &SampleData) -> bool;
+    /// The kind of sample [`AidingSource::on_sample`] takes (it refuses every other kind and
+    /// does nothing with it), `None` for a source that takes no sample (one built on the IMU
+    /// steps): the estimator offers each sample only to the sources of its kind.
+    fn takes(&self) -> Option<SampleKind>;
     /// Copy this source's status records into their slots (`AidKind::index`).
     fn status(&self, aid: &mut [AidStatus; 11]);
     /// An IMU step advanced the aligned solution to `t_us` (sources built on the IMU itself,

@@ -4,7 +4,7 @@
 //! nominal position, so vision alone can aid an indoor flight.
 //!   ν = z_ned − p̂_ned(t),  H = [I₃ on δp],  R = diag(σ²) from the message (or the decoder's default).
 
-use super::source::AidingSource;
+use super::source::{AidingSource, SampleKind};
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;
@@ -65,6 +65,10 @@ impl AidingSource for VisionSource {
         };
         self.on_vision(core, t_us, v);
         true
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        Some(SampleKind::Vision)
     }
 
     fn status(&self, aid: &mut [AidStatus; 11]) {

@@ -2,7 +2,7 @@
 //! row of the body-velocity model (body_velocity.rs): ν = z − (Ĉ_bn v̂)_x, R = σ².
 
 use super::body_velocity;
-use super::source::AidingSource;
+use super::source::{AidingSource, SampleKind};
 use crate::estimate::{AidKind, AidStatus};
 use crate::filter::config::FilterConfig;
 use crate::filter::core::FilterCore;
@@ -56,6 +56,10 @@ impl AidingSource for WheelSource {
         };
         self.on_wheel_speed(core, t_us, w);
         true
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        Some(SampleKind::WheelSpeed)
     }
 
     fn status(&self, aid: &mut [AidStatus; 11]) {

@@ -25,7 +25,7 @@ pub mod noise;
 pub mod origin;
 pub mod wander;
 
-use super::source::AidingSource;
+use super::source::{AidingSource, SampleKind};
 use crate::estimate::{AidKind, AidStatus, Health};
 use crate::filter::config::{FilterConfig, FilterKind};
 use crate::filter::core::FilterCore;
@@ -187,6 +187,10 @@ impl AidingSource for GpsSource {
         };
         self.on_fix(core, t_us, g);
         true
+    }
+
+    fn takes(&self) -> Option<SampleKind> {
+        Some(SampleKind::Gps)
     }
 
     fn status(&self, aid: &mut [AidStatus; 11]) {
