@@ -712,13 +712,7 @@ impl FilterCore {
         let mut dx = ErrVec::zeros();
         // The states the measurement observes (H's non-zero columns) become coupled.
         // (Column-major storage: column k is the slice's k-th run of M.)
-        let support = h
-            .as_slice()
-            .chunks_exact(M)
-            .enumerate()
-            .fold(0u32, |m, (k, col)| {
-                m | u32::from(col.iter().fold(false, |nz, v| nz | (*v != 0.0))) << k
-            });
+        let support = crate::kalman::update::support(h);
         let n = self.leading(support);
         // Hook (guard/cov_health.rs): the update runs the covariance quick test on the entries
         // as it makes them; only a covariance it does not clearly pass goes to the full check.
@@ -734,6 +728,7 @@ impl FilterCore {
                 clear_corr2: super::guard::cov_health::CLEAR_CORR2,
             },
             n,
+            support,
         );
         if res.fused() {
             self.couple(support);

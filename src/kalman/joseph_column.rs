@@ -44,9 +44,90 @@ pub(super) struct Column<'a, const N: usize, const M: usize> {
     pub dj: f64,
 }
 
+/// The inputs of the whole upper triangle: the gain K, U = A − K S and A = P Cᵀ
+/// (column-major), the new variances and the quick test's squared correlation bound.
+#[derive(Clone, Copy)]
+pub(super) struct Triangle<'a, const N: usize, const M: usize> {
+    pub kc: &'a [[f64; N]; M],
+    pub uc: &'a [[f64; N]; M],
+    pub pc: &'a [[f64; N]; M],
+    pub diag: &'a [f64; N],
+    pub clear_corr2: f64,
+}
+
+/// Columns 0..n, n = min(L, N), of `pp` (column-major, `pp[j][i]` = P[(i, j)]): in column j, rows 0..j
+/// replaced by their Joseph entries as [`checked`] does (with dj = clear_corr2 · diag[j]) and
+/// P[(j, j)] by diag[j]; true when every new off-diagonal entry passes its test. With the AVX2
+/// token all columns in one function compiled for AVX2 (the column kernel inlined there, not
+/// called once per column); the same bits and answer either way.
+#[inline(always)]
+pub(super) fn triangle_checked<const N: usize, const M: usize, const L: usize>(
+    avx: Option<Avx2>,
+    pp: &mut [[f64; N]; N],
+    t: Triangle<'_, N, M>,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if avx.is_some() {
+        // SAFETY: an `Avx2` token exists only after the CPU reported AVX2 (wide.rs).
+        return unsafe { triangle_checked_avx2::<N, M, L>(pp, t) };
+    }
+    let _ = avx;
+    triangle_with::<N, M, L, false>(pp, t)
+}
+
+/// [`triangle_checked`] with the AVX2 column kernel (compiled for AVX2, the level the token
+/// proves).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+fn triangle_checked_avx2<const N: usize, const M: usize, const L: usize>(
+    pp: &mut [[f64; N]; N],
+    t: Triangle<'_, N, M>,
+) -> bool {
+    triangle_with::<N, M, L, true>(pp, t)
+}
+
+/// The column loop of [`triangle_checked`]; `WIDE`: the AVX2 kernel (only from
+/// [`triangle_checked_avx2`]).
+#[inline(always)]
+fn triangle_with<const N: usize, const M: usize, const L: usize, const WIDE: bool>(
+    pp: &mut [[f64; N]; N],
+    t: Triangle<'_, N, M>,
+) -> bool {
+    // A length known at compile time (the update's rounded prefix of coupled states).
+    let n = if L < N { L } else { N };
+    let mut ok = true;
+    for (j, col) in pp.iter_mut().enumerate().take(n) {
+        let aj: [f64; M] = std::array::from_fn(|m| t.pc[m][j]);
+        let kj: [f64; M] = std::array::from_fn(|m| t.kc[m][j]);
+        let c = Column {
+            kc: t.kc,
+            uc: t.uc,
+            aj: &aj,
+            kj: &kj,
+            diag: t.diag,
+            dj: t.clear_corr2 * t.diag[j],
+        };
+        #[cfg(target_arch = "x86_64")]
+        let pass = if WIDE {
+            // SAFETY: `WIDE` only in `triangle_checked_avx2`, which runs only with the token
+            // (the CPU has AVX2).
+            unsafe { checked_avx2(col, j, c) }
+        } else {
+            checked_plain(col, j, c)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let pass = checked_plain(col, j, c);
+        ok &= pass;
+        col[j] = t.diag[j];
+    }
+    ok
+}
+
 /// Rows 0..j of column `col` (j < N) replaced by their Joseph entries; true when every new
 /// entry v has v² ≤ dj · P[(i, i)]. With the AVX2 token the explicit vector kernel, otherwise
 /// the plain loop; the same bits and answer.
+#[cfg(test)]
 #[inline(always)]
 pub(super) fn checked<const N: usize, const M: usize>(
     avx: Option<Avx2>,

@@ -15,7 +15,7 @@
 //! A measurement whose d² exceeds the gate threshold (a χ² quantile) is rejected and leaves
 //! x̂ and P untouched.
 
-use super::joseph_column::{self, Column};
+use super::joseph_column::{self, Triangle};
 use super::wide::Avx2;
 use nalgebra::{SMatrix, SVector};
 
@@ -58,7 +58,7 @@ pub fn gated_update<const N: usize, const M: usize>(
     r: &SMatrix<f64, M, M>,
     gate: f64,
 ) -> UpdateResult<M> {
-    update::<N, M, false, N>(x, p, innov, c, r, gate, None, None).0
+    update::<N, M, false, N>(x, p, innov, c, r, gate, None, None, None).0
 }
 
 /// The bounds of a covariance health quick test (the filter's, filter/guard/cov_health.rs): the
@@ -84,7 +84,7 @@ pub fn gated_update_checked<const N: usize, const M: usize>(
     gate: f64,
     bounds: HealthBounds<'_, N>,
 ) -> (UpdateResult<M>, bool) {
-    update::<N, M, true, N>(x, p, innov, c, r, gate, Some(bounds), None)
+    update::<N, M, true, N>(x, p, innov, c, r, gate, Some(bounds), None, None)
 }
 
 /// [`gated_update_checked`] for a `p` whose states from `n` on are uncoupled: every
@@ -93,6 +93,7 @@ pub fn gated_update_checked<const N: usize, const M: usize>(
 /// so of the gain, are zero, so the update leaves their rows as they are (the sign of a zero
 /// aside) and the quick test passes their zero entries: the loops stop at `n`. The same
 /// updated state, covariance and answer as [`gated_update_checked`] for such a `p`.
+/// `support` is [`support`]`(c)` (the caller has it already: the states the update couples).
 #[allow(clippy::too_many_arguments)]
 pub fn gated_update_checked_leading<const N: usize, const M: usize>(
     x: &mut SVector<f64, N>,
@@ -103,7 +104,10 @@ pub fn gated_update_checked_leading<const N: usize, const M: usize>(
     gate: f64,
     bounds: HealthBounds<'_, N>,
     n: usize,
+    support: u32,
 ) -> (UpdateResult<M>, bool) {
+    debug_assert_eq!(support, self::support(c), "the support of C");
+    let z = Some(support);
     // `n` rounded up to one of a few fixed lengths (the aided INS's usual prefixes of coupled
     // states), so that every loop has a length known at compile time.
     // Run with the wider vector instructions where the CPU has them, the Joseph columns with
@@ -112,10 +116,10 @@ pub fn gated_update_checked_leading<const N: usize, const M: usize>(
     super::wide::run_with_token(
         #[inline(always)]
         move |t| match n {
-            0..=20 => update::<N, M, true, 20>(x, p, innov, c, r, gate, b, t),
-            21..=23 => update::<N, M, true, 23>(x, p, innov, c, r, gate, b, t),
-            24..=26 => update::<N, M, true, 26>(x, p, innov, c, r, gate, b, t),
-            _ => update::<N, M, true, N>(x, p, innov, c, r, gate, b, t),
+            0..=20 => update::<N, M, true, 20>(x, p, innov, c, r, gate, b, t, z),
+            21..=23 => update::<N, M, true, 23>(x, p, innov, c, r, gate, b, t, z),
+            24..=26 => update::<N, M, true, 26>(x, p, innov, c, r, gate, b, t, z),
+            _ => update::<N, M, true, N>(x, p, innov, c, r, gate, b, t, z),
         },
     )
 }
@@ -123,7 +127,8 @@ pub fn gated_update_checked_leading<const N: usize, const M: usize>(
 /// The update behind [`gated_update`] and [`gated_update_checked`] (`CHECK`: run the quick test;
 /// states from `L` on uncoupled, [`gated_update_checked_leading`]). Inlined into its callers,
 /// so that [`super::wide::run`] compiles it for the wider instructions; `avx`: the Joseph
-/// columns with explicit AVX2 instructions (joseph_column.rs).
+/// columns with explicit AVX2 instructions (joseph_column.rs); `support`: [`support`]`(c)`
+/// when the caller has it (otherwise C's columns are scanned).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
@@ -135,9 +140,10 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
     gate: f64,
     bounds: Option<HealthBounds<'_, N>>,
     avx: Option<Avx2>,
+    support: Option<u32>,
 ) -> (UpdateResult<M>, bool) {
     let n = if L < N { L } else { N };
-    let (pct, cpct) = sparse_products(p, c, n);
+    let (pct, cpct) = sparse_products(p, c, n, support);
     let s = cpct + r;
     let invalid = UpdateResult {
         innovation: *innov,
@@ -212,21 +218,19 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
     }
     // Columns from `n` on are left as they are (their off-diagonal entries are zero and stay
     // so; their variances, `diag` above, are unchanged).
-    for (j, col) in pp.iter_mut().enumerate().take(n) {
-        let aj: [f64; M] = std::array::from_fn(|m| pc[m][j]);
-        let kj: [f64; M] = std::array::from_fn(|m| kc[m][j]);
-        if CHECK {
-            let column = Column {
-                kc,
-                uc,
-                aj: &aj,
-                kj: &kj,
-                diag: &diag,
-                dj: clear_corr2 * diag[j],
-            };
-            healthy &= joseph_column::checked(avx, col, j, column);
-            col[j] = diag[j];
-        } else {
+    if CHECK {
+        let t = Triangle {
+            kc,
+            uc,
+            pc,
+            diag: &diag,
+            clear_corr2,
+        };
+        healthy &= joseph_column::triangle_checked::<N, M, L>(avx, pp, t);
+    } else {
+        for (j, col) in pp.iter_mut().enumerate().take(n) {
+            let aj: [f64; M] = std::array::from_fn(|m| pc[m][j]);
+            let kj: [f64; M] = std::array::from_fn(|m| kc[m][j]);
             for (i, pij) in col[..=j].iter_mut().enumerate() {
                 *pij = entry(*pij, i, &aj, &kj);
             }
@@ -261,19 +265,30 @@ fn update<const N: usize, const M: usize, const CHECK: bool, const L: usize>(
 ///
 /// Rows from `n` on (uncoupled states outside C's columns, [`gated_update_checked_leading`])
 /// are left zero: their entries would be products with P's zero off-diagonal entries.
+///
+/// `support`: the bits of those columns ([`support`]) when the caller has them.
 #[inline(always)]
 fn sparse_products<const N: usize, const M: usize>(
     p: &SMatrix<f64, N, N>,
     c: &SMatrix<f64, M, N>,
     n: usize,
+    support: Option<u32>,
 ) -> (SMatrix<f64, N, M>, SMatrix<f64, M, M>) {
     // The columns k where some row of C is not zero, ascending.
     let mut nz = [0usize; N];
     let mut n_nz = 0;
-    for (k, ck) in c.data.0.iter().enumerate() {
-        if ck.iter().any(|v| *v != 0.0) {
-            nz[n_nz] = k;
+    if let Some(mut bits) = support {
+        while bits != 0 {
+            nz[n_nz] = bits.trailing_zeros() as usize;
             n_nz += 1;
+            bits &= bits - 1;
+        }
+    } else {
+        for (k, ck) in c.data.0.iter().enumerate() {
+            if ck.iter().any(|v| *v != 0.0) {
+                nz[n_nz] = k;
+                n_nz += 1;
+            }
         }
     }
     let nz = &nz[..n_nz];
@@ -308,6 +323,15 @@ fn sparse_products<const N: usize, const M: usize>(
         }
     }
     (pct, cpct)
+}
+
+/// The columns of C that are not zero, as bits (bit k: some entry of column k is not 0; a NaN
+/// counts as not zero), for N ≤ 32 states.
+pub fn support<const M: usize, const N: usize>(c: &SMatrix<f64, M, N>) -> u32 {
+    const { assert!(N <= 32, "one bit per state in a u32") };
+    c.data.0.iter().enumerate().fold(0u32, |m, (k, col)| {
+        m | u32::from(col.iter().fold(false, |nz, v| nz | (*v != 0.0))) << k
+    })
 }
 
 /// P ← (P + Pᵀ)/2: removes the asymmetry that rounding leaves.
@@ -406,15 +430,20 @@ mod tests {
             c[(m, 7 + m)] = -0.3 * (m as f64 + 1.0);
         }
         c[(1, 11)] = 2.5e-3;
+        assert_eq!(support(&c), 0b1011_1000_0111);
+        let mut with_nan = SMatrix::<f64, 3, 12>::zeros();
+        with_nan[(2, 5)] = f64::NAN;
+        assert_eq!(support(&with_nan), 1 << 5);
         let dense = SMatrix::<f64, 3, 12>::from_fn(|i, j| ((i + 2 * j) % 5) as f64 * 0.21 - 0.4);
         for c in [c, dense] {
             let pct = p * c.transpose();
-            let (sp, scp) = sparse_products(&p, &c, 12);
+            let (sp, scp) = sparse_products(&p, &c, 12, None);
+            assert_eq!(sparse_products(&p, &c, 12, Some(support(&c))), (sp, scp));
             assert_eq!(sp, pct);
             assert_eq!(scp, c * pct);
         }
         // No non-zero column at all: zeros.
-        let (sp, scp) = sparse_products(&p, &SMatrix::<f64, 2, 12>::zeros(), 12);
+        let (sp, scp) = sparse_products(&p, &SMatrix::<f64, 2, 12>::zeros(), 12, Some(0));
         assert_eq!((sp, scp), (SMatrix::zeros(), SMatrix::zeros()));
     }
 
@@ -528,8 +557,17 @@ mod tests {
             let (mut pa, mut pb) = (p0, p0);
             let (mut xa, mut xb) = (SVector::<f64, N>::zeros(), SVector::<f64, N>::zeros());
             let ra = gated_update_checked(&mut xa, &mut pa, &nu, &c, &r, f64::INFINITY, b);
-            let rb =
-                gated_update_checked_leading(&mut xb, &mut pb, &nu, &c, &r, f64::INFINITY, b, n);
+            let rb = gated_update_checked_leading(
+                &mut xb,
+                &mut pb,
+                &nu,
+                &c,
+                &r,
+                f64::INFINITY,
+                b,
+                n,
+                support(&c),
+            );
             assert_eq!((ra, xa, pa), (rb, xb, pb), "n = {n}");
             assert_ne!(pb.fixed_view::<24, 24>(0, 0), p0.fixed_view::<24, 24>(0, 0));
             assert_eq!(pb.fixed_view::<6, 6>(24, 24), p0.fixed_view::<6, 6>(24, 24));
