@@ -75,7 +75,8 @@ mod tests {
     use super::*;
 
     /// Every aided sample kind has exactly one registered source that declares it; the IMU
-    /// (the estimator's own), truth and the autopilot's position (never fused) have none.
+    /// (the estimator's own), the simulator's reference and the autopilot's position (never fused)
+    /// have none.
     #[test]
     fn every_aided_kind_has_one_source() {
         let sources = all(&FilterConfig::default());
@@ -97,7 +98,7 @@ mod tests {
         for kind in [
             SampleKind::Imu,
             SampleKind::AutopilotPosition,
-            SampleKind::Truth,
+            SampleKind::Reference,
         ] {
             assert_eq!(count(kind), 0, "{kind:?}");
         }

@@ -31,7 +31,8 @@ pub(crate) enum SampleKind {
     Odometry,
     WheelSpeed,
     Airspeed,
-    Truth,
+    /// The simulator's reference state (scoring only, never fused).
+    Reference,
 }
 
 impl SampleKind {
@@ -52,7 +53,7 @@ impl SampleKind {
             SampleData::Odometry(_) => Self::Odometry,
             SampleData::WheelSpeed(_) => Self::WheelSpeed,
             SampleData::Airspeed(_) => Self::Airspeed,
-            SampleData::Truth(_) => Self::Truth,
+            SampleData::Truth(_) => Self::Reference,
         }
     }
 }
