@@ -191,21 +191,29 @@ const CRC_TABLES: [[u16; 256]; 8] = {
     t
 };
 
+/// One slicing-by-8 step: the register after the eight bytes `c`, from `crc`.
+#[inline(always)]
+fn crc_step8(crc: u16, c: &[u8; 8]) -> u16 {
+    let t = &CRC_TABLES;
+    let lo = c[0] ^ (crc & 0xFF) as u8;
+    let hi = c[1] ^ (crc >> 8) as u8;
+    t[7][usize::from(lo)]
+        ^ t[6][usize::from(hi)]
+        ^ t[5][usize::from(c[2])]
+        ^ t[4][usize::from(c[3])]
+        ^ t[3][usize::from(c[4])]
+        ^ t[2][usize::from(c[5])]
+        ^ t[1][usize::from(c[6])]
+        ^ t[0][usize::from(c[7])]
+}
+
 /// The CRC register after whole eight-byte chunks, from `crc`.
 #[inline(always)]
 fn crc_chunks(mut crc: u16, chunks: std::slice::ChunksExact<'_, u8>) -> u16 {
-    let t = &CRC_TABLES;
     for c in chunks {
-        let lo = c[0] ^ (crc & 0xFF) as u8;
-        let hi = c[1] ^ (crc >> 8) as u8;
-        crc = t[7][usize::from(lo)]
-            ^ t[6][usize::from(hi)]
-            ^ t[5][usize::from(c[2])]
-            ^ t[4][usize::from(c[3])]
-            ^ t[3][usize::from(c[4])]
-            ^ t[2][usize::from(c[5])]
-            ^ t[1][usize::from(c[6])]
-            ^ t[0][usize::from(c[7])];
+        if let Ok(c) = <&[u8; 8]>::try_from(c) {
+            crc = crc_step8(crc, c);
+        }
     }
     crc
 }
@@ -217,7 +225,31 @@ pub fn checksum(data: &[u8], extra: u8) -> u16 {
     let chunks = data.chunks_exact(8);
     let tail = chunks.remainder();
     let crc = crc_chunks(0xFFFF, chunks);
-    crc_last(crc, tail, extra)
+    let last8 = data
+        .len()
+        .checked_sub(8)
+        .and_then(|start| data.get(start..))
+        .and_then(|w| <&[u8; 8]>::try_from(w).ok());
+    match last8 {
+        Some(w) if !tail.is_empty() => crc_last_word(crc, w, tail.len(), extra),
+        _ => crc_last(crc, tail, extra),
+    }
+}
+
+/// [`crc_last`] for a tail of 1 to 7 bytes read from the last eight bytes `w` of the data: the
+/// block `tail ++ [extra]` right-aligned in one eight-byte word behind zeros, the register folded
+/// into the block's first two bytes. A zero byte leaves a zero register zero (`CRC_TABLES[k][0]`
+/// = 0), so the eight-byte step over the word is the (n + 1)-byte step over the block.
+#[inline(always)]
+fn crc_last_word(crc: u16, w: &[u8; 8], n: usize, extra: u8) -> u16 {
+    debug_assert!((1..8).contains(&n));
+    // Little-endian: byte k of `w` at bits 8k; >> 8 puts the tail (bytes 8 − n..8) at 7 − n..7.
+    let shift = 8 * (7 - n as u32);
+    let tail = (u64::from_le_bytes(*w) >> 8) & (u64::MAX << shift);
+    // The register's low byte onto the block's first byte (7 − n), its high byte onto the
+    // second (8 − n ≤ 7 since n ≥ 1).
+    let block = (tail | (u64::from(extra) << 56)) ^ (u64::from(crc) << shift);
+    crc_step8(0, &block.to_le_bytes())
 }
 
 /// One slicing step over the block `tail ++ [extra]` (1 to 8 bytes): the register folds into
