@@ -23,14 +23,9 @@
 //! this way: the MAVLink spec does not say how to round, and other senders may round.
 
 /// Expected value of an int16 count written by C's truncating float → int conversion, counts.
-///
-/// Computed as (2q + sign(q)) · ½ in integers first: 2q + sign(q) is an integer of at most 65 535
-/// in magnitude, so its conversion and the halving are exact (IEEE 754-2019 §4.3: a result that
-/// is representable is delivered unrounded), and the value is exactly q + ½·sign(q), +0 for q = 0.
-#[inline]
 pub fn centre_of_truncated(q: i16) -> f64 {
-    let q = i32::from(q);
-    f64::from(2 * q + q.signum()) * 0.5
+    let q = f64::from(q);
+    q + 0.5 * q.signum() * f64::from(q != 0.0)
 }
 
 /// Three truncated counts → their expected values, counts.
@@ -45,19 +40,6 @@ mod tests {
     /// C truncation toward zero, as the ArduPilot sender does it (`(int16_t)x`).
     fn c_truncate(x: f64) -> i16 {
         x.trunc() as i16
-    }
-
-    #[test]
-    fn integer_centre_is_bit_identical_to_the_float_definition_for_every_count() {
-        for q in i16::MIN..=i16::MAX {
-            let x = f64::from(q);
-            let float_def = x + 0.5 * x.signum() * f64::from(x != 0.0);
-            assert_eq!(
-                centre_of_truncated(q).to_bits(),
-                float_def.to_bits(),
-                "count {q}"
-            );
-        }
     }
 
     #[test]
