@@ -386,19 +386,11 @@ impl<R: Read> TlogReader<R> {
     /// when its record and the one after it both have valid checksums and stamps within a day of
     /// each other.
     fn new_session_at(&self, at: usize) -> bool {
-        let valid_record = |at: usize| -> Option<(u64, usize)> {
-            let b = self.buf.get(at..self.end)?;
-            let stamp = read_stamp(b.get(..STAMP_LEN)?);
-            if !(MIN_PLAUSIBLE_US..MAX_PLAUSIBLE_US).contains(&stamp) {
-                return None;
-            }
-            let raw = frame::split_frame(&b[STAMP_LEN..]).ok()?;
-            Some((stamp, STAMP_LEN + raw.bytes.len()))
-        };
-        let Some((stamp, len)) = valid_record(at) else {
+        let Some((stamp, len)) = self.checked_record_at(at) else {
             return false;
         };
-        let confirmed = valid_record(at + len)
+        let confirmed = self
+            .checked_record_at(at + len)
             .is_some_and(|(next, _)| next.abs_diff(stamp) <= MAX_STAMP_STEP_US);
         if confirmed {
             tracing::info!(
@@ -430,18 +422,19 @@ impl<R: Read> TlogReader<R> {
     /// healthy stream, so the scan costs nothing there.
     #[cold]
     fn checked_record_inside(&self, from: usize, to: usize) -> bool {
-        (from..to).any(|p| {
-            let Some(b) = self.buf.get(p..self.end) else {
-                return false;
-            };
-            let Some(head) = b.get(..=STAMP_LEN) else {
-                return false;
-            };
-            let magic = head[STAMP_LEN];
-            (magic == MAGIC_V1 || magic == MAGIC_V2)
-                && (MIN_PLAUSIBLE_US..MAX_PLAUSIBLE_US).contains(&read_stamp(head))
-                && frame::split_frame(&b[STAMP_LEN..]).is_ok()
-        })
+        (from..to).any(|p| self.checked_record_at(p).is_some())
+    }
+
+    /// The stamp and length of a whole record at `at` whose stamp is in the plausible range and
+    /// whose frame passes its checksum.
+    fn checked_record_at(&self, at: usize) -> Option<(u64, usize)> {
+        let b = self.buf.get(at..self.end)?;
+        let stamp = read_stamp(b.get(..STAMP_LEN)?);
+        if !(MIN_PLAUSIBLE_US..MAX_PLAUSIBLE_US).contains(&stamp) {
+            return None;
+        }
+        let raw = frame::split_frame(&b[STAMP_LEN..]).ok()?;
+        Some((stamp, STAMP_LEN + raw.bytes.len()))
     }
 
     /// The record at `pos` is bad: count it and move one byte on.
